@@ -1,0 +1,81 @@
+//! Command-line arguments and dispatch. Each subcommand lives in its own module.
+
+mod bench_sim;
+mod run;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+
+/// Exit code for errors (bad input, I/O).
+pub const EXIT_ERROR: u8 = 2;
+/// Exit code for a run whose task failed or was interrupted.
+pub const EXIT_FAILED: u8 = 1;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "kitchen-sim",
+    version,
+    about = "A physics-simulated kitchen: a Franka Panda on a mobile base moves boxes.",
+    args_conflicts_with_subcommands = true
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// More log output (-v: debug, -vv: trace).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Scene file.
+    #[arg(long, default_value = "scenes/kitchen/scene.toml")]
+    pub scene: PathBuf,
+    /// Write a Rerun recording (.rrd) of the run.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Simulated duration (s).
+    #[arg(long, default_value_t = 8.0)]
+    pub duration: f64,
+    /// Recording rate (frames per second of sim time).
+    #[arg(long, default_value_t = 60.0)]
+    pub record_rate: f64,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+#[derive(Subcommand, Debug)]
+pub enum BenchCommand {
+    /// Physics step rate of the full kitchen scene with every motor active.
+    Sim(bench_sim::BenchSimArgs),
+}
+
+pub fn init_tracing(verbose: u8) {
+    let level = match verbose {
+        0 => "warn",
+        1 => "debug",
+        _ => "trace",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+}
+
+pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        None => run::run(&cli.run),
+        Some(Command::Bench(BenchCommand::Sim(a))) => bench_sim::run(&a),
+    }
+}

@@ -1,0 +1,14 @@
+//! kitchen-sim: a headless, physics-simulated kitchen in which a Franka Panda on a mobile base moves boxes.
+//!
+//! The pipeline, one module per stage:
+//! - [`scene`]: the scene file (fixtures, drawers, boxes, robot, named places) -> [`sim`]: the rapier world;
+//! - [`robot`]: the robot model from its URDF (kinematic chain, limits, the mobile base);
+//! - [`record`]: recordings (Rerun, MCAP) that listen to everything above;
+//! - [`run`]: the main run that ties the pieces together.
+
+pub mod math;
+pub mod record;
+pub mod robot;
+pub mod run;
+pub mod scene;
+pub mod sim;

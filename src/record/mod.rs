@@ -1,0 +1,231 @@
+//! Recording: one [`Recorder`] that the simulation loop, planners and executor report to, fanning out to
+//! several [`Sink`]s (Rerun `.rrd`, MCAP). The recorder samples the simulation at a configurable rate of sim
+//! time, owns the scene's geometry description, and makes sure every sink is finished exactly once, whatever
+//! way the run ends.
+
+pub mod geometry;
+pub mod inspect;
+pub mod rerun_sink;
+
+use std::path::PathBuf;
+
+use crate::math::{DVec3, Iso};
+use crate::sim::Sim;
+
+pub use geometry::{Body, Geometry, SceneGeometry};
+
+/// Why a recording could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("cannot write recording {path}: {message}")]
+    Write { path: PathBuf, message: String },
+}
+
+/// Severity of a text log line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Level {
+    Info,
+    Warn,
+    Error,
+    Debug,
+}
+
+impl Level {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Level::Info => "INFO",
+            Level::Warn => "WARN",
+            Level::Error => "ERROR",
+            Level::Debug => "DEBUG",
+        }
+    }
+}
+
+/// Whether a polyline is a plan or what the robot did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PathKind {
+    Planned,
+    Executed,
+}
+
+/// Something that happened, at the recorder's current time.
+#[derive(Clone, Debug)]
+pub enum Event<'a> {
+    /// A line of the text log.
+    Log { level: Level, text: &'a str },
+    /// The task plan, one action per entry.
+    Plan { actions: &'a [String] },
+    /// An action started.
+    ActionStart { index: usize, action: &'a str },
+    /// An action finished.
+    ActionEnd { index: usize, action: &'a str, ok: bool, detail: &'a str },
+    /// A TCP polyline (world frame).
+    Path { name: &'a str, kind: PathKind, points: &'a [DVec3] },
+    /// A search tree drawn as segments (world frame).
+    Tree { name: &'a str, segments: &'a [[DVec3; 2]] },
+    /// The symbolic state (true facts) after an action.
+    State { facts: &'a [String] },
+}
+
+/// The moving state at one logged instant.
+#[derive(Clone, Debug, Default)]
+pub struct Frame {
+    pub step: u64,
+    pub time: f64,
+    /// World poses of the moving bodies, indexed like [`SceneGeometry::moving`].
+    pub poses: Vec<Iso>,
+    /// Scalar values, named by [`SceneGeometry::scalar_names`].
+    pub scalars: Vec<f64>,
+}
+
+/// How a run ended.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub success: bool,
+    /// One line: what happened.
+    pub reason: String,
+    /// Free-form summary lines.
+    pub summary: Vec<String>,
+}
+
+/// A destination for recordings.
+pub trait Sink {
+    /// A short name for messages (`rerun`, `mcap`).
+    fn name(&self) -> &'static str;
+    /// The output path.
+    fn path(&self) -> &std::path::Path;
+    /// Called once with the static scene before any frame.
+    fn begin(&mut self, scene: &SceneGeometry) -> Result<(), RecordError>;
+    /// A sampled frame.
+    fn frame(&mut self, scene: &SceneGeometry, frame: &Frame) -> Result<(), RecordError>;
+    /// An event at (`step`, `time`).
+    fn event(&mut self, step: u64, time: f64, event: &Event<'_>) -> Result<(), RecordError>;
+    /// Writes the outcome and finishes the file (footer, summary section). Called exactly once.
+    fn finish(&mut self, step: u64, time: f64, outcome: &Outcome) -> Result<(), RecordError>;
+}
+
+/// Fans out to every sink; samples the simulation at `rate_hz` of sim time.
+pub struct Recorder {
+    sinks: Vec<Box<dyn Sink>>,
+    scene: SceneGeometry,
+    period: f64,
+    next_time: f64,
+    step: u64,
+    time: f64,
+    finished: bool,
+    frames: u64,
+    /// The first error a sink returned; later errors of that sink are not repeated.
+    error: Option<RecordError>,
+}
+
+impl Recorder {
+    /// A recorder with no sinks (records nothing, costs nothing).
+    pub fn disabled() -> Recorder {
+        Recorder::new(Vec::new(), SceneGeometry::default(), 60.0)
+    }
+
+    pub fn new(sinks: Vec<Box<dyn Sink>>, scene: SceneGeometry, rate_hz: f64) -> Recorder {
+        let period = if rate_hz > 0.0 { 1.0 / rate_hz } else { f64::INFINITY };
+        Recorder { sinks, scene, period, next_time: 0.0, step: 0, time: 0.0, finished: false, frames: 0, error: None }
+    }
+
+    /// A recorder for a simulation: its geometry comes from the scene and the sim's robot.
+    pub fn for_sim(sinks: Vec<Box<dyn Sink>>, scene: &crate::scene::Scene, sim: &Sim, rate_hz: f64) -> Recorder {
+        let geometry = SceneGeometry::from_sim(scene, sim);
+        let mut r = Recorder::new(sinks, geometry, rate_hz);
+        r.begin();
+        r
+    }
+
+    pub fn is_enabled(&self) -> bool {
+        !self.sinks.is_empty()
+    }
+
+    /// Output paths of the sinks.
+    pub fn paths(&self) -> Vec<PathBuf> {
+        self.sinks.iter().map(|s| s.path().to_path_buf()).collect()
+    }
+
+    /// Frames logged so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    fn each(&mut self, mut f: impl FnMut(&mut dyn Sink, &SceneGeometry) -> Result<(), RecordError>) {
+        for s in self.sinks.iter_mut() {
+            if let Err(e) = f(s.as_mut(), &self.scene) {
+                if self.error.is_none() {
+                    self.error = Some(e);
+                }
+            }
+        }
+    }
+
+    fn begin(&mut self) {
+        self.each(|s, g| s.begin(g));
+    }
+
+    /// Samples the simulation if a logging period has passed (or `force`).
+    pub fn sample(&mut self, sim: &Sim, force: bool) {
+        if self.sinks.is_empty() || self.finished {
+            return;
+        }
+        let t = sim.time();
+        self.step = sim.steps();
+        self.time = t;
+        if !force && t + 1e-9 < self.next_time {
+            return;
+        }
+        self.next_time = t + self.period;
+        let frame = self.scene.frame(sim);
+        self.frames += 1;
+        self.each(|s, g| s.frame(g, &frame));
+    }
+
+    /// Records an event at the last sampled time.
+    pub fn event(&mut self, event: Event<'_>) {
+        if self.sinks.is_empty() || self.finished {
+            return;
+        }
+        let (step, time) = (self.step, self.time);
+        self.each(|s, _| s.event(step, time, &event));
+    }
+
+    /// Records a log line.
+    pub fn log(&mut self, level: Level, text: &str) {
+        self.event(Event::Log { level, text });
+    }
+
+    /// Updates the recorder's clock without logging a frame (for events between samples).
+    pub fn set_clock(&mut self, sim: &Sim) {
+        self.step = sim.steps();
+        self.time = sim.time();
+    }
+
+    /// Finishes every sink (once). Returns the first error any sink reported during the run.
+    pub fn finish(&mut self, outcome: &Outcome) -> Result<(), RecordError> {
+        if self.finished {
+            return Ok(());
+        }
+        self.finished = true;
+        let (step, time) = (self.step, self.time);
+        self.each(|s, _| s.finish(step, time, outcome));
+        match self.error.take() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        // A recorder dropped without an outcome (an early return, a panic unwinding) still finishes its files.
+        if !self.finished {
+            let _ = self.finish(&Outcome {
+                success: false,
+                reason: "the run ended without reporting an outcome".into(),
+                summary: Vec::new(),
+            });
+        }
+    }
+}

@@ -1,0 +1,363 @@
+//! The Rerun sink: writes a `.rrd` file with the rerun 0.36 SDK.
+//!
+//! Layout: `world` (z up) holds `world/fixtures/*` (static), `world/drawers/*`, `world/objects/*` and
+//! `world/robot/<link>` (a transform per logged frame, primitives as static children `geom_<k>`);
+//! `world/paths/*` and `world/trees/*` hold planned and executed TCP polylines and search trees. Scalars go under
+//! `plots/...`, text under `logs`, and the plan, symbolic state and summary under `task/*`. Timelines:
+//! `sim_time` (duration) and `step` (sequence). A default blueprint (3D view, plots, text log) is embedded.
+
+use std::path::{Path, PathBuf};
+
+use rerun::blueprint::{
+    Blueprint, Horizontal, Spatial3DView, Tabs, TextDocumentView, TextLogView, TimePanel, TimeSeriesView, Vertical,
+};
+use rerun::{RecordingStream, RecordingStreamBuilder};
+
+use crate::math::{DVec3, Iso};
+use crate::scene::ShapeSpec;
+
+use super::{Event, Frame, Geometry, Level, Outcome, PathKind, RecordError, SceneGeometry, Sink};
+
+/// Application id of every kitchen-sim recording (the viewer matches blueprints by it).
+pub const APP_ID: &str = "kitchen_sim";
+
+/// Frames are buffered and sent as columns (one chunk per entity per batch): far cheaper than a log call per
+/// entity per frame.
+const BATCH_FRAMES: usize = 120;
+
+#[derive(Default)]
+struct FrameBatch {
+    times: Vec<f64>,
+    steps: Vec<i64>,
+    /// Per moving body: translations and rotations.
+    translations: Vec<Vec<[f32; 3]>>,
+    rotations: Vec<Vec<rerun::Quaternion>>,
+    /// Per scalar series (named by the scene's `scalar_names`).
+    scalars: Vec<Vec<f64>>,
+}
+
+pub struct RerunSink {
+    rec: Option<RecordingStream>,
+    path: PathBuf,
+    plan: Vec<String>,
+    actions: Vec<String>,
+    batch: FrameBatch,
+    /// Entity paths of the moving bodies and scalar series (copied from the scene at `begin`).
+    moving_paths: Vec<String>,
+    scalar_paths: Vec<String>,
+}
+
+fn err(path: &Path, e: impl std::fmt::Display) -> RecordError {
+    RecordError::Write { path: path.to_path_buf(), message: e.to_string() }
+}
+
+fn vec3(v: DVec3) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn transform(p: &Iso) -> rerun::Transform3D {
+    let q = p.rotation;
+    rerun::Transform3D::from_translation_rotation(
+        vec3(p.translation),
+        rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32]),
+    )
+}
+
+fn color(c: [f64; 3]) -> rerun::Color {
+    rerun::Color::from_rgb((c[0] * 255.0).round() as u8, (c[1] * 255.0).round() as u8, (c[2] * 255.0).round() as u8)
+}
+
+fn default_blueprint() -> Blueprint {
+    Blueprint::new(
+        Horizontal::new([
+            Spatial3DView::new("kitchen").with_origin("/world").into(),
+            Vertical::new([
+                Tabs::new([
+                    TimeSeriesView::new("joints").with_origin("/plots/joints").into(),
+                    TimeSeriesView::new("tracking error").with_origin("/plots/tracking").into(),
+                    TimeSeriesView::new("drawer").with_origin("/plots/drawer").into(),
+                    TimeSeriesView::new("base & gripper").with_contents(["/plots/base/**", "/plots/gripper/**"]).into(),
+                ])
+                .into(),
+                TextLogView::new("log").with_origin("/logs").into(),
+                TextDocumentView::new("task").with_origin("/task").into(),
+            ])
+            .with_row_shares([2.0, 1.0, 1.0])
+            .into(),
+        ])
+        .with_column_shares([3.0, 2.0]),
+    )
+    .with_time_panel(TimePanel::new().with_timeline("sim_time"))
+}
+
+impl RerunSink {
+    /// Creates the file (recording id derived from `seed`, so two runs of the same seed are comparable).
+    pub fn create(path: impl AsRef<Path>, seed: u64) -> Result<RerunSink, RecordError> {
+        let path = path.as_ref().to_path_buf();
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| err(&path, e))?;
+        }
+        let rec = RecordingStreamBuilder::new(APP_ID)
+            .recording_id(format!("kitchen-sim-seed-{seed}"))
+            .with_default_blueprint(default_blueprint())
+            .save(&path)
+            .map_err(|e| err(&path, e))?;
+        Ok(RerunSink {
+            rec: Some(rec),
+            path,
+            plan: Vec::new(),
+            actions: Vec::new(),
+            batch: FrameBatch::default(),
+            moving_paths: Vec::new(),
+            scalar_paths: Vec::new(),
+        })
+    }
+
+    /// Sends the buffered frames as columns.
+    fn flush_frames(&mut self) -> Result<(), RecordError> {
+        if self.batch.times.is_empty() {
+            return Ok(());
+        }
+        let b = std::mem::take(&mut self.batch);
+        let rec = self.rec()?;
+        let path_ = self.path.clone();
+        let e = |x: rerun::RecordingStreamError| err(&path_, x);
+        let ec = |x: rerun::external::re_types_core::SerializationError| err(&path_, x);
+        let times = || {
+            [
+                rerun::TimeColumn::new_duration_secs("sim_time", b.times.iter().copied()),
+                rerun::TimeColumn::new_sequence("step", b.steps.iter().copied()),
+            ]
+        };
+        for (k, path) in self.moving_paths.iter().enumerate() {
+            let cols = rerun::Transform3D::update_fields()
+                .with_many_translation(b.translations[k].iter().copied())
+                .with_many_quaternion(b.rotations[k].iter().copied())
+                .columns_of_unit_batches()
+                .map_err(ec)?;
+            rec.send_columns(path.as_str(), times(), cols).map_err(e)?;
+        }
+        for (path, values) in self.scalar_paths.iter().zip(&b.scalars) {
+            let cols = rerun::Scalars::new(values.iter().copied()).columns_of_unit_batches().map_err(ec)?;
+            rec.send_columns(path.as_str(), times(), cols).map_err(e)?;
+        }
+        Ok(())
+    }
+
+    fn rec(&self) -> Result<&RecordingStream, RecordError> {
+        self.rec.as_ref().ok_or_else(|| err(&self.path, "the recording is already finished"))
+    }
+
+    fn set_time(&self, step: u64, time: f64) -> Result<(), RecordError> {
+        let rec = self.rec()?;
+        rec.set_duration_secs("sim_time", time.max(0.0));
+        rec.set_time_sequence("step", step as i64);
+        Ok(())
+    }
+
+    fn log_geometry(&self, base: &str, geometry: &[Geometry]) -> Result<(), RecordError> {
+        let rec = self.rec()?;
+        let e = |x| err(&self.path, x);
+        for (k, g) in geometry.iter().enumerate() {
+            let path = format!("{base}/geom_{k}");
+            rec.log_static(path.as_str(), &transform(&g.local)).map_err(e)?;
+            let c = color(g.color);
+            match g.shape {
+                ShapeSpec::Box([x, y, z]) => rec.log_static(
+                    path.as_str(),
+                    &rerun::Boxes3D::from_half_sizes([[x as f32 / 2.0, y as f32 / 2.0, z as f32 / 2.0]])
+                        .with_colors([c])
+                        .with_fill_mode(rerun::FillMode::Solid),
+                ),
+                ShapeSpec::Cylinder { radius, length } => rec.log_static(
+                    path.as_str(),
+                    &rerun::Cylinders3D::from_lengths_and_radii([length as f32], [radius as f32])
+                        .with_colors([c])
+                        .with_fill_mode(rerun::FillMode::Solid),
+                ),
+                ShapeSpec::Capsule { radius, length } => rec.log_static(
+                    path.as_str(),
+                    // Rerun capsules start at the origin and run along +z: centre them like URDF capsules.
+                    &rerun::Capsules3D::from_lengths_and_radii([length as f32], [radius as f32])
+                        .with_translations([[0.0, 0.0, -length as f32 / 2.0]])
+                        .with_colors([c])
+                        .with_fill_mode(rerun::FillMode::Solid),
+                ),
+                ShapeSpec::Sphere(r) => rec.log_static(
+                    path.as_str(),
+                    &rerun::Ellipsoids3D::from_radii([r as f32])
+                        .with_colors([c])
+                        .with_fill_mode(rerun::FillMode::Solid),
+                ),
+            }
+            .map_err(e)?;
+        }
+        Ok(())
+    }
+
+    fn text_log(&self, level: Level, text: &str) -> Result<(), RecordError> {
+        let lvl = match level {
+            Level::Info => rerun::TextLogLevel::INFO,
+            Level::Warn => rerun::TextLogLevel::WARN,
+            Level::Error => rerun::TextLogLevel::ERROR,
+            Level::Debug => rerun::TextLogLevel::DEBUG,
+        };
+        self.rec()?.log("logs", &rerun::TextLog::new(text).with_level(lvl)).map_err(|e| err(&self.path, e))
+    }
+
+    fn task_document(&self) -> Result<(), RecordError> {
+        let mut md = String::from("## Plan\n\n");
+        for (i, a) in self.plan.iter().enumerate() {
+            md.push_str(&format!("{}. `{a}`\n", i + 1));
+        }
+        if !self.actions.is_empty() {
+            md.push_str("\n## Actions\n\n");
+            for a in &self.actions {
+                md.push_str(&format!("- {a}\n"));
+            }
+        }
+        self.rec()?.log("task/plan", &rerun::TextDocument::from_markdown(md)).map_err(|e| err(&self.path, e))
+    }
+}
+
+impl Sink for RerunSink {
+    fn name(&self) -> &'static str {
+        "rerun"
+    }
+
+    fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn begin(&mut self, scene: &SceneGeometry) -> Result<(), RecordError> {
+        self.moving_paths = scene.moving.iter().map(|&i| scene.bodies[i].path.clone()).collect();
+        self.scalar_paths = scene.scalar_names.iter().map(|n| format!("plots/{n}")).collect();
+        let rec = self.rec()?;
+        let e = |x| err(&self.path, x);
+        rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()).map_err(e)?;
+        for b in &scene.bodies {
+            if matches!(b.source, super::geometry::Source::Static) {
+                rec.log_static(b.path.as_str(), &transform(&b.pose)).map_err(e)?;
+            }
+            self.log_geometry(&b.path, &b.geometry)?;
+        }
+        if !scene.robot_urdf.is_empty() {
+            rec.log_static("task/robot_urdf", &rerun::TextDocument::new(scene.robot_urdf.clone())).map_err(e)?;
+        }
+        Ok(())
+    }
+
+    fn frame(&mut self, scene: &SceneGeometry, frame: &Frame) -> Result<(), RecordError> {
+        let b = &mut self.batch;
+        if b.times.is_empty() {
+            b.translations = vec![Vec::with_capacity(BATCH_FRAMES); self.moving_paths.len()];
+            b.rotations = vec![Vec::with_capacity(BATCH_FRAMES); self.moving_paths.len()];
+            b.scalars = vec![Vec::with_capacity(BATCH_FRAMES); scene.scalar_names.len()];
+        }
+        b.times.push(frame.time.max(0.0));
+        b.steps.push(frame.step as i64);
+        for (k, p) in frame.poses.iter().enumerate().take(self.moving_paths.len()) {
+            let q = p.rotation;
+            b.translations[k].push(vec3(p.translation));
+            b.rotations[k].push(rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32]));
+        }
+        for (series, v) in b.scalars.iter_mut().zip(&frame.scalars) {
+            series.push(*v);
+        }
+        if self.batch.times.len() >= BATCH_FRAMES {
+            self.flush_frames()?;
+        }
+        Ok(())
+    }
+
+    fn event(&mut self, step: u64, time: f64, event: &Event<'_>) -> Result<(), RecordError> {
+        self.set_time(step, time)?;
+        if matches!(event, Event::Path { .. } | Event::Tree { .. }) {
+            // Geometry that refers to where the robot is: keep the frames before it in the file.
+            self.flush_frames()?;
+        }
+        let e = |x| err(&self.path, x);
+        match event {
+            Event::Log { level, text } => self.text_log(*level, text)?,
+            Event::Plan { actions } => {
+                self.plan = actions.to_vec();
+                self.task_document()?;
+                self.text_log(Level::Info, &format!("plan ({} actions):\n{}", actions.len(), actions.join("\n")))?;
+            }
+            Event::ActionStart { index, action } => {
+                self.text_log(Level::Info, &format!("action {}: {action}", index + 1))?;
+                self.rec()?
+                    .log("task/current", &rerun::TextDocument::new(format!("{}. {action}", index + 1)))
+                    .map_err(e)?;
+            }
+            Event::ActionEnd { index, action, ok, detail } => {
+                let line = format!("{}. {action}: {} {detail}", index + 1, if *ok { "ok" } else { "FAILED" });
+                self.actions.push(line.clone());
+                self.text_log(if *ok { Level::Info } else { Level::Warn }, &line)?;
+                self.task_document()?;
+            }
+            Event::Path { name, kind, points } => {
+                let (sub, c) = match kind {
+                    PathKind::Planned => ("planned", rerun::Color::from_rgb(40, 160, 255)),
+                    PathKind::Executed => ("executed", rerun::Color::from_rgb(255, 140, 0)),
+                };
+                let strip: Vec<[f32; 3]> = points.iter().map(|p| vec3(*p)).collect();
+                self.rec()?
+                    .log(
+                        format!("world/paths/{name}/{sub}"),
+                        &rerun::LineStrips3D::new([strip]).with_colors([c]).with_radii([0.004]),
+                    )
+                    .map_err(e)?;
+            }
+            Event::Tree { name, segments } => {
+                let strips: Vec<Vec<[f32; 3]>> = segments.iter().map(|s| vec![vec3(s[0]), vec3(s[1])]).collect();
+                self.rec()?
+                    .log(
+                        format!("world/trees/{name}"),
+                        &rerun::LineStrips3D::new(strips)
+                            .with_colors([rerun::Color::from_rgb(120, 200, 120)])
+                            .with_radii([0.0015]),
+                    )
+                    .map_err(e)?;
+            }
+            Event::State { facts } => {
+                let md = facts.iter().map(|f| format!("- `{f}`")).collect::<Vec<_>>().join("\n");
+                self.rec()?.log("task/state", &rerun::TextDocument::from_markdown(md)).map_err(e)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, step: u64, time: f64, outcome: &Outcome) -> Result<(), RecordError> {
+        let result = (|| {
+            self.flush_frames()?;
+            self.set_time(step, time)?;
+            let verdict = if outcome.success { "SUCCESS" } else { "FAILURE" };
+            self.text_log(
+                if outcome.success { Level::Info } else { Level::Error },
+                &format!("{verdict}: {}", outcome.reason),
+            )?;
+            let mut md = format!("## {verdict}\n\n{}\n\n", outcome.reason);
+            for l in &outcome.summary {
+                md.push_str(&format!("    {l}\n"));
+            }
+            self.rec()?.log("task/summary", &rerun::TextDocument::from_markdown(md)).map_err(|e| err(&self.path, e))
+        })();
+        // Flushing and disconnecting the file sink writes the footer.
+        if let Some(rec) = self.rec.take() {
+            rec.flush_blocking().map_err(|e| err(&self.path, e))?;
+            rec.disconnect();
+        }
+        result
+    }
+}
+
+impl Drop for RerunSink {
+    fn drop(&mut self) {
+        let _ = self.flush_frames();
+        if let Some(rec) = self.rec.take() {
+            let _ = rec.flush_blocking();
+            rec.disconnect();
+        }
+    }
+}

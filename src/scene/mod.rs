@@ -1,0 +1,80 @@
+//! The scene as data: the TOML scene format, its loading and its validation.
+//!
+//! A scene file describes everything the simulation builds: static fixtures, drawers on prismatic joints,
+//! dynamic boxes, the robot (URDF, mobile base, home pose, motor gains) and the named places that PDDL objects
+//! are bound to. See [`format`] for the file format; every field is documented there and in the README.
+//!
+//! Loading never panics: TOML syntax and type errors come back with the file, line, column and key from the
+//! `toml` crate; semantic errors (a negative mass, a NaN, an unknown body name) name the file and the field path.
+
+pub mod format;
+mod validate;
+
+use std::path::{Path, PathBuf};
+
+pub use format::*;
+
+/// Why a scene could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("cannot read scene file {path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("{path}: field `{field}`: {reason}")]
+    Invalid { path: PathBuf, field: String, reason: String },
+}
+
+/// A loaded, validated scene, with the directory its relative paths resolve against.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub spec: SceneSpec,
+    /// The scene file itself.
+    pub path: PathBuf,
+}
+
+impl Scene {
+    /// Reads, parses and validates a scene file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
+        let path = path.as_ref().to_path_buf();
+        let text = std::fs::read_to_string(&path).map_err(|source| SceneError::Io { path: path.clone(), source })?;
+        Self::from_str(&text, path)
+    }
+
+    /// Parses and validates scene text; `path` is used for messages and to resolve relative paths.
+    pub fn from_str(text: &str, path: PathBuf) -> Result<Scene, SceneError> {
+        let spec: SceneSpec = toml::from_str(text)
+            .map_err(|e| SceneError::Parse { path: path.clone(), message: e.to_string().trim_end().to_string() })?;
+        validate::validate(&spec).map_err(|(field, reason)| SceneError::Invalid {
+            path: path.clone(),
+            field,
+            reason,
+        })?;
+        Ok(Scene { spec, path })
+    }
+
+    /// Resolves a path written in the scene file (relative to the file's directory).
+    pub fn resolve(&self, p: &Path) -> PathBuf {
+        if p.is_absolute() { p.to_path_buf() } else { self.path.parent().unwrap_or_else(|| Path::new(".")).join(p) }
+    }
+
+    pub fn object(&self, name: &str) -> Option<&ObjectSpec> {
+        self.spec.objects.iter().find(|o| o.name == name)
+    }
+
+    pub fn fixture(&self, name: &str) -> Option<&FixtureSpec> {
+        self.spec.fixtures.iter().find(|f| f.name == name)
+    }
+
+    pub fn drawer(&self, name: &str) -> Option<&DrawerSpec> {
+        self.spec.drawers.iter().find(|d| d.name == name)
+    }
+
+    pub fn place(&self, name: &str) -> Option<&PlaceSpec> {
+        self.spec.places.iter().find(|p| p.name == name)
+    }
+}

@@ -1,0 +1,311 @@
+//! Builds the rapier world from a scene: fixtures as fixed colliders, drawers as two-link multibodies with a
+//! prismatic joint, boxes as dynamic bodies, and the robot (mobile base + arm URDF) as one multibody with a
+//! position motor on every joint and gravity compensation on every robot link.
+//!
+//! Insertion order is fixed (fixtures, drawers, objects, robot, each in file order) so runs are deterministic.
+
+use rapier3d::prelude::*;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+
+use crate::math::{DVec3, Iso};
+use crate::robot::{self, RobotModel, base::BASE_JOINTS};
+use crate::scene::{DrawerSpec, Scene, ShapeSpec};
+
+use super::{BodyKind, DrawerBody, MotorJoint, NamedCollider, ObjectBody, RobotBodies, Sim, SimError};
+
+/// Collision group of robot colliders.
+pub const GROUP_ROBOT: Group = Group::GROUP_1;
+/// Collision group of static fixtures.
+pub const GROUP_FIXTURE: Group = Group::GROUP_2;
+/// Collision group of drawers.
+pub const GROUP_DRAWER: Group = Group::GROUP_3;
+/// Collision group of movable objects.
+pub const GROUP_OBJECT: Group = Group::GROUP_4;
+
+/// Friction of the finger pads (rubber); ../shared/facts/franka-panda.md notes PyBullet's lateral_friction 1.0
+/// for the fingers, and ManiSkill's advice to keep finger friction high.
+const FINGER_FRICTION: f32 = 1.5;
+const ROBOT_FRICTION: f32 = 0.6;
+
+pub(super) fn shape_collider(s: &ShapeSpec) -> ColliderBuilder {
+    match *s {
+        ShapeSpec::Box([x, y, z]) => ColliderBuilder::cuboid(x as f32 / 2.0, y as f32 / 2.0, z as f32 / 2.0),
+        // rapier's cylinders run along y: rotate them to the scene's z-up convention.
+        ShapeSpec::Cylinder { radius, length } => ColliderBuilder::cylinder(length as f32 / 2.0, radius as f32),
+        ShapeSpec::Capsule { radius, length } => ColliderBuilder::capsule_z(length as f32 / 2.0, radius as f32),
+        ShapeSpec::Sphere(r) => ColliderBuilder::ball(r as f32),
+    }
+}
+
+/// The local rotation that makes a rapier primitive follow the scene's z-axis convention.
+pub(super) fn shape_fix(s: &ShapeSpec) -> Iso {
+    match s {
+        ShapeSpec::Cylinder { .. } => {
+            Iso::from_rotation(crate::math::DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2))
+        }
+        _ => Iso::IDENTITY,
+    }
+}
+
+/// Interaction groups: robot links never collide with each other (the multibody's self-contacts are off anyway,
+/// and filtering by group lets the broad phase drop those pairs), and fixtures never collide with fixtures.
+fn groups(member: Group) -> InteractionGroups {
+    let filter = if member == GROUP_ROBOT || member == GROUP_FIXTURE { Group::ALL - member } else { Group::ALL };
+    InteractionGroups::new(member, filter, InteractionTestMode::And)
+}
+
+pub(super) fn build(scene: &Scene) -> Result<Sim, SimError> {
+    let spec = &scene.spec;
+    let mut world = PhysicsWorld::new();
+    let g = spec.sim.gravity;
+    world.gravity = Vector::new(g[0] as f32, g[1] as f32, g[2] as f32);
+    world.integration_parameters.dt = spec.sim.dt as f32;
+    world.integration_parameters.num_solver_iterations = spec.sim.substeps as usize;
+
+    let mut colliders: Vec<NamedCollider> = Vec::new();
+
+    // Fixtures: one fixed body holding every fixture collider.
+    let ground = world.insert_body(RigidBodyBuilder::fixed());
+    for f in &spec.fixtures {
+        let pose = f.pose.iso() * shape_fix(&f.shape);
+        let co = shape_collider(&f.shape)
+            .position(pose.to_pose())
+            .friction(f.friction as f32)
+            .collision_groups(groups(GROUP_FIXTURE));
+        let h = world.insert_collider(co, Some(ground));
+        colliders.push(NamedCollider { handle: h, name: f.name.clone(), kind: BodyKind::Fixture });
+    }
+
+    // Drawers.
+    let mut drawers = Vec::new();
+    for d in &spec.drawers {
+        drawers.push(insert_drawer(&mut world, d, &mut colliders)?);
+    }
+
+    // Objects.
+    let mut objects = Vec::new();
+    for o in &spec.objects {
+        let pose = o.pose.iso();
+        let body = world.insert_body(RigidBodyBuilder::dynamic().pose(pose.to_pose()).ccd_enabled(false));
+        let [x, y, z] = o.size;
+        let co = ColliderBuilder::cuboid(x as f32 / 2.0, y as f32 / 2.0, z as f32 / 2.0)
+            .mass(o.mass as f32)
+            .friction(o.friction as f32)
+            .collision_groups(groups(GROUP_OBJECT));
+        let ch = world.insert_collider(co, Some(body));
+        colliders.push(NamedCollider { handle: ch, name: o.name.clone(), kind: BodyKind::Object });
+        objects.push(ObjectBody { name: o.name.clone(), body, collider: ch, size: o.size });
+    }
+
+    // Robot.
+    let urdf_path = scene.resolve(&spec.robot.urdf);
+    let model = RobotModel::load(&urdf_path).map_err(SimError::Robot)?;
+    model
+        .check_configuration(&spec.robot.home)
+        .map_err(|e| SimError::Scene { field: "robot.home".into(), reason: e })?;
+    let fl = &model.finger_limits;
+    if spec.robot.gripper < fl.lower || spec.robot.gripper > fl.upper {
+        return Err(SimError::Scene {
+            field: "robot.gripper".into(),
+            reason: format!("{} is outside the finger range [{}, {}]", spec.robot.gripper, fl.lower, fl.upper),
+        });
+    }
+    let robot = insert_robot(&mut world, scene, &model, &mut colliders)?;
+
+    let mut sim = Sim {
+        world,
+        dt: spec.sim.dt,
+        steps: 0,
+        model,
+        robot,
+        drawers,
+        objects,
+        colliders,
+        grasp: None,
+        external_forces: Vec::new(),
+    };
+    // Initial configuration: base start pose, arm home, gripper, drawer openings.
+    let [bx, by, byaw] = spec.robot.base.start;
+    sim.teleport_robot_joints(&[bx, by, byaw], &spec.robot.home, spec.robot.gripper);
+    for (i, d) in spec.drawers.iter().enumerate() {
+        if d.open != 0.0 {
+            sim.teleport_drawer(i, d.open);
+        }
+    }
+    sim.world.narrow_phase = NarrowPhase::new();
+    Ok(sim)
+}
+
+fn insert_drawer(
+    world: &mut PhysicsWorld,
+    d: &DrawerSpec,
+    colliders: &mut Vec<NamedCollider>,
+) -> Result<DrawerBody, SimError> {
+    let frame = d.frame.iso();
+    let root = world.insert_body(RigidBodyBuilder::fixed().pose(frame.to_pose()));
+    let body = world.insert_body(RigidBodyBuilder::dynamic().pose(frame.to_pose()).can_sleep(true));
+    let part_mass = d.mass / d.parts.len() as f64;
+    for p in &d.parts {
+        let pose = p.pose.iso() * shape_fix(&p.shape);
+        let co = shape_collider(&p.shape)
+            .position(pose.to_pose())
+            .mass(part_mass as f32)
+            .friction(0.8)
+            .collision_groups(groups(GROUP_DRAWER));
+        let h = world.insert_collider(co, Some(body));
+        colliders.push(NamedCollider { handle: h, name: d.name.clone(), kind: BodyKind::Drawer });
+    }
+    let hp = d.handle.pose.iso() * shape_fix(&d.handle.shape);
+    let hco = shape_collider(&d.handle.shape)
+        .position(hp.to_pose())
+        .mass(0.05)
+        .friction(1.0)
+        .collision_groups(groups(GROUP_DRAWER));
+    let handle_collider = world.insert_collider(hco, Some(body));
+    colliders.push(NamedCollider { handle: handle_collider, name: d.handle.name.clone(), kind: BodyKind::Handle });
+
+    let axis = DVec3::from_array(d.axis).normalize();
+    let joint = PrismaticJointBuilder::new(Vector::new(axis.x as f32, axis.y as f32, axis.z as f32))
+        .limits([d.limits[0] as f32, d.limits[1] as f32])
+        .contacts_enabled(false)
+        .build();
+    let jh = world.multibody_joints.insert(root, body, joint, true).ok_or_else(|| SimError::Scene {
+        field: format!("drawer[{}]", d.name),
+        reason: "rapier refused the drawer joint".into(),
+    })?;
+    {
+        let (mb, link_id) = world.multibody_joints.get_mut(jh).expect("just inserted");
+        let dof = mb.link(link_id).expect("link").assembly_id();
+        mb.damping_mut()[dof] = d.damping as f32;
+        mb.frictions_mut()[dof] = d.friction as f32;
+    }
+    Ok(DrawerBody {
+        name: d.name.clone(),
+        handle_name: d.handle.name.clone(),
+        body,
+        joint: jh,
+        frame,
+        axis,
+        limits: d.limits,
+        closed_below: d.closed_below,
+        handle_collider,
+    })
+}
+
+fn insert_robot(
+    world: &mut PhysicsWorld,
+    scene: &Scene,
+    model: &RobotModel,
+    colliders: &mut Vec<NamedCollider>,
+) -> Result<RobotBodies, SimError> {
+    let spec = &scene.spec.robot;
+    let motors = &spec.motors;
+    let full = robot::base::mobile_robot(&model.urdf, &spec.base, motors.base_force);
+    let options = UrdfLoaderOptions {
+        make_roots_fixed: true,
+        // Gravity compensation: the arm's link weights are not felt by the motors (what a torque-controlled Panda
+        // does with its model); grasped objects keep their own weight. See ../shared/facts/rapier-0.36-notes.md 1.6.
+        rigid_body_blueprint: RigidBodyBuilder::dynamic().gravity_scale(0.0).can_sleep(false),
+        collider_blueprint: ColliderBuilder::default()
+            .density(0.0)
+            .friction(ROBOT_FRICTION)
+            .collision_groups(groups(GROUP_ROBOT)),
+        ..Default::default()
+    };
+    let urdf_dir = scene.resolve(&spec.urdf);
+    let mesh_dir = urdf_dir.parent().unwrap_or_else(|| std::path::Path::new("."));
+    let loaded = UrdfRobot::from_robot(&full, options, mesh_dir);
+    let link_names: Vec<String> = loaded.links.iter().map(|l| full.links[l.urdf_link_index].name.clone()).collect();
+    let joint_names: Vec<String> = loaded.joints.iter().map(|j| full.joints[j.urdf_joint_index].name.clone()).collect();
+    let handles = loaded.insert_using_multibody_joints(
+        &mut world.bodies,
+        &mut world.colliders,
+        &mut world.multibody_joints,
+        UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+    );
+
+    let mut links = Vec::new();
+    for (name, lh) in link_names.iter().zip(&handles.links) {
+        let is_finger = robot::FINGER_LINKS.contains(&name.as_str());
+        for ch in &lh.colliders {
+            if is_finger {
+                world.colliders[ch.handle].set_friction(FINGER_FRICTION);
+            }
+            colliders.push(NamedCollider { handle: ch.handle, name: name.clone(), kind: BodyKind::Robot });
+        }
+        links.push((name.clone(), lh.body));
+    }
+    let find_joint = |name: &str| -> Result<MultibodyJointHandle, SimError> {
+        joint_names.iter().position(|n| n == name).and_then(|i| handles.joints[i].joint).ok_or_else(|| {
+            SimError::Scene { field: "robot.urdf".into(), reason: format!("joint {name:?} was not inserted") }
+        })
+    };
+    let body_of = |name: &str| -> Result<RigidBodyHandle, SimError> {
+        links
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, b)| *b)
+            .ok_or_else(|| SimError::Scene { field: "robot.urdf".into(), reason: format!("link {name:?} has no body") })
+    };
+
+    let mut arm = Vec::new();
+    for j in &model.chain.joints {
+        let kind_axis = match j.kind {
+            robot::JointKind::Revolute => JointAxis::AngX,
+            robot::JointKind::Prismatic => JointAxis::LinX,
+        };
+        arm.push(MotorJoint {
+            name: j.name.clone(),
+            handle: find_joint(&j.name)?,
+            axis: kind_axis,
+            stiffness: motors.arm_stiffness,
+            damping: motors.arm_damping,
+            max_force: j.limits.effort,
+        });
+    }
+    let finger = |name: &str| -> Result<MotorJoint, SimError> {
+        Ok(MotorJoint {
+            name: name.to_string(),
+            handle: find_joint(name)?,
+            axis: JointAxis::LinX,
+            stiffness: motors.finger_stiffness,
+            damping: motors.finger_damping,
+            max_force: motors.finger_force.min(model.finger_limits.effort),
+        })
+    };
+    let fingers = [finger(robot::FINGER_JOINTS[0])?, finger(robot::FINGER_JOINTS[1])?];
+    let base_joint = |i: usize, axis: JointAxis| -> Result<MotorJoint, SimError> {
+        Ok(MotorJoint {
+            name: BASE_JOINTS[i].to_string(),
+            handle: find_joint(BASE_JOINTS[i])?,
+            axis,
+            stiffness: motors.base_stiffness,
+            damping: motors.base_damping,
+            max_force: motors.base_force,
+        })
+    };
+    let base = [base_joint(0, JointAxis::LinX)?, base_joint(1, JointAxis::LinX)?, base_joint(2, JointAxis::AngX)?];
+    let hand = body_of(robot::HAND_LINK)?;
+    let finger_bodies = [body_of(robot::FINGER_LINKS[0])?, body_of(robot::FINGER_LINKS[1])?];
+    let chassis = body_of(robot::base::BASE_LINK)?;
+    let arm_root = body_of(robot::ARM_ROOT_LINK)?;
+    let tcp_offset = model
+        .chain
+        .links
+        .iter()
+        .find(|l| l.name == robot::TCP_LINK)
+        .zip(model.chain.links.iter().find(|l| l.name == robot::HAND_LINK))
+        .map(|(t, h)| h.offset.inverse() * t.offset)
+        .unwrap_or(Iso::IDENTITY);
+    let mut bodies =
+        RobotBodies { links, arm, fingers, base, hand, finger_bodies, chassis, arm_root, tcp_offset, urdf: full };
+    for m in bodies.arm.iter().chain(bodies.fingers.iter()).chain(bodies.base.iter()) {
+        let (mb, id) = world.multibody_joints.get_mut(m.handle).expect("inserted");
+        let data = &mut mb.link_mut(id).expect("link").joint.data;
+        data.set_motor_position(m.axis, 0.0, m.stiffness as f32, m.damping as f32);
+        data.set_motor_max_force(m.axis, m.max_force as f32);
+    }
+    // The finger joints have no joint damping in rapier unless set.
+    bodies.links.shrink_to_fit();
+    Ok(bodies)
+}

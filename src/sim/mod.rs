@@ -1,0 +1,569 @@
+//! The physically simulated kitchen: a rapier world built from a [`Scene`], stepped at a fixed time step.
+//!
+//! [`Sim`] owns the world and is the only way the rest of the program touches physics: step it, command joint
+//! targets (arm, gripper, base), read joint positions and velocities, body poses, the drawer's opening, and the
+//! contacts between named bodies. Grasping welds a box to the hand with a multibody fixed joint
+//! ([`Sim::attach`]) once both fingers touch it; releasing removes the weld.
+
+mod build;
+pub mod state;
+
+use rapier3d::prelude::*;
+
+use crate::math::{DVec3, Iso};
+use crate::robot::{RobotError, RobotModel};
+use crate::scene::Scene;
+
+pub use build::{GROUP_DRAWER, GROUP_FIXTURE, GROUP_OBJECT, GROUP_ROBOT};
+
+/// Why a simulation could not be built or commanded.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+    #[error("scene field `{field}`: {reason}")]
+    Scene { field: String, reason: String },
+    #[error("unknown body {0:?}")]
+    UnknownBody(String),
+    #[error("cannot attach {object:?}: {reason}")]
+    Attach { object: String, reason: String },
+    #[error("the simulation went unstable: {0}")]
+    Unstable(String),
+}
+
+/// What a named collider belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BodyKind {
+    Fixture,
+    Drawer,
+    Handle,
+    Object,
+    Robot,
+}
+
+#[derive(Clone, Debug)]
+pub(crate) struct NamedCollider {
+    pub handle: ColliderHandle,
+    pub name: String,
+    pub kind: BodyKind,
+}
+
+/// A joint driven by a rapier position motor.
+#[derive(Clone, Debug)]
+pub(crate) struct MotorJoint {
+    pub name: String,
+    pub handle: MultibodyJointHandle,
+    pub axis: JointAxis,
+    pub stiffness: f64,
+    pub damping: f64,
+    pub max_force: f64,
+}
+
+/// Handles of the robot's bodies and joints.
+#[derive(Clone, Debug)]
+pub(crate) struct RobotBodies {
+    /// Every link body with its URDF name.
+    pub links: Vec<(String, RigidBodyHandle)>,
+    pub arm: Vec<MotorJoint>,
+    pub fingers: [MotorJoint; 2],
+    pub base: [MotorJoint; 3],
+    pub hand: RigidBodyHandle,
+    pub finger_bodies: [RigidBodyHandle; 2],
+    pub chassis: RigidBodyHandle,
+    pub arm_root: RigidBodyHandle,
+    /// TCP in the hand frame.
+    pub tcp_offset: Iso,
+    /// The composed URDF (base + arm) that was inserted.
+    pub urdf: urdf_rs::Robot,
+}
+
+/// A drawer's body and joint.
+#[derive(Clone, Debug)]
+pub(crate) struct DrawerBody {
+    pub name: String,
+    pub handle_name: String,
+    pub body: RigidBodyHandle,
+    pub joint: MultibodyJointHandle,
+    /// The drawer body's pose when closed.
+    pub frame: Iso,
+    /// Slide axis in the drawer frame.
+    pub axis: DVec3,
+    pub limits: [f64; 2],
+    pub closed_below: f64,
+    pub handle_collider: ColliderHandle,
+}
+
+/// A movable box.
+#[derive(Clone, Debug)]
+pub(crate) struct ObjectBody {
+    pub name: String,
+    pub body: RigidBodyHandle,
+    pub collider: ColliderHandle,
+    pub size: [f64; 3],
+}
+
+/// The weld that holds a grasped object.
+#[derive(Clone, Debug)]
+pub(crate) struct Grasp {
+    pub object: usize,
+    pub joint: MultibodyJointHandle,
+}
+
+/// A contact between two named bodies.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Contact {
+    pub a: String,
+    pub a_kind: BodyKind,
+    pub b: String,
+    pub b_kind: BodyKind,
+    /// Deepest penetration (m, positive when overlapping).
+    pub depth: f64,
+}
+
+/// The simulated kitchen.
+pub struct Sim {
+    pub(crate) world: PhysicsWorld,
+    dt: f64,
+    steps: u64,
+    model: RobotModel,
+    pub(crate) robot: RobotBodies,
+    pub(crate) drawers: Vec<DrawerBody>,
+    pub(crate) objects: Vec<ObjectBody>,
+    pub(crate) colliders: Vec<NamedCollider>,
+    pub(crate) grasp: Option<Grasp>,
+    /// Forces applied at every step until cleared: (body, force in world frame, point in world frame).
+    external_forces: Vec<(RigidBodyHandle, DVec3, Option<DVec3>)>,
+}
+
+impl Sim {
+    /// Builds the world described by a scene.
+    pub fn new(scene: &Scene) -> Result<Sim, SimError> {
+        build::build(scene)
+    }
+
+    /// Advances the world by one fixed time step.
+    pub fn step(&mut self) {
+        for (b, f, p) in &self.external_forces {
+            if let Some(rb) = self.world.bodies.get_mut(*b) {
+                let fv = Vector::new(f.x as f32, f.y as f32, f.z as f32);
+                match p {
+                    Some(p) => rb.add_force_at_point(fv, Vector::new(p.x as f32, p.y as f32, p.z as f32), true),
+                    None => rb.add_force(fv, true),
+                }
+            }
+        }
+        self.world.step();
+        for (b, _, _) in &self.external_forces {
+            if let Some(rb) = self.world.bodies.get_mut(*b) {
+                rb.reset_forces(false);
+            }
+        }
+        self.steps += 1;
+    }
+
+    /// Steps `n` times.
+    pub fn step_n(&mut self, n: usize) {
+        for _ in 0..n {
+            self.step();
+        }
+    }
+
+    /// Checks that no body went non-finite (rapier quarantines those).
+    pub fn check_stable(&self) -> Result<(), SimError> {
+        let q = self.world.quarantine();
+        if !q.is_empty() {
+            return Err(SimError::Unstable(format!(
+                "{} bodies became non-finite and were quarantined",
+                q.bodies().len() + q.colliders().len()
+            )));
+        }
+        Ok(())
+    }
+
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.steps as f64 * self.dt
+    }
+
+    /// The robot model (kinematics and limits).
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// The composed base + arm URDF the simulation inserted.
+    pub fn robot_urdf(&self) -> &urdf_rs::Robot {
+        &self.robot.urdf
+    }
+
+    // ----- joints -------------------------------------------------------------------------------------------
+
+    fn joint_coord(&self, m: &MotorJoint) -> f64 {
+        let (mb, id) = self.world.multibody_joints.get(m.handle).expect("robot joint");
+        let c = mb.link(id).expect("link").joint().coords();
+        match m.axis {
+            JointAxis::AngX => c[3] as f64,
+            _ => c[0] as f64,
+        }
+    }
+
+    fn joint_vel(&self, m: &MotorJoint) -> f64 {
+        let (mb, id) = self.world.multibody_joints.get(m.handle).expect("robot joint");
+        let link = mb.link(id).expect("link");
+        mb.joint_velocity(link)[0] as f64
+    }
+
+    fn set_motor(world: &mut PhysicsWorld, m: &MotorJoint, pos: f64, vel: f64) {
+        let (mb, id) = world.multibody_joints.get_mut(m.handle).expect("robot joint");
+        let data = &mut mb.link_mut(id).expect("link").joint.data;
+        data.set_motor(m.axis, pos as f32, vel as f32, m.stiffness as f32, m.damping as f32);
+    }
+
+    fn motor_target(&self, m: &MotorJoint) -> f64 {
+        let (mb, id) = self.world.multibody_joints.get(m.handle).expect("robot joint");
+        let data = &mb.link(id).expect("link").joint().data;
+        data.motor(m.axis).map_or(0.0, |mo| mo.target_pos as f64)
+    }
+
+    /// Arm joint positions (rad), in chain order.
+    pub fn arm_positions(&self) -> Vec<f64> {
+        self.robot.arm.iter().map(|m| self.joint_coord(m)).collect()
+    }
+
+    /// Arm joint velocities (rad/s).
+    pub fn arm_velocities(&self) -> Vec<f64> {
+        self.robot.arm.iter().map(|m| self.joint_vel(m)).collect()
+    }
+
+    /// Current arm motor targets.
+    pub fn arm_targets(&self) -> Vec<f64> {
+        self.robot.arm.iter().map(|m| self.motor_target(m)).collect()
+    }
+
+    /// Names of the arm joints.
+    pub fn arm_joint_names(&self) -> Vec<String> {
+        self.robot.arm.iter().map(|m| m.name.clone()).collect()
+    }
+
+    /// Sets arm position targets (velocity target zero).
+    pub fn set_arm_targets(&mut self, q: &[f64]) {
+        for (m, v) in self.robot.arm.iter().zip(q) {
+            Self::set_motor(&mut self.world, m, *v, 0.0);
+        }
+    }
+
+    /// Sets arm position and velocity targets (for trajectory tracking).
+    pub fn set_arm_trajectory_point(&mut self, q: &[f64], qd: &[f64]) {
+        for ((m, v), w) in self.robot.arm.iter().zip(q).zip(qd) {
+            Self::set_motor(&mut self.world, m, *v, *w);
+        }
+    }
+
+    /// Finger openings (m per finger).
+    pub fn finger_positions(&self) -> [f64; 2] {
+        [self.joint_coord(&self.robot.fingers[0]), self.joint_coord(&self.robot.fingers[1])]
+    }
+
+    /// Commands both fingers to an opening (m per finger), clamped to the finger range.
+    pub fn set_gripper_target(&mut self, opening: f64) {
+        let l = &self.model.finger_limits;
+        let o = opening.clamp(l.lower, l.upper);
+        for m in self.robot.fingers.clone() {
+            Self::set_motor(&mut self.world, &m, o, 0.0);
+        }
+    }
+
+    /// The commanded finger opening.
+    pub fn gripper_target(&self) -> f64 {
+        self.motor_target(&self.robot.fingers[0])
+    }
+
+    /// Base pose `[x, y, yaw]` (yaw unwrapped, as the joint accumulates it).
+    pub fn base_pose(&self) -> [f64; 3] {
+        [
+            self.joint_coord(&self.robot.base[0]),
+            self.joint_coord(&self.robot.base[1]),
+            self.joint_coord(&self.robot.base[2]),
+        ]
+    }
+
+    /// Base velocity `[vx, vy, yaw rate]`.
+    pub fn base_velocity(&self) -> [f64; 3] {
+        [self.joint_vel(&self.robot.base[0]), self.joint_vel(&self.robot.base[1]), self.joint_vel(&self.robot.base[2])]
+    }
+
+    /// Commands the base to a pose with a feed-forward velocity.
+    pub fn set_base_target(&mut self, pose: [f64; 3], vel: [f64; 3]) {
+        for (i, m) in self.robot.base.clone().iter().enumerate() {
+            Self::set_motor(&mut self.world, m, pose[i], vel[i]);
+        }
+    }
+
+    /// The base's commanded pose.
+    pub fn base_target(&self) -> [f64; 3] {
+        [
+            self.motor_target(&self.robot.base[0]),
+            self.motor_target(&self.robot.base[1]),
+            self.motor_target(&self.robot.base[2]),
+        ]
+    }
+
+    /// Pose of the arm's root link (`panda_link0`) in the world.
+    pub fn arm_root_pose(&self) -> Iso {
+        Iso::from_pose(self.world.bodies[self.robot.arm_root].position())
+    }
+
+    /// Pose of the hand link in the world.
+    pub fn hand_pose(&self) -> Iso {
+        Iso::from_pose(self.world.bodies[self.robot.hand].position())
+    }
+
+    /// Pose of the TCP in the world (from the simulated hand body).
+    pub fn tcp_pose(&self) -> Iso {
+        self.hand_pose() * self.robot.tcp_offset
+    }
+
+    /// Places the robot's joints at a configuration instantly (initial state only: the world is re-synced).
+    pub(crate) fn teleport_robot_joints(&mut self, base: &[f64; 3], arm: &[f64], gripper: f64) {
+        let mut all: Vec<(MotorJoint, f64)> = Vec::new();
+        for (m, v) in self.robot.base.iter().zip(base) {
+            all.push((m.clone(), *v));
+        }
+        for (m, v) in self.robot.arm.iter().zip(arm) {
+            all.push((m.clone(), *v));
+        }
+        for m in &self.robot.fingers {
+            all.push((m.clone(), gripper));
+        }
+        for (m, v) in &all {
+            let cur = self.joint_coord(m);
+            let (mb, id) = self.world.multibody_joints.get_mut(m.handle).expect("joint");
+            mb.link_mut(id).expect("link").joint.apply_displacement(&[(*v - cur) as f32]);
+        }
+        let root = self.robot.base[0].handle;
+        let (mb, _) = self.world.multibody_joints.get_mut(root).expect("joint");
+        mb.forward_kinematics(&self.world.bodies, true);
+        mb.update_rigid_bodies(&mut self.world.bodies, false);
+        mb.generalized_velocity_mut().fill(0.0);
+        for (m, v) in &all {
+            Self::set_motor(&mut self.world, m, *v, 0.0);
+        }
+    }
+
+    // ----- drawers ------------------------------------------------------------------------------------------
+
+    fn drawer_index(&self, name: &str) -> Result<usize, SimError> {
+        self.drawers.iter().position(|d| d.name == name).ok_or_else(|| SimError::UnknownBody(name.into()))
+    }
+
+    /// Names of the drawers.
+    pub fn drawer_names(&self) -> Vec<String> {
+        self.drawers.iter().map(|d| d.name.clone()).collect()
+    }
+
+    /// Opening of a drawer along its joint (m).
+    pub fn drawer_position(&self, name: &str) -> Result<f64, SimError> {
+        let d = &self.drawers[self.drawer_index(name)?];
+        let (mb, id) = self.world.multibody_joints.get(d.joint).expect("drawer joint");
+        Ok(mb.link(id).expect("link").joint().coords()[0] as f64)
+    }
+
+    /// Whether the drawer counts as closed.
+    pub fn drawer_closed(&self, name: &str) -> Result<bool, SimError> {
+        let i = self.drawer_index(name)?;
+        Ok(self.drawer_position(name)? <= self.drawers[i].closed_below)
+    }
+
+    /// Pose of the drawer body in the world.
+    pub fn drawer_pose(&self, name: &str) -> Result<Iso, SimError> {
+        let d = &self.drawers[self.drawer_index(name)?];
+        Ok(Iso::from_pose(self.world.bodies[d.body].position()))
+    }
+
+    /// The drawer's slide axis in the world.
+    pub fn drawer_axis_world(&self, name: &str) -> Result<DVec3, SimError> {
+        let d = &self.drawers[self.drawer_index(name)?];
+        Ok(d.frame.rotation * d.axis)
+    }
+
+    /// Applies a constant world-frame force to a named body every step until [`Sim::clear_forces`].
+    pub fn apply_force(&mut self, body: &str, force: DVec3, point: Option<DVec3>) -> Result<(), SimError> {
+        let h = self.body_handle(body)?;
+        self.external_forces.push((h, force, point));
+        Ok(())
+    }
+
+    /// Removes every external force.
+    pub fn clear_forces(&mut self) {
+        self.external_forces.clear();
+    }
+
+    fn teleport_drawer(&mut self, index: usize, opening: f64) {
+        let d = self.drawers[index].clone();
+        let (mb, id) = self.world.multibody_joints.get_mut(d.joint).expect("drawer joint");
+        mb.link_mut(id).expect("link").joint.apply_displacement(&[opening as f32]);
+        mb.forward_kinematics(&self.world.bodies, true);
+        mb.update_rigid_bodies(&mut self.world.bodies, false);
+    }
+
+    // ----- bodies and contacts ------------------------------------------------------------------------------
+
+    fn body_handle(&self, name: &str) -> Result<RigidBodyHandle, SimError> {
+        if let Some(o) = self.objects.iter().find(|o| o.name == name) {
+            return Ok(o.body);
+        }
+        if let Some(d) = self.drawers.iter().find(|d| d.name == name || d.handle_name == name) {
+            return Ok(d.body);
+        }
+        if let Some((_, b)) = self.robot.links.iter().find(|(n, _)| n == name) {
+            return Ok(*b);
+        }
+        Err(SimError::UnknownBody(name.into()))
+    }
+
+    /// Pose of a named body (object, drawer, drawer handle's drawer, or robot link).
+    pub fn body_pose(&self, name: &str) -> Result<Iso, SimError> {
+        Ok(Iso::from_pose(self.world.bodies[self.body_handle(name)?].position()))
+    }
+
+    /// Linear velocity of a named body.
+    pub fn body_linvel(&self, name: &str) -> Result<DVec3, SimError> {
+        let v = self.world.bodies[self.body_handle(name)?].linvel();
+        Ok(DVec3::new(v.x as f64, v.y as f64, v.z as f64))
+    }
+
+    /// Names of the movable objects.
+    pub fn object_names(&self) -> Vec<String> {
+        self.objects.iter().map(|o| o.name.clone()).collect()
+    }
+
+    /// Size of a movable object.
+    pub fn object_size(&self, name: &str) -> Result<[f64; 3], SimError> {
+        self.objects.iter().find(|o| o.name == name).map(|o| o.size).ok_or_else(|| SimError::UnknownBody(name.into()))
+    }
+
+    /// World pose of robot link `index` (in [`Sim::robot_link_poses`] order).
+    pub fn robot_link_pose(&self, index: usize) -> Iso {
+        Iso::from_pose(self.world.bodies[self.robot.links[index].1].position())
+    }
+
+    /// The robot's link bodies with their names.
+    pub fn robot_link_poses(&self) -> Vec<(String, Iso)> {
+        self.robot.links.iter().map(|(n, b)| (n.clone(), Iso::from_pose(self.world.bodies[*b].position()))).collect()
+    }
+
+    fn collider_info(&self, h: ColliderHandle) -> Option<&NamedCollider> {
+        self.colliders.iter().find(|c| c.handle == h)
+    }
+
+    /// Every touching pair of named colliders, merged per pair of names.
+    pub fn contacts(&self) -> Vec<Contact> {
+        let mut out: Vec<Contact> = Vec::new();
+        for pair in self.world.narrow_phase.contact_pairs() {
+            if !pair.has_any_active_contact() {
+                continue;
+            }
+            let (Some(a), Some(b)) = (self.collider_info(pair.collider1), self.collider_info(pair.collider2)) else {
+                continue;
+            };
+            let depth =
+                pair.manifolds().iter().flat_map(|m| m.points.iter()).map(|p| -p.dist as f64).fold(0.0f64, f64::max);
+            let (a, b) =
+                if (a.name.as_str(), a.kind as u8) <= (b.name.as_str(), b.kind as u8) { (a, b) } else { (b, a) };
+            if let Some(c) = out.iter_mut().find(|c| c.a == a.name && c.b == b.name) {
+                c.depth = c.depth.max(depth);
+            } else {
+                out.push(Contact { a: a.name.clone(), a_kind: a.kind, b: b.name.clone(), b_kind: b.kind, depth });
+            }
+        }
+        out.sort_by(|x, y| (&x.a, &x.b).cmp(&(&y.a, &y.b)));
+        out
+    }
+
+    /// Whether any collider named `a` touches any collider named `b`. `"robot"` matches every robot link.
+    pub fn in_contact(&self, a: &str, b: &str) -> bool {
+        let matches = |c: &NamedCollider, n: &str| c.name == n || (n == "robot" && c.kind == BodyKind::Robot);
+        for pair in self.world.narrow_phase.contact_pairs() {
+            if !pair.has_any_active_contact() {
+                continue;
+            }
+            let (Some(x), Some(y)) = (self.collider_info(pair.collider1), self.collider_info(pair.collider2)) else {
+                continue;
+            };
+            if (matches(x, a) && matches(y, b)) || (matches(x, b) && matches(y, a)) {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Whether each finger touches the named body.
+    pub fn fingers_touching(&self, body: &str) -> [bool; 2] {
+        [self.in_contact(crate::robot::FINGER_LINKS[0], body), self.in_contact(crate::robot::FINGER_LINKS[1], body)]
+    }
+
+    // ----- grasping -----------------------------------------------------------------------------------------
+
+    /// The object currently welded to the hand.
+    pub fn grasped(&self) -> Option<&str> {
+        self.grasp.as_ref().map(|g| self.objects[g.object].name.as_str())
+    }
+
+    /// Welds an object to the hand at their current relative pose (a multibody fixed joint: the box becomes a
+    /// link of the robot, exact and drift-free). Requires both fingers to touch it.
+    pub fn attach(&mut self, object: &str) -> Result<(), SimError> {
+        if let Some(g) = &self.grasp {
+            return Err(SimError::Attach {
+                object: object.into(),
+                reason: format!("already holding {}", self.objects[g.object].name),
+            });
+        }
+        let idx =
+            self.objects.iter().position(|o| o.name == object).ok_or_else(|| SimError::UnknownBody(object.into()))?;
+        let touching = self.fingers_touching(object);
+        if !(touching[0] && touching[1]) {
+            return Err(SimError::Attach {
+                object: object.into(),
+                reason: format!("both fingers must touch it (left {}, right {})", touching[0], touching[1]),
+            });
+        }
+        let hand = *self.world.bodies[self.robot.hand].position();
+        let obj = *self.world.bodies[self.objects[idx].body].position();
+        let rel = hand.inverse() * obj;
+        let weld =
+            FixedJointBuilder::new().local_frame1(rel).local_frame2(Pose::IDENTITY).contacts_enabled(false).build();
+        let body = self.objects[idx].body;
+        self.world.bodies[body].wake_up(true);
+        let joint = self
+            .world
+            .multibody_joints
+            .insert(self.robot.hand, body, weld, true)
+            .ok_or_else(|| SimError::Attach { object: object.into(), reason: "rapier refused the weld".into() })?;
+        self.grasp = Some(Grasp { object: idx, joint });
+        Ok(())
+    }
+
+    /// Removes the weld, if any; the object is a free body again.
+    pub fn detach(&mut self) -> Option<String> {
+        let g = self.grasp.take()?;
+        self.world.multibody_joints.remove(g.joint, true);
+        let body = self.objects[g.object].body;
+        if let Some(rb) = self.world.bodies.get_mut(body) {
+            rb.wake_up(true);
+        }
+        Some(self.objects[g.object].name.clone())
+    }
+
+    /// A hash of every body's pose and velocity bits and the robot's joint coordinates: equal hashes mean
+    /// bit-identical states.
+    pub fn state_hash(&self) -> u64 {
+        state::hash_world(&self.world)
+    }
+}

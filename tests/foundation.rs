@@ -1,0 +1,263 @@
+//! The foundation: the kitchen in rapier, the Panda under motor control, FK from the URDF, determinism, and the
+//! `--record` recording read back with the rerun crate.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::AtomicBool;
+
+use kitchen_sim::math::DVec3;
+use kitchen_sim::record::Recorder;
+use kitchen_sim::robot::{FLANGE_LINK, RobotModel};
+use kitchen_sim::run::{RunOptions, run_sweep};
+use kitchen_sim::scene::Scene;
+use kitchen_sim::sim::Sim;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn kitchen() -> Scene {
+    Scene::load(root().join("scenes/kitchen/scene.toml")).expect("kitchen scene loads")
+}
+
+fn max_abs_err(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn panda_holds_home_pose_for_5_seconds() {
+    let scene = kitchen();
+    let mut sim = Sim::new(&scene).unwrap();
+    let home = scene.spec.robot.home.clone();
+    assert!(max_abs_err(&sim.arm_positions(), &home) < 1e-6, "starts at home");
+    let steps = (5.0 / sim.dt()).round() as usize;
+    let mut worst = 0.0f64;
+    for _ in 0..steps {
+        sim.step();
+        worst = worst.max(max_abs_err(&sim.arm_positions(), &home));
+    }
+    assert!(worst < 1e-3, "every joint within 1e-3 rad of home for 5 s, worst {worst:e}");
+    sim.check_stable().unwrap();
+}
+
+#[test]
+fn step_change_is_tracked_without_overshoot() {
+    let scene = kitchen();
+    for joint in [0usize, 1, 3, 5, 6] {
+        let mut sim = Sim::new(&scene).unwrap();
+        let start = sim.arm_positions();
+        let mut target = start.clone();
+        let step = if joint == 3 { 0.3 } else { -0.3 };
+        target[joint] += step;
+        sim.set_arm_targets(&target);
+        let n = (1.0 / sim.dt()).round() as usize;
+        let mut overshoot = 0.0f64;
+        for _ in 0..n {
+            sim.step();
+            let q = sim.arm_positions()[joint];
+            // Signed progress past the target, as a fraction of the step.
+            overshoot = overshoot.max((q - target[joint]) / step);
+        }
+        let err = (sim.arm_positions()[joint] - target[joint]).abs();
+        assert!(err < 2e-3, "joint {} within 2e-3 rad after 1 s, error {err:e}", joint + 1);
+        assert!(overshoot < 0.10, "joint {} overshoot {:.1} % of the step", joint + 1, overshoot * 100.0);
+        // The other joints stay where they were.
+        for j in (0..7).filter(|j| *j != joint) {
+            assert!((sim.arm_positions()[j] - start[j]).abs() < 2e-3, "joint {} disturbed", j + 1);
+        }
+    }
+}
+
+#[test]
+fn boxes_rest_on_counter_and_burner() {
+    let scene = kitchen();
+    let mut sim = Sim::new(&scene).unwrap();
+    let names = sim.object_names();
+    assert_eq!(names, vec!["sugar_box", "spam_box"]);
+    let start: Vec<DVec3> = names.iter().map(|n| sim.body_pose(n).unwrap().translation).collect();
+    let mut worst_depth = 0.0f64;
+    for _ in 0..(5.0 / sim.dt()).round() as usize {
+        sim.step();
+        for c in sim.contacts() {
+            if names.contains(&c.a) || names.contains(&c.b) {
+                worst_depth = worst_depth.max(c.depth);
+            }
+        }
+    }
+    for (n, p0) in names.iter().zip(&start) {
+        let d = (sim.body_pose(n).unwrap().translation - *p0).length();
+        assert!(d < 1e-3, "{n} drifted {d:e} m in 5 s");
+    }
+    assert!(worst_depth < 1e-3, "interpenetration {worst_depth:e} m");
+    assert!(sim.in_contact("sugar_box", "back_right_burner"), "the sugar box rests on the burner");
+    assert!(sim.in_contact("spam_box", "indigo_countertop"), "the spam box rests on the countertop");
+}
+
+#[test]
+fn pulling_the_handle_opens_the_drawer_to_its_limit_and_the_box_rides_along() {
+    let mut scene = kitchen();
+    // Put the spam box inside the drawer (floor top at z = 0.7807 in the world).
+    let spam = scene.spec.objects.iter_mut().find(|o| o.name == "spam_box").unwrap();
+    spam.pose.xyz = [0.15, 1.2, 0.7807 + 0.041 + 0.0005];
+    let mut sim = Sim::new(&scene).unwrap();
+    sim.step_n(120); // let the box settle in the drawer
+    let box0 = sim.body_pose("spam_box").unwrap().translation;
+    assert!(sim.drawer_position("indigo_drawer").unwrap().abs() < 1e-3);
+    assert!(sim.drawer_closed("indigo_drawer").unwrap());
+    let axis = sim.drawer_axis_world("indigo_drawer").unwrap();
+    let handle = sim.body_pose("indigo_drawer_handle").unwrap().translation;
+    sim.apply_force("indigo_drawer_handle", axis * 15.0, Some(handle)).unwrap();
+    let mut max_open = 0.0f64;
+    for _ in 0..(4.0 / sim.dt()).round() as usize {
+        sim.step();
+        max_open = max_open.max(sim.drawer_position("indigo_drawer").unwrap());
+    }
+    let open = sim.drawer_position("indigo_drawer").unwrap();
+    assert!(open > 0.39, "the drawer opened to its limit, at {open}");
+    assert!(max_open < 0.4 + 2e-3, "the drawer stopped at its 0.4 m limit, reached {max_open}");
+    assert!(!sim.drawer_closed("indigo_drawer").unwrap());
+    let moved = sim.body_pose("spam_box").unwrap().translation - box0;
+    assert!(
+        (moved.x - open).abs() < 0.02 && moved.y.abs() < 0.01 && moved.z.abs() < 0.005,
+        "the box rode along: moved {moved:?} for a {open} m opening"
+    );
+    sim.check_stable().unwrap();
+}
+
+#[test]
+fn fk_from_urdf_matches_the_franka_facts() {
+    let model = RobotModel::load(root().join("assets/franka_panda/panda.urdf")).unwrap();
+    assert_eq!(model.dof(), 7);
+    let flange = |q: &[f64]| model.chain.named_link_pose(FLANGE_LINK, q, 0.04).unwrap().translation;
+    // ../shared/facts/franka-panda.md: q = 0 puts the flange at (0.088, 0, 0.926).
+    let p0 = flange(&[0.0; 7]);
+    assert!((p0 - DVec3::new(0.088, 0.0, 0.926)).length() < 1e-9, "flange at q = 0: {p0:?}");
+    // "ready" (0, -pi/4, 0, -3pi/4, 0, pi/2, pi/4): flange at (0.3069, 0, 0.5903).
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+    let ready = [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4];
+    let pr = flange(&ready);
+    assert!((pr - DVec3::new(0.3069, 0.0, 0.5903)).length() < 1e-4, "flange at ready: {pr:?}");
+    // And the simulated hand agrees with the model once the arm is mounted on the base.
+    let scene = kitchen();
+    let sim = Sim::new(&scene).unwrap();
+    let root_pose = sim.arm_root_pose();
+    let expect = root_pose * model.chain.named_link_pose("panda_hand", &sim.arm_positions(), 0.04).unwrap();
+    let got = sim.hand_pose();
+    assert!((expect.translation - got.translation).length() < 1e-4, "sim hand {got:?} vs FK {expect:?}");
+}
+
+#[test]
+fn same_seed_same_bits() {
+    let scene = kitchen();
+    let run = |seed| {
+        let mut sim = Sim::new(&scene).unwrap();
+        let mut rec = Recorder::disabled();
+        let opts = RunOptions { duration: 2.0, seed, settle: 0.2 };
+        let r = run_sweep(&mut sim, &mut rec, &opts, &AtomicBool::new(false), |_| {});
+        assert!(r.outcome.success, "{}", r.outcome.reason);
+        r.state_hash
+    };
+    let a = run(7);
+    let b = run(7);
+    assert_eq!(a, b, "same seed, same build: bit-identical final state");
+    assert_ne!(a, run(8), "a different seed sweeps differently");
+}
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_kitchen-sim"));
+    c.current_dir(root());
+    c
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("kitchen-sim-test-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+#[test]
+fn record_writes_an_rrd_that_reads_back() {
+    let out = tmp("foundation.rrd");
+    let st = bin().args(["--duration", "1.5", "--record"]).arg(&out).output().unwrap();
+    assert!(st.status.success(), "run failed: {}", String::from_utf8_lossy(&st.stderr));
+    let text = String::from_utf8_lossy(&st.stdout);
+    assert!(text.contains("scripted joint-space sweep"), "the sweep is labelled: {text}");
+    assert!(text.contains("real-time factor"), "summary printed: {text}");
+    let s = kitchen_sim::record::inspect::read_rrd(&out).unwrap();
+    assert!(s.has_footer, "the recording is finished");
+    assert_eq!(s.application_id.as_deref(), Some("kitchen_sim"));
+    for e in [
+        "world",
+        "world/fixtures/floor",
+        "world/fixtures/indigo_countertop",
+        "world/drawers/indigo_drawer",
+        "world/objects/sugar_box",
+        "world/objects/spam_box",
+        "world/robot/base_link",
+        "world/robot/panda_link4",
+        "world/robot/panda_hand",
+        "world/robot/panda_leftfinger",
+        "plots/joints/panda_joint1/position",
+        "plots/joints/panda_joint7/target",
+        "plots/drawer/indigo_drawer",
+        "logs",
+    ] {
+        assert!(s.has_entity(e), "entity {e} missing; have {:?}", s.entities.keys().collect::<Vec<_>>());
+    }
+    assert!(s.timelines.contains("sim_time") && s.timelines.contains("step"), "timelines {:?}", s.timelines);
+    let (t0, t1) = s.sim_time.unwrap();
+    assert!(t0 <= 1e-9 && (t1 - 1.5).abs() < 0.02, "sim_time spans the run: {t0}..{t1}");
+    assert!(s.blueprint_messages > 0, "a default blueprint is embedded");
+}
+
+fn write_scene_variant(name: &str, edit: impl Fn(String) -> String) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("scenes/kitchen/scene.toml")).unwrap();
+    let text = edit(text).replace("../../assets/", &format!("{}/assets/", root().display()));
+    let p = tmp(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn malformed_scene_exits_nonzero_naming_the_field() {
+    let cases: Vec<(&str, Box<dyn Fn(String) -> String>, &str)> = vec![
+        ("neg_mass.toml", Box::new(|t: String| t.replace("mass = 0.514", "mass = -0.514")), "object[sugar_box].mass"),
+        ("nan.toml", Box::new(|t: String| t.replace("mass = 0.37", "mass = nan")), "object[spam_box].mass"),
+        (
+            "typo.toml",
+            Box::new(|t: String| {
+                t.replace("friction = 0.9\npose = { xyz = [-0.2", "fricton = 0.9\npose = { xyz = [-0.2")
+            }),
+            "fricton",
+        ),
+        ("syntax.toml", Box::new(|t: String| t.replace("name = \"floor\"", "name = \"floor")), "line"),
+        (
+            "limits.toml",
+            Box::new(|t: String| t.replace("limits = [0.0, 0.4]", "limits = [0.4, 0.0]")),
+            "drawer[indigo_drawer].limits",
+        ),
+        (
+            "place.toml",
+            Box::new(|t: String| t.replace("on = \"back_right_burner\"", "on = \"no_such_burner\"")),
+            "place[burner].on",
+        ),
+        ("home.toml", Box::new(|t: String| t.replace("home = [0.012", "home = [9.0")), "robot.home"),
+    ];
+    for (file, edit, needle) in cases {
+        let p = write_scene_variant(file, edit);
+        let st = bin().args(["--duration", "0.1", "--scene"]).arg(&p).output().unwrap();
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert!(!st.status.success(), "{file}: must fail");
+        assert_eq!(st.status.code(), Some(2), "{file}: input errors exit with 2");
+        assert!(err.contains(needle), "{file}: message names {needle:?}: {err}");
+        assert!(
+            err.contains(p.file_name().unwrap().to_str().unwrap()) || file == "home.toml",
+            "{file}: message names the file: {err}"
+        );
+        assert!(!err.contains("panicked"), "{file}: no panic: {err}");
+    }
+    let st = bin().args(["--scene", "/nonexistent/scene.toml"]).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("/nonexistent/scene.toml"));
+    let _ = Path::new("");
+}
