@@ -2,11 +2,13 @@
 //!
 //! The pipeline, one module per stage:
 //! - [`scene`]: the scene file (fixtures, drawers, boxes, robot, named places) -> [`sim`]: the rapier world;
+//! - [`pddl`]: PDDL -> grounded task -> plan (the activity planner);
 //! - [`robot`]: the robot model from its URDF (kinematic chain, limits, the mobile base);
 //! - [`record`]: recordings (Rerun, MCAP) that listen to everything above;
 //! - [`run`]: the main run that ties the pieces together.
 
 pub mod math;
+pub mod pddl;
 pub mod record;
 pub mod robot;
 pub mod run;

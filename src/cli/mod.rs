@@ -1,6 +1,8 @@
 //! Command-line arguments and dispatch. Each subcommand lives in its own module.
 
+mod bench_pddl;
 mod bench_sim;
+mod plan;
 mod run;
 
 use std::path::PathBuf;
@@ -51,6 +53,10 @@ pub struct RunArgs {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// Find a plan for a PDDL problem (prints it in IPC format, with statistics).
+    Plan(plan::PlanArgs),
+    /// Check a plan against a PDDL domain and problem.
+    Validate(plan::ValidateArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -60,6 +66,8 @@ pub enum Command {
 pub enum BenchCommand {
     /// Physics step rate of the full kitchen scene with every motor active.
     Sim(bench_sim::BenchSimArgs),
+    /// The PDDL planner on the IPC benchmark set, beside Fast Downward and FF 2.3.
+    Pddl(bench_pddl::BenchPddlArgs),
 }
 
 pub fn init_tracing(verbose: u8) {
@@ -76,6 +84,9 @@ pub fn init_tracing(verbose: u8) {
 pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         None => run::run(&cli.run),
+        Some(Command::Plan(a)) => plan::plan(&a),
+        Some(Command::Validate(a)) => plan::validate(&a),
         Some(Command::Bench(BenchCommand::Sim(a))) => bench_sim::run(&a),
+        Some(Command::Bench(BenchCommand::Pddl(a))) => bench_pddl::run(&a),
     }
 }

@@ -1,0 +1,166 @@
+//! `kitchen-sim plan DOMAIN PROBLEM` and `kitchen-sim validate DOMAIN PROBLEM PLAN`.
+//!
+//! Exit codes of `plan`: 0 a plan was found, 3 the problem is proved unsolvable, 4 a time or memory limit was
+//! reached, 2 bad input. `validate`: 0 valid, 1 invalid, 2 bad input.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Args;
+
+use kitchen_sim::pddl::{self, HeuristicKind, PlanOptions, PlanOutcome, SearchKind};
+
+pub const EXIT_UNSOLVABLE: u8 = 3;
+pub const EXIT_LIMIT: u8 = 4;
+
+#[derive(Args, Debug)]
+pub struct PlanArgs {
+    pub domain: PathBuf,
+    pub problem: PathBuf,
+    /// Search engine.
+    #[arg(long, value_enum, default_value = "ehc")]
+    pub search: SearchKind,
+    /// Heuristic (default: h_FF for ehc/gbfs/wastar, h_max for astar, none for bfs).
+    #[arg(long, value_enum)]
+    pub heuristic: Option<HeuristicKind>,
+    /// Also write the plan to this file.
+    #[arg(long)]
+    pub plan_file: Option<PathBuf>,
+    /// Time limit for the search, in seconds.
+    #[arg(long)]
+    pub timeout: Option<f64>,
+    /// Keep the plan exactly as the search found it (no shortcuts, no redundant-action elimination, no anytime
+    /// improvement).
+    #[arg(long)]
+    pub no_postprocess: bool,
+    /// Heuristic evaluations for anytime improvement of satisficing plans (at least as many as the first plan
+    /// took; 0: off). A count, not a time, so plans do not depend on the machine.
+    #[arg(long, default_value_t = 5000)]
+    pub improve: u64,
+    /// Print the statistics as one JSON object instead of comment lines.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ValidateArgs {
+    pub domain: PathBuf,
+    pub problem: PathBuf,
+    pub plan: PathBuf,
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+pub fn plan(a: &PlanArgs) -> anyhow::Result<ExitCode> {
+    let t0 = Instant::now();
+    let timeout = match a.timeout {
+        Some(t) if !(t.is_finite() && t > 0.0) => {
+            anyhow::bail!("--timeout must be a positive number of seconds, got {t}")
+        }
+        Some(t) => Some(Duration::from_secs_f64(t)),
+        None => None,
+    };
+    let (domain, problem) = pddl::load(&a.domain, &a.problem)?;
+    let parse_time = t0.elapsed();
+    let opts = PlanOptions {
+        search: a.search,
+        heuristic: a.heuristic,
+        timeout,
+        postprocess: !a.no_postprocess,
+        improve_evaluations: if a.no_postprocess { 0 } else { a.improve },
+    };
+    let r = pddl::solve(&domain, &problem, &opts)?;
+    let total = t0.elapsed();
+    let (status, code) = match &r.outcome {
+        PlanOutcome::Solved(_) => ("solved", ExitCode::SUCCESS),
+        PlanOutcome::Unsolvable(_) => ("unsolvable", ExitCode::from(EXIT_UNSOLVABLE)),
+        PlanOutcome::Limit(_) => ("limit", ExitCode::from(EXIT_LIMIT)),
+    };
+    let steps = match &r.outcome {
+        PlanOutcome::Solved(s) => s.clone(),
+        _ => vec![],
+    };
+    if let PlanOutcome::Solved(s) = &r.outcome {
+        // Every plan is checked against the lifted model before it is printed.
+        pddl::validate::validate(&domain, &problem, s)
+            .context("internal error: the planner produced an invalid plan")?;
+        if let Some(f) = &a.plan_file {
+            std::fs::write(f, pddl::plan::format_plan(s)).with_context(|| format!("writing {}", f.display()))?;
+        }
+    }
+    let reason = match &r.outcome {
+        PlanOutcome::Solved(_) => String::new(),
+        PlanOutcome::Unsolvable(w) | PlanOutcome::Limit(w) => w.clone(),
+    };
+    if a.json {
+        let j = serde_json::json!({
+            "domain": a.domain.display().to_string(), "problem": a.problem.display().to_string(),
+            "status": status, "reason": reason, "search": r.engine, "heuristic": r.heuristic,
+            "plan": steps.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+            "length": if steps.is_empty() && status != "solved" { serde_json::Value::Null } else { steps.len().into() },
+            "raw_length": r.raw_length,
+            "facts": r.facts, "operators": r.operators,
+            "reachable_actions": r.ground.reachable_actions, "static_predicates": r.ground.static_predicates,
+            "negated_facts": r.ground.negated_facts, "initial_h": r.initial_h,
+            "expanded": r.stats.expanded, "evaluated": r.stats.evaluated, "generated": r.stats.generated,
+            "dead_ends": r.stats.dead_ends, "ehc_fallback": r.stats.fallback, "improvements": r.stats.improvements,
+            "parse_ms": ms(parse_time), "ground_ms": ms(r.ground_time), "search_ms": ms(r.search_time), "total_ms": ms(total),
+        });
+        println!("{j}");
+        return Ok(code);
+    }
+    print!("{}", pddl::plan::format_plan(&steps));
+    match &r.outcome {
+        PlanOutcome::Solved(s) => match r.raw_length {
+            Some(raw) if raw != s.len() => println!("; plan length {} ({} before post-processing)", s.len(), raw),
+            _ => println!("; plan length {}", s.len()),
+        },
+        PlanOutcome::Unsolvable(w) => println!("; unsolvable: {w}"),
+        PlanOutcome::Limit(w) => println!("; no plan: {w}"),
+    }
+    println!(
+        "; search: {}, heuristic {}{}",
+        r.engine,
+        r.heuristic,
+        if r.stats.fallback { " (EHC failed; best-first fallback)" } else { "" }
+    );
+    println!(
+        "; task: {} facts, {} operators ({} reachable ground actions, {} static predicates, {} negated facts)",
+        r.facts, r.operators, r.ground.reachable_actions, r.ground.static_predicates, r.ground.negated_facts
+    );
+    println!(
+        "; search: expanded {}, evaluated {}, generated {}, dead ends {}, initial h {}",
+        r.stats.expanded,
+        r.stats.evaluated,
+        r.stats.generated,
+        r.stats.dead_ends,
+        r.initial_h.map_or("inf".to_string(), |h| h.to_string())
+    );
+    println!(
+        "; time: parse {:.2} ms, ground {:.2} ms, search {:.2} ms, total {:.2} ms",
+        ms(parse_time),
+        ms(r.ground_time),
+        ms(r.search_time),
+        ms(total)
+    );
+    Ok(code)
+}
+
+pub fn validate(a: &ValidateArgs) -> anyhow::Result<ExitCode> {
+    let (domain, problem) = pddl::load(&a.domain, &a.problem)?;
+    let steps = pddl::load_plan(&a.plan)?;
+    match pddl::validate::validate(&domain, &problem, &steps) {
+        Ok(()) => {
+            println!("valid: {} steps reach the goal of {}", steps.len(), problem.name);
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e) => {
+            println!("invalid: {e}");
+            Ok(ExitCode::from(super::EXIT_FAILED))
+        }
+    }
+}

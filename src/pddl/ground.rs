@@ -1,0 +1,651 @@
+//! Grounding: from a lifted domain and problem to a STRIPS [`Task`].
+//!
+//! 1. Static predicates (in no effect) are evaluated against the initial state and never become facts.
+//! 2. Relaxed reachability, semi-naively: each newly reached atom triggers the action schemas with a matching
+//!    positive precondition, whose other preconditions are joined against the atoms reached so far (with a
+//!    per-argument index); the add effects of every binding found are reached in turn. Only reachable ground
+//!    actions are ever built.
+//! 3. Negative preconditions and goals on fluent atoms become complementary `(not ...)` facts (maintained by
+//!    every operator that adds or deletes the atom), so the heuristics see them as ordinary facts; negations of
+//!    atoms that can never hold are dropped. Equality is checked while grounding.
+//! 4. Clean-up: atoms that are true initially and never deleted are dropped from preconditions, facts no
+//!    precondition or goal mentions are dropped, and a second relaxed exploration (now with the complementary
+//!    facts) prunes operators that still cannot fire.
+
+use std::collections::{HashMap, HashSet, VecDeque};
+
+use super::PddlError;
+use super::ast::{Atom, Domain, Literal, Problem, Term};
+use super::task::{Fact, GroundStats, Operator, State, Task};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Arg {
+    Var(usize),
+    Obj(u32),
+}
+
+#[derive(Clone, Debug)]
+struct CAtom {
+    pred: usize,
+    args: Vec<Arg>,
+}
+
+#[derive(Clone, Debug)]
+struct Schema {
+    name: String,
+    n_params: usize,
+    /// For each parameter: the objects of its type.
+    members: Vec<Vec<u32>>,
+    /// For each parameter: whether each object fits its type.
+    fits: Vec<Vec<bool>>,
+    pos: Vec<CAtom>,
+    neg: Vec<CAtom>,
+    eq: Vec<(Arg, Arg)>,
+    neq: Vec<(Arg, Arg)>,
+    add: Vec<CAtom>,
+    del: Vec<CAtom>,
+}
+
+/// Reached atoms of one predicate, with an index per argument position.
+#[derive(Clone, Debug, Default)]
+struct Relation {
+    arity: usize,
+    /// Concatenated argument tuples.
+    tuples: Vec<u32>,
+    /// index[position][object] -> tuple numbers.
+    index: Vec<Vec<Vec<u32>>>,
+}
+
+impl Relation {
+    fn len(&self) -> usize {
+        if self.arity == 0 { self.tuples.len().min(1) } else { self.tuples.len() / self.arity }
+    }
+    fn tuple(&self, i: usize) -> &[u32] {
+        &self.tuples[i * self.arity..(i + 1) * self.arity]
+    }
+}
+
+struct Grounder<'a> {
+    domain: &'a Domain,
+    objects: Vec<String>,
+    pred_names: Vec<String>,
+    is_static: Vec<bool>,
+    schemas: Vec<Schema>,
+    relations: Vec<Relation>,
+    /// Key: pred followed by args.
+    reached: HashSet<Vec<u32>>,
+    init: HashSet<Vec<u32>>,
+    /// Ground actions found: (schema, binding).
+    actions: Vec<(usize, Vec<u32>)>,
+    seen_actions: HashSet<(usize, Vec<u32>)>,
+    queue: VecDeque<Vec<u32>>,
+}
+
+fn lit_err(file: &str, a: &Atom, msg: String) -> PddlError {
+    PddlError::at(file, a.pos, msg)
+}
+
+impl<'a> Grounder<'a> {
+    fn new(domain: &'a Domain, problem: &Problem) -> Result<Self, PddlError> {
+        // Objects: domain constants, then problem objects (a repeat of a constant is the same object).
+        let mut objects: Vec<String> = Vec::new();
+        let mut obj_type: Vec<String> = Vec::new();
+        let mut obj_index: HashMap<String, u32> = HashMap::new();
+        for o in domain.constants.iter().chain(problem.objects.iter()) {
+            if obj_index.contains_key(&o.name) {
+                continue;
+            }
+            obj_index.insert(o.name.clone(), objects.len() as u32);
+            objects.push(o.name.clone());
+            obj_type.push(o.ty.clone());
+        }
+        let pred_names: Vec<String> = domain.predicates.iter().map(|p| p.name.clone()).collect();
+        let pred_index: HashMap<&str, usize> = pred_names.iter().enumerate().map(|(i, n)| (n.as_str(), i)).collect();
+        let mut is_static = vec![true; pred_names.len()];
+        for a in &domain.actions {
+            for l in &a.eff {
+                is_static[pred_index[l.atom.pred.as_str()]] = false;
+            }
+        }
+        let mut type_cache: HashMap<String, (Vec<u32>, Vec<bool>)> = HashMap::new();
+        let mut members_of = |ty: &str| -> (Vec<u32>, Vec<bool>) {
+            type_cache
+                .entry(ty.to_string())
+                .or_insert_with(|| {
+                    let fits: Vec<bool> = obj_type.iter().map(|t| domain.is_subtype(t, ty)).collect();
+                    let members = (0..objects.len() as u32).filter(|&i| fits[i as usize]).collect();
+                    (members, fits)
+                })
+                .clone()
+        };
+        let mut schemas = Vec::new();
+        for a in &domain.actions {
+            let var_index: HashMap<&str, usize> =
+                a.params.iter().enumerate().map(|(i, p)| (p.name.as_str(), i)).collect();
+            let arg = |t: &Term| -> Arg {
+                match t {
+                    Term::Var(v) => Arg::Var(var_index[v.as_str()]),
+                    Term::Obj(o) => Arg::Obj(obj_index[o.as_str()]),
+                }
+            };
+            let catom =
+                |at: &Atom| CAtom { pred: pred_index[at.pred.as_str()], args: at.args.iter().map(arg).collect() };
+            let (mut members, mut fits) = (Vec::new(), Vec::new());
+            for p in &a.params {
+                let (m, f) = members_of(&p.ty);
+                members.push(m);
+                fits.push(f);
+            }
+            let mut s = Schema {
+                name: a.name.clone(),
+                n_params: a.params.len(),
+                members,
+                fits,
+                pos: vec![],
+                neg: vec![],
+                eq: vec![],
+                neq: vec![],
+                add: vec![],
+                del: vec![],
+            };
+            for l in &a.pre {
+                if l.atom.is_equality() {
+                    let pair = (arg(&l.atom.args[0]), arg(&l.atom.args[1]));
+                    if l.positive { s.eq.push(pair) } else { s.neq.push(pair) }
+                } else if l.positive {
+                    s.pos.push(catom(&l.atom));
+                } else {
+                    s.neg.push(catom(&l.atom));
+                }
+            }
+            for l in &a.eff {
+                if l.positive { s.add.push(catom(&l.atom)) } else { s.del.push(catom(&l.atom)) }
+            }
+            schemas.push(s);
+        }
+        let relations = domain
+            .predicates
+            .iter()
+            .map(|p| Relation {
+                arity: p.params.len(),
+                tuples: Vec::new(),
+                index: vec![vec![Vec::new(); objects.len()]; p.params.len()],
+            })
+            .collect();
+        let mut init = HashSet::new();
+        for at in &problem.init {
+            let mut key = vec![pred_index[at.pred.as_str()] as u32];
+            for t in &at.args {
+                match t {
+                    Term::Obj(o) => key.push(obj_index[o.as_str()]),
+                    Term::Var(_) => {
+                        return Err(lit_err(&problem.file, at, "variables are not allowed in :init".into()));
+                    }
+                }
+            }
+            init.insert(key);
+        }
+        Ok(Grounder {
+            domain,
+            objects,
+            pred_names,
+            is_static,
+            schemas,
+            relations,
+            reached: HashSet::new(),
+            init,
+            actions: Vec::new(),
+            seen_actions: HashSet::new(),
+            queue: VecDeque::new(),
+        })
+    }
+
+    fn reach(&mut self, key: Vec<u32>) {
+        if self.reached.contains(&key) {
+            return;
+        }
+        let p = key[0] as usize;
+        let rel = &mut self.relations[p];
+        let n = rel.len() as u32;
+        if rel.arity == 0 {
+            rel.tuples.push(0);
+        } else {
+            for (pos, &o) in key[1..].iter().enumerate() {
+                rel.index[pos][o as usize].push(n);
+            }
+            rel.tuples.extend_from_slice(&key[1..]);
+        }
+        self.reached.insert(key.clone());
+        self.queue.push_back(key);
+    }
+
+    fn resolve(binding: &[Option<u32>], a: Arg) -> Option<u32> {
+        match a {
+            Arg::Obj(o) => Some(o),
+            Arg::Var(v) => binding[v],
+        }
+    }
+
+    /// Tries to unify atom pattern `pat` with tuple `args` under `binding`; records newly bound variables.
+    fn unify(s: &Schema, pat: &CAtom, args: &[u32], binding: &mut [Option<u32>], bound: &mut Vec<usize>) -> bool {
+        for (a, &o) in pat.args.iter().zip(args) {
+            match *a {
+                Arg::Obj(x) => {
+                    if x != o {
+                        return false;
+                    }
+                }
+                Arg::Var(v) => match binding[v] {
+                    Some(x) if x != o => return false,
+                    Some(_) => {}
+                    None => {
+                        if !s.fits[v][o as usize] {
+                            return false;
+                        }
+                        binding[v] = Some(o);
+                        bound.push(v);
+                    }
+                },
+            }
+        }
+        true
+    }
+
+    /// Joins the positive preconditions `rest` of schema `si`, then enumerates unbound parameters.
+    fn join(&self, si: usize, rest: &[usize], binding: &mut Vec<Option<u32>>, found: &mut Vec<Vec<u32>>) {
+        let s = &self.schemas[si];
+        let Some((&first, tail)) = rest.split_first() else {
+            self.enumerate_free(si, 0, binding, found);
+            return;
+        };
+        let pat = &s.pos[first];
+        let rel = &self.relations[pat.pred];
+        // Candidates: the smallest index bucket among bound argument positions, else the whole relation.
+        let mut best: Option<&[u32]> = None;
+        for (pos, a) in pat.args.iter().enumerate() {
+            if let Some(o) = Self::resolve(binding, *a) {
+                let b = &rel.index[pos][o as usize];
+                if best.is_none_or(|x| b.len() < x.len()) {
+                    best = Some(b);
+                }
+            }
+        }
+        let mut bound = Vec::new();
+        let mut visit = |t: usize, binding: &mut Vec<Option<u32>>, found: &mut Vec<Vec<u32>>| {
+            bound.clear();
+            if Self::unify(s, pat, rel.tuple(t), binding, &mut bound) {
+                self.join(si, tail, binding, found);
+            }
+            for &v in &bound {
+                binding[v] = None;
+            }
+        };
+        match best {
+            Some(b) => {
+                for &t in b {
+                    visit(t as usize, binding, found);
+                }
+            }
+            None => {
+                for t in 0..rel.len() {
+                    visit(t, binding, found);
+                }
+            }
+        }
+    }
+
+    fn enumerate_free(&self, si: usize, from: usize, binding: &mut Vec<Option<u32>>, found: &mut Vec<Vec<u32>>) {
+        let s = &self.schemas[si];
+        if let Some(v) = (from..s.n_params).find(|&v| binding[v].is_none()) {
+            for &o in &s.members[v] {
+                binding[v] = Some(o);
+                self.enumerate_free(si, v + 1, binding, found);
+            }
+            binding[v] = None;
+            return;
+        }
+        let b: Vec<u32> = binding.iter().map(|x| x.expect("all bound")).collect();
+        let val = |a: Arg| match a {
+            Arg::Obj(o) => o,
+            Arg::Var(v) => b[v],
+        };
+        if s.eq.iter().any(|&(x, y)| val(x) != val(y)) || s.neq.iter().any(|&(x, y)| val(x) == val(y)) {
+            return;
+        }
+        // Static negative preconditions: the atom must be absent from the initial state.
+        for n in &s.neg {
+            if self.is_static[n.pred] {
+                let mut key = vec![n.pred as u32];
+                key.extend(n.args.iter().map(|a| val(*a)));
+                if self.init.contains(&key) {
+                    return;
+                }
+            }
+        }
+        found.push(b);
+    }
+
+    fn emit(&mut self, si: usize, found: Vec<Vec<u32>>) {
+        for b in found {
+            if !self.seen_actions.insert((si, b.clone())) {
+                continue;
+            }
+            let adds: Vec<Vec<u32>> = self.schemas[si]
+                .add
+                .iter()
+                .map(|a| {
+                    let mut key = vec![a.pred as u32];
+                    key.extend(a.args.iter().map(|x| match *x {
+                        Arg::Obj(o) => o,
+                        Arg::Var(v) => b[v],
+                    }));
+                    key
+                })
+                .collect();
+            self.actions.push((si, b));
+            for k in adds {
+                self.reach(k);
+            }
+        }
+    }
+
+    fn explore(&mut self) {
+        let mut init: Vec<Vec<u32>> = self.init.iter().cloned().collect();
+        init.sort();
+        for k in init {
+            self.reach(k);
+        }
+        // Schemas with no positive precondition fire once, unconditionally.
+        for si in 0..self.schemas.len() {
+            if self.schemas[si].pos.is_empty() {
+                let mut binding = vec![None; self.schemas[si].n_params];
+                let mut found = Vec::new();
+                self.join(si, &[], &mut binding, &mut found);
+                self.emit(si, found);
+            }
+        }
+        while let Some(key) = self.queue.pop_front() {
+            let p = key[0] as usize;
+            for si in 0..self.schemas.len() {
+                for pi in 0..self.schemas[si].pos.len() {
+                    if self.schemas[si].pos[pi].pred != p {
+                        continue;
+                    }
+                    let s = &self.schemas[si];
+                    let mut binding = vec![None; s.n_params];
+                    let mut bound = Vec::new();
+                    if !Self::unify(s, &s.pos[pi], &key[1..], &mut binding, &mut bound) {
+                        continue;
+                    }
+                    let rest: Vec<usize> = (0..s.pos.len()).filter(|&i| i != pi).collect();
+                    let mut found = Vec::new();
+                    self.join(si, &rest, &mut binding, &mut found);
+                    self.emit(si, found);
+                }
+            }
+        }
+    }
+
+    fn atom_name(&self, key: &[u32]) -> String {
+        let mut s = format!("({}", self.pred_names[key[0] as usize]);
+        for &o in &key[1..] {
+            s.push(' ');
+            s.push_str(&self.objects[o as usize]);
+        }
+        s.push(')');
+        s
+    }
+}
+
+/// Interning of facts during operator construction.
+struct FactTable {
+    names: Vec<String>,
+    ids: HashMap<(bool, Vec<u32>), Fact>,
+}
+
+impl FactTable {
+    fn get(&mut self, g: &Grounder, negated: bool, key: &[u32]) -> Fact {
+        if let Some(&f) = self.ids.get(&(negated, key.to_vec())) {
+            return f;
+        }
+        let id = self.names.len() as Fact;
+        let n = g.atom_name(key);
+        self.names.push(if negated { format!("(not {n})") } else { n });
+        self.ids.insert((negated, key.to_vec()), id);
+        id
+    }
+}
+
+fn ground_key(a: &CAtom, b: &[u32]) -> Vec<u32> {
+    let mut k = vec![a.pred as u32];
+    k.extend(a.args.iter().map(|x| match *x {
+        Arg::Obj(o) => o,
+        Arg::Var(v) => b[v],
+    }));
+    k
+}
+
+fn goal_key(lit: &Literal, g: &Grounder) -> Vec<u32> {
+    let p = g.pred_names.iter().position(|n| *n == lit.atom.pred).expect("checked predicate") as u32;
+    let mut k = vec![p];
+    for t in &lit.atom.args {
+        if let Term::Obj(o) = t {
+            k.push(g.objects.iter().position(|x| x == o).expect("checked object") as u32);
+        }
+    }
+    k
+}
+
+/// Grounds a problem. Fails only on input the parser could not rule out.
+pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, PddlError> {
+    let mut g = Grounder::new(domain, problem)?;
+    g.explore();
+    let _ = g.domain;
+    let mut table = FactTable { names: Vec::new(), ids: HashMap::new() };
+    let mut negated_needed: Vec<Vec<u32>> = Vec::new();
+    let mut negated_set: HashSet<Vec<u32>> = HashSet::new();
+    let need_neg = |k: Vec<u32>, set: &mut HashSet<Vec<u32>>, list: &mut Vec<Vec<u32>>| {
+        if set.insert(k.clone()) {
+            list.push(k);
+        }
+    };
+    // Operators over atom keys first (positive pre, negated pre, add, del).
+    struct Raw {
+        name: String,
+        pre: Vec<Vec<u32>>,
+        npre: Vec<Vec<u32>>,
+        add: Vec<Vec<u32>>,
+        del: Vec<Vec<u32>>,
+    }
+    let mut raws = Vec::with_capacity(g.actions.len());
+    for (si, b) in &g.actions {
+        let s = &g.schemas[*si];
+        let mut name = s.name.clone();
+        for &o in b {
+            name.push(' ');
+            name.push_str(&g.objects[o as usize]);
+        }
+        let pre: Vec<Vec<u32>> = s.pos.iter().filter(|a| !g.is_static[a.pred]).map(|a| ground_key(a, b)).collect();
+        let mut npre = Vec::new();
+        for a in s.neg.iter().filter(|a| !g.is_static[a.pred]) {
+            let k = ground_key(a, b);
+            if g.reached.contains(&k) {
+                need_neg(k.clone(), &mut negated_set, &mut negated_needed);
+                npre.push(k);
+            }
+        }
+        let add: Vec<Vec<u32>> = s.add.iter().map(|a| ground_key(a, b)).collect();
+        let del: Vec<Vec<u32>> = s.del.iter().map(|a| ground_key(a, b)).filter(|k| !add.contains(k)).collect();
+        raws.push(Raw { name, pre, npre, add, del });
+    }
+    // Goal.
+    let mut goal_pos = Vec::new();
+    let mut goal_neg = Vec::new();
+    let mut unreachable_goal = None;
+    for lit in &problem.goal {
+        if lit.atom.is_equality() {
+            let a = &lit.atom.args;
+            let same = a[0] == a[1];
+            if same != lit.positive && unreachable_goal.is_none() {
+                unreachable_goal = Some(format!(
+                    "the goal requires {}{}",
+                    if lit.positive { "" } else { "not " },
+                    "an equality that is false"
+                ));
+            }
+            continue;
+        }
+        let k = goal_key(lit, &g);
+        let p = k[0] as usize;
+        if g.is_static[p] {
+            if g.init.contains(&k) != lit.positive && unreachable_goal.is_none() {
+                unreachable_goal = Some(format!(
+                    "{}{} can never hold (its predicate is static)",
+                    if lit.positive { "" } else { "not " },
+                    g.atom_name(&k)
+                ));
+            }
+            continue;
+        }
+        if lit.positive {
+            if !g.reached.contains(&k) && unreachable_goal.is_none() {
+                unreachable_goal = Some(format!("{} is not reachable even ignoring delete effects", g.atom_name(&k)));
+            }
+            goal_pos.push(k);
+        } else if g.reached.contains(&k) {
+            need_neg(k.clone(), &mut negated_set, &mut negated_needed);
+            goal_neg.push(k);
+        }
+    }
+    // Atoms that hold initially and no operator deletes are effectively static.
+    let mut deleted: HashSet<&Vec<u32>> = HashSet::new();
+    for r in &raws {
+        deleted.extend(r.del.iter());
+    }
+    let eff_static = |k: &Vec<u32>| g.init.contains(k) && !deleted.contains(k);
+    // Relevant atoms: in some precondition or the goal (positively), or negated somewhere.
+    let mut relevant: HashSet<Vec<u32>> = HashSet::new();
+    for r in &raws {
+        relevant.extend(r.pre.iter().filter(|k| !eff_static(k)).cloned());
+    }
+    relevant.extend(goal_pos.iter().cloned());
+    let is_neg_needed = |k: &Vec<u32>| negated_set.contains(k);
+
+    let mut ops = Vec::with_capacity(raws.len());
+    for r in &raws {
+        let mut pre: Vec<Fact> = Vec::new();
+        for k in &r.pre {
+            if !eff_static(k) {
+                pre.push(table.get(&g, false, k));
+            }
+        }
+        for k in &r.npre {
+            pre.push(table.get(&g, true, k));
+        }
+        let mut add = Vec::new();
+        let mut del = Vec::new();
+        for k in &r.add {
+            if relevant.contains(k) {
+                add.push(table.get(&g, false, k));
+            }
+            if is_neg_needed(k) {
+                del.push(table.get(&g, true, k));
+            }
+        }
+        for k in &r.del {
+            if relevant.contains(k) {
+                del.push(table.get(&g, false, k));
+            }
+            if is_neg_needed(k) {
+                add.push(table.get(&g, true, k));
+            }
+        }
+        pre.sort_unstable();
+        pre.dedup();
+        add.sort_unstable();
+        add.dedup();
+        del.sort_unstable();
+        del.dedup();
+        ops.push(Operator { name: r.name.clone(), pre, add, del });
+    }
+    let mut goal: Vec<Fact> = goal_pos.iter().map(|k| table.get(&g, false, k)).collect();
+    goal.extend(goal_neg.iter().map(|k| table.get(&g, true, k)));
+    goal.sort_unstable();
+    goal.dedup();
+    // Initial state: relevant atoms of the initial state, and the negations of atoms not in it.
+    let mut init_facts = Vec::new();
+    let mut init_keys: Vec<&Vec<u32>> = g.init.iter().collect();
+    init_keys.sort();
+    for k in init_keys {
+        if relevant.contains(k) {
+            init_facts.push(table.get(&g, false, k));
+        }
+    }
+    for k in &negated_needed {
+        if !g.init.contains(k) {
+            init_facts.push(table.get(&g, true, k));
+        }
+    }
+    let n_facts = table.names.len();
+    let init = State::from_facts(n_facts, init_facts);
+    let stats = GroundStats {
+        reachable_actions: g.actions.len(),
+        reachable_atoms: g.reached.iter().filter(|k| !g.is_static[k[0] as usize]).count(),
+        static_predicates: g.is_static.iter().filter(|s| **s).count(),
+        negated_facts: negated_needed.len(),
+    };
+    let mut task = Task { facts: table.names, operators: ops, init, goal, stats, unreachable_goal };
+    prune_unreachable(&mut task);
+    Ok(task)
+}
+
+/// Drops operators that relaxed exploration from the initial state (with complementary facts) cannot fire,
+/// and records an unreachable goal fact.
+fn prune_unreachable(task: &mut Task) {
+    let n = task.facts.len();
+    let mut reached = vec![false; n];
+    let mut queue: Vec<Fact> = Vec::new();
+    for f in task.init.facts() {
+        reached[f as usize] = true;
+        queue.push(f);
+    }
+    let mut pre_of: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut missing: Vec<usize> = Vec::with_capacity(task.operators.len());
+    let mut fired = vec![false; task.operators.len()];
+    for (i, o) in task.operators.iter().enumerate() {
+        for &f in &o.pre {
+            pre_of[f as usize].push(i as u32);
+        }
+        missing.push(o.pre.len());
+    }
+    let mut ready: Vec<usize> = (0..task.operators.len()).filter(|&i| missing[i] == 0).collect();
+    loop {
+        while let Some(i) = ready.pop() {
+            if fired[i] {
+                continue;
+            }
+            fired[i] = true;
+            for &f in &task.operators[i].add {
+                if !reached[f as usize] {
+                    reached[f as usize] = true;
+                    queue.push(f);
+                }
+            }
+        }
+        let Some(f) = queue.pop() else { break };
+        for &o in &pre_of[f as usize] {
+            missing[o as usize] -= 1;
+            if missing[o as usize] == 0 {
+                ready.push(o as usize);
+            }
+        }
+    }
+    let ops = std::mem::take(&mut task.operators);
+    task.operators = ops.into_iter().zip(fired).filter(|(_, f)| *f).map(|(o, _)| o).collect();
+    if task.unreachable_goal.is_none() {
+        if let Some(g) = task.goal.iter().find(|g| !reached[**g as usize]) {
+            task.unreachable_goal =
+                Some(format!("{} is not reachable even ignoring delete effects", task.facts[*g as usize]));
+        }
+    }
+}

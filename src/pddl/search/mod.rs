@@ -1,0 +1,334 @@
+//! Search engines over a grounded [`Task`], behind one trait so that engines and heuristics combine freely:
+//! breadth-first search, greedy best-first search (with preferred-operator queues), A* / weighted A*, and FF's
+//! enforced hill climbing with a complete best-first fallback.
+//!
+//! Every engine reports the same statistics and stops at a deadline or a state budget.
+
+mod astar;
+mod bfs;
+mod bfws;
+mod ehc;
+mod gbfs;
+
+use std::time::Instant;
+
+use rustc_hash::FxHashMap;
+
+pub use astar::AStar;
+pub use bfs::BreadthFirst;
+pub use bfws::Bfws;
+pub use ehc::EnforcedHillClimbing;
+pub use gbfs::GreedyBestFirst;
+
+use super::heuristic::Heuristic;
+use super::task::{OpId, State, Task};
+
+/// Search statistics, printed on every run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SearchStats {
+    pub expanded: u64,
+    pub generated: u64,
+    pub evaluated: u64,
+    pub dead_ends: u64,
+    pub registered_states: u64,
+    /// Enforced hill climbing: improvements found, and the largest breadth-first search on a plateau.
+    pub ehc_steps: u64,
+    pub ehc_max_plateau: u64,
+    /// Whether EHC gave up and the best-first fallback ran.
+    pub fallback: bool,
+    /// Plans shortened by anytime improvement passes.
+    pub improvements: u64,
+}
+
+/// How a search ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SearchOutcome {
+    Solved(Vec<OpId>),
+    /// The reachable state space was exhausted: no plan exists.
+    Unsolvable,
+    /// A deadline or memory budget stopped the search.
+    Limit(String),
+}
+
+/// Budgets of a search. Evaluation budgets are deterministic (the same input stops at the same point); the
+/// deadline is the user's time limit.
+#[derive(Clone, Debug)]
+pub struct Limits {
+    pub deadline: Option<Instant>,
+    /// Most states kept in memory.
+    pub max_states: usize,
+    /// Stop once the statistics count this many heuristic evaluations.
+    pub max_evaluations: Option<u64>,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits { deadline: None, max_states: 20_000_000, max_evaluations: None }
+    }
+}
+
+impl Limits {
+    /// Checks the budgets (the clock only every 1024 expansions to keep it cheap).
+    pub(crate) fn exceeded(&self, stats: &SearchStats, states: usize) -> Option<String> {
+        if states > self.max_states {
+            return Some(format!("state budget of {} states exhausted", self.max_states));
+        }
+        if self.max_evaluations.is_some_and(|m| stats.evaluated >= m) {
+            return Some("evaluation budget exhausted".into());
+        }
+        if stats.expanded % 1024 == 0 && self.deadline_passed() {
+            return Some("time limit reached".into());
+        }
+        None
+    }
+
+    pub fn deadline_passed(&self) -> bool {
+        self.deadline.is_some_and(|d| Instant::now() >= d)
+    }
+
+    /// These limits with an evaluation budget of `n` more evaluations than `stats` counts now.
+    pub fn with_evaluation_budget(&self, stats: &SearchStats, n: u64) -> Limits {
+        Limits { max_evaluations: Some(stats.evaluated + n), ..self.clone() }
+    }
+}
+
+/// A search algorithm.
+pub trait SearchEngine {
+    fn name(&self) -> String;
+    /// Searches from the task's initial state.
+    fn search(
+        &mut self,
+        task: &Task,
+        heuristic: &mut dyn Heuristic,
+        limits: &Limits,
+        stats: &mut SearchStats,
+    ) -> SearchOutcome;
+}
+
+/// States seen by a search, with the operator and parent that reached each. States live packed in one arena
+/// (no allocation per state); the hash table holds only their ids.
+pub(crate) struct Registry {
+    stride: usize,
+    words: Vec<u64>,
+    table: hashbrown::HashTable<u32>,
+    parent: Vec<(u32, OpId)>,
+}
+
+pub(crate) const NO_PARENT: u32 = u32::MAX;
+
+fn hash_bits(bits: &[u64]) -> u64 {
+    use std::hash::Hasher;
+    let mut h = rustc_hash::FxHasher::default();
+    for w in bits {
+        h.write_u64(*w);
+    }
+    h.finish()
+}
+
+impl Registry {
+    pub fn new(task: &Task) -> Self {
+        Registry {
+            stride: task.init.bits.len(),
+            words: Vec::new(),
+            table: hashbrown::HashTable::new(),
+            parent: Vec::new(),
+        }
+    }
+
+    fn slice(words: &[u64], stride: usize, id: u32) -> &[u64] {
+        &words[id as usize * stride..(id as usize + 1) * stride]
+    }
+
+    /// Registers a state; returns its id and whether it is new.
+    pub fn insert(&mut self, s: &State, parent: u32, op: OpId) -> (u32, bool) {
+        let h = hash_bits(&s.bits);
+        let (words, stride) = (&self.words, self.stride);
+        if let Some(&id) = self.table.find(h, |&id| Self::slice(words, stride, id) == &s.bits[..]) {
+            return (id, false);
+        }
+        let id = self.parent.len() as u32;
+        self.words.extend_from_slice(&s.bits);
+        let (words, stride) = (&self.words, self.stride);
+        self.table.insert_unique(h, id, |&i| hash_bits(Self::slice(words, stride, i)));
+        self.parent.push((parent, op));
+        (id, true)
+    }
+
+    /// Copies state `id` into `out`.
+    pub fn load(&self, id: u32, out: &mut State) {
+        out.bits.copy_from_slice(Self::slice(&self.words, self.stride, id));
+    }
+
+    pub fn set_parent(&mut self, id: u32, parent: u32, op: OpId) {
+        self.parent[id as usize] = (parent, op);
+    }
+
+    pub fn len(&self) -> usize {
+        self.parent.len()
+    }
+
+    /// The operators from the root to `id`.
+    pub fn path(&self, mut id: u32) -> Vec<OpId> {
+        let mut ops = Vec::new();
+        while self.parent[id as usize].0 != NO_PARENT {
+            let (p, op) = self.parent[id as usize];
+            ops.push(op);
+            id = p;
+        }
+        ops.reverse();
+        ops
+    }
+}
+
+/// Removes operators that the plan does not need (greedy action elimination, Nakhost & Müller 2010): for each
+/// step, drop it together with every later step that becomes inapplicable; keep the shorter plan if it still
+/// reaches the goal. Deterministic, and never makes a plan longer.
+pub fn eliminate_redundant_actions(task: &Task, plan: &[OpId]) -> Vec<OpId> {
+    let mut plan = plan.to_vec();
+    let mut i = 0;
+    while i < plan.len() {
+        let mut s = task.simulate(&plan[..i]).expect("prefix of a valid plan");
+        let mut kept = Vec::with_capacity(plan.len());
+        kept.extend_from_slice(&plan[..i]);
+        for &op in &plan[i + 1..] {
+            if task.applicable(&s, op) {
+                s = task.apply(&s, op);
+                kept.push(op);
+            }
+        }
+        if task.is_goal(&s) && kept.len() < plan.len() {
+            plan = kept;
+        } else {
+            i += 1;
+        }
+    }
+    plan
+}
+
+/// Shortens a plan by state-space shortcuts along it: if a state repeats, the loop between is cut; if one
+/// operator applied in state `s_i` reaches the state `s_j` of a later step (`j > i + 1`), the steps between are
+/// replaced by that operator (the farthest such `j` wins). Then redundant actions are eliminated; both repeat
+/// until the plan stops shrinking. Deterministic; the result is a valid plan no longer than the input.
+pub fn improve_plan(task: &Task, plan: &[OpId]) -> Vec<OpId> {
+    let succ = crate::pddl::task::SuccessorGenerator::new(task);
+    let mut plan =
+        if std::env::var("KS_PNGS").is_ok() { plan_neighbourhood_search(task, plan, 2_000_000) } else { plan.to_vec() };
+    let mut ops = Vec::new();
+    loop {
+        let before = plan.len();
+        'restart: loop {
+            let mut states = Vec::with_capacity(plan.len() + 1);
+            states.push(task.init.clone());
+            for &op in &plan {
+                let s = task.apply(states.last().expect("non-empty"), op);
+                states.push(s);
+            }
+            let mut last: FxHashMap<&State, usize> = FxHashMap::default();
+            for (j, s) in states.iter().enumerate() {
+                last.insert(s, j);
+            }
+            for i in 0..plan.len() {
+                if let Some(&j) = last.get(&states[i]) {
+                    if j > i {
+                        plan.drain(i..j);
+                        continue 'restart;
+                    }
+                }
+                succ.applicable(task, &states[i], &mut ops);
+                let mut best: Option<(usize, OpId)> = None;
+                for &op in &ops {
+                    let t = task.apply(&states[i], op);
+                    if let Some(&j) = last.get(&t) {
+                        if j > i + 1 && best.is_none_or(|(bj, _)| j > bj) {
+                            best = Some((j, op));
+                        }
+                    }
+                }
+                if let Some((j, op)) = best {
+                    plan.splice(i..j, [op]);
+                    continue 'restart;
+                }
+            }
+            break;
+        }
+        plan = eliminate_redundant_actions(task, &plan);
+        if plan.len() >= before {
+            return plan;
+        }
+    }
+}
+
+/// Plan neighbourhood graph search (Nakhost & Müller, ICAPS 2010) with a neighbourhood of radius one: the graph
+/// of the plan's states and all their successors, searched breadth-first from the initial state for the
+/// shortest path to a goal state inside it. Repeated while it shortens the plan. The budget bounds the number of
+/// states the neighbourhood may hold.
+pub fn plan_neighbourhood_search(task: &Task, plan: &[OpId], budget: usize) -> Vec<OpId> {
+    let succ = crate::pddl::task::SuccessorGenerator::new(task);
+    let mut plan = plan.to_vec();
+    let mut ops = Vec::new();
+    loop {
+        // The neighbourhood: plan states and their successors.
+        let mut ids: FxHashMap<State, u32> = FxHashMap::default();
+        let mut nodes: Vec<State> = Vec::new();
+        let mut s = task.init.clone();
+        let mut plan_states = vec![s.clone()];
+        for &op in &plan {
+            s = task.apply(&s, op);
+            plan_states.push(s.clone());
+        }
+        for ps in &plan_states {
+            if !ids.contains_key(ps) {
+                ids.insert(ps.clone(), nodes.len() as u32);
+                nodes.push(ps.clone());
+            }
+        }
+        for ps in &plan_states {
+            succ.applicable(task, ps, &mut ops);
+            for &op in &ops {
+                let t = task.apply(ps, op);
+                if !ids.contains_key(&t) {
+                    ids.insert(t.clone(), nodes.len() as u32);
+                    nodes.push(t);
+                }
+            }
+            if nodes.len() > budget {
+                return plan;
+            }
+        }
+        // Breadth-first search inside the neighbourhood.
+        let n = nodes.len();
+        let mut parent: Vec<(u32, OpId)> = vec![(u32::MAX, 0); n];
+        let mut seen = vec![false; n];
+        seen[0] = true;
+        let mut queue = std::collections::VecDeque::from([0u32]);
+        let mut goal = None;
+        while let Some(u) = queue.pop_front() {
+            if task.is_goal(&nodes[u as usize]) {
+                goal = Some(u);
+                break;
+            }
+            succ.applicable(task, &nodes[u as usize], &mut ops);
+            for &op in &ops {
+                let t = task.apply(&nodes[u as usize], op);
+                if let Some(&v) = ids.get(&t) {
+                    if !seen[v as usize] {
+                        seen[v as usize] = true;
+                        parent[v as usize] = (u, op);
+                        queue.push_back(v);
+                    }
+                }
+            }
+        }
+        let Some(mut g) = goal else { return plan };
+        let mut better = Vec::new();
+        while parent[g as usize].0 != u32::MAX {
+            better.push(parent[g as usize].1);
+            g = parent[g as usize].0;
+        }
+        better.reverse();
+        if better.len() >= plan.len() {
+            return plan;
+        }
+        plan = better;
+    }
+}

@@ -1,0 +1,194 @@
+//! The grounded task: integer facts, STRIPS operators (preconditions, add and delete lists), the initial state
+//! and the goal. Negative preconditions and goals are compiled away into complementary `(not ...)` facts, so
+//! every precondition here is positive; [`State`] is a packed bitset.
+
+/// A fact index.
+pub type Fact = u32;
+/// An operator index.
+pub type OpId = u32;
+
+/// A ground STRIPS operator.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Operator {
+    /// `name arg1 arg2 ...` (lower case), printed as `(name arg1 arg2 ...)`.
+    pub name: String,
+    pub pre: Vec<Fact>,
+    pub add: Vec<Fact>,
+    pub del: Vec<Fact>,
+}
+
+/// What grounding produced, for the statistics line.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GroundStats {
+    /// Ground actions found by relaxed reachability (before clean-up).
+    pub reachable_actions: usize,
+    /// Fluent atoms reachable.
+    pub reachable_atoms: usize,
+    /// Static predicates eliminated.
+    pub static_predicates: usize,
+    /// Complementary facts added for negative preconditions and goals.
+    pub negated_facts: usize,
+}
+
+/// A grounded planning task.
+#[derive(Clone, Debug)]
+pub struct Task {
+    /// Fact names, e.g. `(at truck1 depot)` or `(not (holding r1 b))`.
+    pub facts: Vec<String>,
+    pub operators: Vec<Operator>,
+    pub init: State,
+    pub goal: Vec<Fact>,
+    pub stats: GroundStats,
+    /// A goal atom that relaxed reachability proved impossible (the task is unsolvable), if any.
+    pub unreachable_goal: Option<String>,
+}
+
+/// A set of facts as a bitset.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct State {
+    pub bits: Box<[u64]>,
+}
+
+impl State {
+    pub fn empty(n_facts: usize) -> State {
+        State { bits: vec![0u64; n_facts.div_ceil(64).max(1)].into_boxed_slice() }
+    }
+
+    pub fn from_facts(n_facts: usize, facts: impl IntoIterator<Item = Fact>) -> State {
+        let mut s = State::empty(n_facts);
+        for f in facts {
+            s.set(f);
+        }
+        s
+    }
+
+    #[inline]
+    pub fn has(&self, f: Fact) -> bool {
+        (self.bits[(f >> 6) as usize] >> (f & 63)) & 1 == 1
+    }
+
+    #[inline]
+    pub fn set(&mut self, f: Fact) {
+        self.bits[(f >> 6) as usize] |= 1u64 << (f & 63);
+    }
+
+    #[inline]
+    pub fn clear(&mut self, f: Fact) {
+        self.bits[(f >> 6) as usize] &= !(1u64 << (f & 63));
+    }
+
+    /// Iterates the true facts in increasing order.
+    pub fn facts(&self) -> impl Iterator<Item = Fact> + '_ {
+        self.bits.iter().enumerate().flat_map(|(w, &word)| {
+            let mut x = word;
+            std::iter::from_fn(move || {
+                if x == 0 {
+                    return None;
+                }
+                let b = x.trailing_zeros();
+                x &= x - 1;
+                Some((w as u32) * 64 + b)
+            })
+        })
+    }
+}
+
+impl Task {
+    pub fn applicable(&self, s: &State, op: OpId) -> bool {
+        self.operators[op as usize].pre.iter().all(|f| s.has(*f))
+    }
+
+    /// The successor of `s` under `op` (delete, then add).
+    pub fn apply(&self, s: &State, op: OpId) -> State {
+        let o = &self.operators[op as usize];
+        let mut t = s.clone();
+        for f in &o.del {
+            t.clear(*f);
+        }
+        for f in &o.add {
+            t.set(*f);
+        }
+        t
+    }
+
+    /// Writes the successor of `s` under `op` into `out` (no allocation).
+    pub fn apply_into(&self, s: &State, op: OpId, out: &mut State) {
+        let o = &self.operators[op as usize];
+        out.bits.copy_from_slice(&s.bits);
+        for f in &o.del {
+            out.clear(*f);
+        }
+        for f in &o.add {
+            out.set(*f);
+        }
+    }
+
+    pub fn is_goal(&self, s: &State) -> bool {
+        self.goal.iter().all(|f| s.has(*f))
+    }
+
+    /// Applies a plan from the initial state; `None` if some step is not applicable.
+    pub fn simulate(&self, plan: &[OpId]) -> Option<State> {
+        let mut s = self.init.clone();
+        for &op in plan {
+            if !self.applicable(&s, op) {
+                return None;
+            }
+            s = self.apply(&s, op);
+        }
+        Some(s)
+    }
+
+    /// Whether a plan reaches the goal.
+    pub fn is_plan(&self, plan: &[OpId]) -> bool {
+        self.simulate(plan).is_some_and(|s| self.is_goal(&s))
+    }
+
+    /// The operator named `name` (as in the plan, without parentheses).
+    pub fn operator_by_name(&self, name: &str) -> Option<OpId> {
+        self.operators.iter().position(|o| o.name == name).map(|i| i as OpId)
+    }
+}
+
+/// Successor generation without scanning every operator: each operator is filed under one of its preconditions
+/// (the rarest), so a state only looks at operators whose filed precondition holds.
+#[derive(Clone, Debug)]
+pub struct SuccessorGenerator {
+    by_fact: Vec<Vec<OpId>>,
+    always: Vec<OpId>,
+}
+
+impl SuccessorGenerator {
+    pub fn new(task: &Task) -> Self {
+        let n = task.facts.len();
+        let mut freq = vec![0usize; n];
+        for o in &task.operators {
+            for &f in &o.pre {
+                freq[f as usize] += 1;
+            }
+        }
+        let mut by_fact = vec![Vec::new(); n];
+        let mut always = Vec::new();
+        for (i, o) in task.operators.iter().enumerate() {
+            match o.pre.iter().min_by_key(|f| (freq[**f as usize], **f)) {
+                Some(&f) => by_fact[f as usize].push(i as OpId),
+                None => always.push(i as OpId),
+            }
+        }
+        SuccessorGenerator { by_fact, always }
+    }
+
+    /// Every operator applicable in `s`, in increasing id order.
+    pub fn applicable(&self, task: &Task, s: &State, out: &mut Vec<OpId>) {
+        out.clear();
+        out.extend_from_slice(&self.always);
+        for f in s.facts() {
+            for &op in &self.by_fact[f as usize] {
+                if task.applicable(s, op) {
+                    out.push(op);
+                }
+            }
+        }
+        out.sort_unstable();
+    }
+}

@@ -1,0 +1,433 @@
+//! The activity planner: parsing (lexical traps, errors with line and column), grounding, every search engine,
+//! optimal lengths on generated families, unsolvability, the validator, and robustness on mutated input.
+
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::Duration;
+
+use kitchen_sim::pddl::{self, HeuristicKind, PlanOptions, PlanOutcome, SearchKind, parse, validate};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn shared() -> Option<PathBuf> {
+    let p = root().join("../shared/bench/pddl");
+    p.exists().then_some(p)
+}
+
+fn solve_text(
+    domain: &str,
+    problem: &str,
+    search: SearchKind,
+    h: Option<HeuristicKind>,
+) -> (PlanOutcome, pddl::Domain, pddl::Problem) {
+    let d = parse::parse_domain(domain, "domain.pddl").unwrap();
+    let p = parse::parse_problem(problem, "problem.pddl", &d).unwrap();
+    let opts = PlanOptions { search, heuristic: h, timeout: Some(Duration::from_secs(60)), ..Default::default() };
+    let r = pddl::solve(&d, &p, &opts).unwrap();
+    (r.outcome, d, p)
+}
+
+/// Solves, validates the plan with the lifted validator, and returns its length.
+fn plan_length(domain: &str, problem: &str, search: SearchKind, h: Option<HeuristicKind>) -> usize {
+    let (out, d, p) = solve_text(domain, problem, search, h);
+    let PlanOutcome::Solved(steps) = out else { panic!("{search:?}/{h:?}: not solved: {out:?}") };
+    validate::validate(&d, &p, &steps).unwrap_or_else(|e| panic!("{search:?}/{h:?}: invalid plan: {e}"));
+    steps.len()
+}
+
+const ALL: [(SearchKind, Option<HeuristicKind>); 9] = [
+    (SearchKind::Ehc, None),
+    (SearchKind::Gbfs, None),
+    (SearchKind::Gbfs, Some(HeuristicKind::Ffadd)),
+    (SearchKind::Gbfs, Some(HeuristicKind::Add)),
+    (SearchKind::Bfs, None),
+    (SearchKind::Astar, None),
+    (SearchKind::Wastar, None),
+    (SearchKind::Wastar, Some(HeuristicKind::Add)),
+    (SearchKind::Bfws, None),
+];
+
+#[test]
+fn kitchen_default_search_finds_the_optimal_12_step_plan() {
+    let (d, p) =
+        pddl::load(&root().join("scenes/kitchen/domain.pddl"), &root().join("scenes/kitchen/problem.pddl")).unwrap();
+    let r = pddl::solve(&d, &p, &PlanOptions::default()).unwrap();
+    let PlanOutcome::Solved(steps) = r.outcome else { panic!("not solved") };
+    validate::validate(&d, &p, &steps).unwrap();
+    assert_eq!(steps.len(), 12, "plan: {steps:?}");
+    // Breadth-first search proves 12 is the optimum.
+    let dt = std::fs::read_to_string(root().join("scenes/kitchen/domain.pddl")).unwrap();
+    let pt = std::fs::read_to_string(root().join("scenes/kitchen/problem.pddl")).unwrap();
+    assert_eq!(plan_length(&dt, &pt, SearchKind::Bfs, None), 12);
+    for (s, h) in ALL {
+        let n = plan_length(&dt, &pt, s, h);
+        assert!(n >= 12, "{s:?} found {n} < optimal");
+    }
+}
+
+#[test]
+fn the_seeds_exact_kitchen_files_parse_and_solve() {
+    let Some(dir) = shared() else { return };
+    let dir = dir.join("seed-kitchen");
+    let dt = std::fs::read_to_string(dir.join("domain.pddl")).unwrap();
+    let pt = std::fs::read_to_string(dir.join("problem.pddl")).unwrap();
+    for (s, h) in ALL {
+        plan_length(&dt, &pt, s, h);
+    }
+    assert_eq!(plan_length(&dt, &pt, SearchKind::Bfs, None), 12);
+    assert_eq!(plan_length(&dt, &pt, SearchKind::Ehc, None), 12);
+    // The seed's own printed plan validates too.
+    let (d, p) = pddl::load(&dir.join("domain.pddl"), &dir.join("problem.pddl")).unwrap();
+    let plan = pddl::load_plan(&dir.join("seed-plan.txt")).unwrap();
+    assert_eq!(plan.len(), 12);
+    validate::validate(&d, &p, &plan).unwrap();
+}
+
+// ---- generated families ---------------------------------------------------------------------------------
+
+const GRIPPER: &str = "(define (domain gripper) (:requirements :strips :typing)
+ (:types room ball gripper)
+ (:predicates (at-robby ?r - room) (at ?b - ball ?r - room) (free ?g - gripper) (carry ?b - ball ?g - gripper))
+ (:action move :parameters (?from ?to - room) :precondition (at-robby ?from)
+   :effect (and (at-robby ?to) (not (at-robby ?from))))
+ (:action pick :parameters (?b - ball ?r - room ?g - gripper) :precondition (and (at ?b ?r) (at-robby ?r) (free ?g))
+   :effect (and (carry ?b ?g) (not (at ?b ?r)) (not (free ?g))))
+ (:action drop :parameters (?b - ball ?r - room ?g - gripper) :precondition (and (carry ?b ?g) (at-robby ?r))
+   :effect (and (at ?b ?r) (free ?g) (not (carry ?b ?g)))))";
+
+fn gripper_problem(n: usize) -> String {
+    let balls: Vec<String> = (1..=n).map(|i| format!("b{i}")).collect();
+    format!(
+        "(define (problem g{n}) (:domain gripper) (:objects a b - room left right - gripper {} - ball)
+         (:init (at-robby a) (free left) (free right) {})
+         (:goal (and {})))",
+        balls.join(" "),
+        balls.iter().map(|b| format!("(at {b} a)")).collect::<String>(),
+        balls.iter().map(|b| format!("(at {b} b)")).collect::<String>()
+    )
+}
+
+const BLOCKS: &str = "(define (domain blocks) (:requirements :strips)
+ (:predicates (on ?x ?y) (ontable ?x) (clear ?x) (handempty) (holding ?x))
+ (:action pick-up :parameters (?x) :precondition (and (clear ?x) (ontable ?x) (handempty))
+   :effect (and (not (ontable ?x)) (not (clear ?x)) (not (handempty)) (holding ?x)))
+ (:action put-down :parameters (?x) :precondition (holding ?x)
+   :effect (and (not (holding ?x)) (clear ?x) (handempty) (ontable ?x)))
+ (:action stack :parameters (?x ?y) :precondition (and (holding ?x) (clear ?y))
+   :effect (and (not (holding ?x)) (not (clear ?y)) (clear ?x) (handempty) (on ?x ?y)))
+ (:action unstack :parameters (?x ?y) :precondition (and (on ?x ?y) (clear ?x) (handempty))
+   :effect (and (holding ?x) (clear ?y) (not (clear ?x)) (not (handempty)) (not (on ?x ?y)))))";
+
+/// A tower b1 on b2 ... on bn, to be reversed: every block moves once, 2 actions each, so 2n is optimal.
+fn reverse_tower(n: usize) -> String {
+    let b: Vec<String> = (1..=n).map(|i| format!("b{i}")).collect();
+    let init: String = (0..n - 1).map(|i| format!("(on {} {})", b[i], b[i + 1])).collect();
+    let goal: String = (0..n - 1).map(|i| format!("(on {} {})", b[i + 1], b[i])).collect();
+    format!(
+        "(define (problem t{n}) (:domain blocks) (:objects {}) (:init (handempty) (clear b1) (ontable {}) {init})
+         (:goal (and (ontable b1) {goal})))",
+        b.join(" "),
+        b[n - 1]
+    )
+}
+
+const LOGISTICS: &str = "(define (domain logistics) (:requirements :strips :typing :equality)
+ (:types truck airplane - vehicle package vehicle - physobj airport location - place city place physobj - object)
+ (:predicates (in-city ?l - place ?c - city) (at ?o - physobj ?l - place) (in ?p - package ?v - vehicle))
+ (:action load :parameters (?p - package ?v - vehicle ?l - place) :precondition (and (at ?v ?l) (at ?p ?l))
+   :effect (and (not (at ?p ?l)) (in ?p ?v)))
+ (:action unload :parameters (?p - package ?v - vehicle ?l - place) :precondition (and (at ?v ?l) (in ?p ?v))
+   :effect (and (not (in ?p ?v)) (at ?p ?l)))
+ (:action drive :parameters (?t - truck ?from ?to - place ?c - city)
+   :precondition (and (at ?t ?from) (in-city ?from ?c) (in-city ?to ?c) (not (= ?from ?to)))
+   :effect (and (not (at ?t ?from)) (at ?t ?to)))
+ (:action fly :parameters (?a - airplane ?from ?to - airport) :precondition (and (at ?a ?from) (not (= ?from ?to)))
+   :effect (and (not (at ?a ?from)) (at ?a ?to))))";
+
+/// One package from a post office of city 1 to the post office of city 2: truck, plane, truck. Optimal: load,
+/// drive, unload, load, fly, unload, then truck 2 drives from its post office to the airport, load, drive, unload:
+/// 10 (the trucks start at the post offices).
+const LOGISTICS_PROBLEM: &str = "(define (problem l1) (:domain logistics)
+ (:objects c1 c2 - city p1 p2 - location a1 a2 - airport t1 t2 - truck plane - airplane pkg - package)
+ (:init (in-city p1 c1) (in-city a1 c1) (in-city p2 c2) (in-city a2 c2) (at t1 p1) (at t2 p2) (at plane a1) (at pkg p1))
+ (:goal (at pkg p2)))";
+
+#[test]
+fn generated_families_have_valid_plans_and_optimal_lengths_where_promised() {
+    let cases: Vec<(String, String, usize, &str)> = vec![
+        (GRIPPER.into(), gripper_problem(2), 5, "gripper-2"),
+        (GRIPPER.into(), gripper_problem(4), 11, "gripper-4"),
+        (GRIPPER.into(), gripper_problem(6), 17, "gripper-6"),
+        (BLOCKS.into(), reverse_tower(3), 6, "tower-3"),
+        (BLOCKS.into(), reverse_tower(5), 10, "tower-5"),
+        (LOGISTICS.into(), LOGISTICS_PROBLEM.into(), 10, "logistics"),
+    ];
+    for (d, p, optimum, name) in cases {
+        for (s, h) in ALL {
+            let n = plan_length(&d, &p, s, h);
+            assert!(n >= optimum, "{name}: {s:?} found {n}, below the optimum {optimum}");
+        }
+        assert_eq!(plan_length(&d, &p, SearchKind::Bfs, None), optimum, "{name}: breadth-first length");
+        assert_eq!(
+            plan_length(&d, &p, SearchKind::Astar, Some(HeuristicKind::Max)),
+            optimum,
+            "{name}: A*/h_max length"
+        );
+        assert_eq!(
+            plan_length(&d, &p, SearchKind::Astar, Some(HeuristicKind::Blind)),
+            optimum,
+            "{name}: uniform-cost length"
+        );
+    }
+}
+
+#[test]
+fn grounding_prunes_unreachable_actions_and_eliminates_static_predicates() {
+    let d = parse::parse_domain(LOGISTICS, "d").unwrap();
+    let p = parse::parse_problem(LOGISTICS_PROBLEM, "p", &d).unwrap();
+    let t = pddl::ground::ground(&d, &p).unwrap();
+    // in-city is static: no fact mentions it.
+    assert!(t.facts.iter().all(|f| !f.starts_with("(in-city")), "{:?}", t.facts);
+    // Trucks only drive within their city: 1 drive each way per city, never across cities.
+    let drives: Vec<&str> =
+        t.operators.iter().filter(|o| o.name.starts_with("drive")).map(|o| o.name.as_str()).collect();
+    assert_eq!(drives.len(), 4, "{drives:?}");
+    assert!(t.operators.iter().all(|o| !o.name.starts_with("load pkg t2 p1")), "t2 never reaches p1");
+    assert!(t.operators.len() < 40, "{} operators", t.operators.len());
+}
+
+// ---- unsolvable -----------------------------------------------------------------------------------------
+
+const ONE_SHOT: &str = "(define (domain one-shot) (:requirements :strips)
+ (:predicates (token) (b) (c) (d))
+ (:action use-for-b :parameters () :precondition (token) :effect (and (b) (not (token))))
+ (:action use-for-c :parameters () :precondition (token) :effect (and (c) (not (token)))))";
+
+#[test]
+fn an_unsolvable_problem_is_reported_unsolvable_by_exhaustion() {
+    let p = "(define (problem p) (:domain one-shot) (:init (token)) (:goal (and (b) (c))))";
+    for (s, h) in ALL {
+        let (out, _, _) = solve_text(ONE_SHOT, p, s, h);
+        assert!(matches!(out, PlanOutcome::Unsolvable(ref w) if w.contains("exhausted")), "{s:?}: {out:?}");
+    }
+}
+
+#[test]
+fn an_unreachable_goal_fact_is_detected_before_search() {
+    let p = "(define (problem p) (:domain one-shot) (:init (token)) (:goal (and (b) (d))))";
+    let d = parse::parse_domain(ONE_SHOT, "d").unwrap();
+    let pr = parse::parse_problem(p, "p", &d).unwrap();
+    let r = pddl::solve(&d, &pr, &PlanOptions::default()).unwrap();
+    match r.outcome {
+        PlanOutcome::Unsolvable(w) => assert!(w.contains("(d)") && w.contains("never hold"), "{w}"),
+        o => panic!("{o:?}"),
+    }
+    assert_eq!(r.stats.expanded, 0, "no search was needed");
+}
+
+// ---- parsing --------------------------------------------------------------------------------------------
+
+#[test]
+fn lexical_traps_of_real_files_are_accepted() {
+    // Upper case, CRLF, `)(`, `(p ?x )`, no :requirements, comments in :predicates, a repeated variable name.
+    let d = "(DEFINE (DOMAIN Traps)\r\n (:PREDICATES (At ?X ?Y) ; where things are\r\n  (In ?obj ?obj)(Free ?x ))\r\n\
+             (:ACTION Move :PARAMETERS (?A ?B) :PRECONDITION (AND (At ?A ?B)) :EFFECT (AND (NOT (At ?A ?B))(Free ?A ))))";
+    let p = "(define (problem P) (:domain TRAPS) (:objects X Y) (:INIT (AT x y)) (:goal (free X)))";
+    assert_eq!(plan_length(d, p, SearchKind::Ehc, None), 1);
+    let (PlanOutcome::Solved(steps), _, _) = solve_text(d, p, SearchKind::Bfs, None) else { panic!() };
+    assert_eq!(steps[0].to_string(), "(move x y)");
+}
+
+fn parse_err(domain: &str, problem: Option<&str>) -> String {
+    match parse::parse_domain(domain, "d.pddl") {
+        Err(e) => e.to_string(),
+        Ok(d) => parse::parse_problem(problem.expect("a problem"), "p.pddl", &d).expect_err("must fail").to_string(),
+    }
+}
+
+#[test]
+fn malformed_input_gets_line_and_column_errors() {
+    let d_ok = "(define (domain k) (:requirements :strips :typing)\n (:types t)\n (:predicates (p ?x - t))\n (:action a :parameters (?x - t) :precondition (p ?x) :effect (not (p ?x))))";
+    let cases: Vec<(String, Option<String>, &str)> = vec![
+        ("(define (domain k)\n  (:predicates (p ?x)".into(), None, "d.pddl:2:3: this `(` is never closed"),
+        ("(define (domain k) (:requirements :adl))".into(), None, "d.pddl:1:35: requirement `:adl` is not supported"),
+        ("(define (domain k) (:requirements :action-costs))".into(), None, "not supported"),
+        ("(define (domain k)\n (:predicates (p ?x))\n (:action a :parameters (?x) :precondition (q ?x) :effect (p ?x)))".into(), None, "d.pddl:3:44: action `a`: unknown predicate `q`"),
+        ("(define (domain k) (:types a - b b - a))".into(), None, "cycle"),
+        ("(define (domain k) (:predicates (p ?x)) (:action a :parameters (?x) :precondition (or (p ?x) (p ?x)) :effect (p ?x)))".into(), None, "`or` is not supported"),
+        ("(define (domain k) (:types t - (either a b)))".into(), None, "`either` types are not supported"),
+        ("(define (domain k) (:predicates (p ?x)) (:action a :parameters (?x) :precondition (p ?y) :effect (p ?x)))".into(), None, "`?y` is not one of its parameters"),
+        (d_ok.into(), Some("(define (problem q) (:domain k) (:objects o - t) (:init (p o))\n (:goal (and (p o) (r o))))".into()), "p.pddl:2:20: unknown predicate `r` in the goal"),
+        (d_ok.into(), Some("(define (problem q) (:domain k) (:objects o - t) (:init (p o))\n (:goal (p z)))".into()), "p.pddl:2:9: unknown object `z` in the goal"),
+        (d_ok.into(), Some("(define (problem q) (:domain k) (:objects o - u) (:init) (:goal (p o)))".into()), "unknown type `u`"),
+        (d_ok.into(), Some("(define (problem q) (:domain other) (:init) (:goal (and)))".into()), "for domain `other`"),
+        (d_ok.into(), Some("(define (problem q) (:domain k) (:init) (:goal (p o)) (:metric minimize (total-cost)))".into()), "`:metric` is not supported"),
+        (d_ok.into(), Some("(define (domain q))".into()), "expected a problem file, but this is a domain file"),
+    ];
+    for (d, p, want) in cases {
+        let e = parse_err(&d, p.as_deref());
+        assert!(e.contains(want), "expected {want:?} in {e:?}");
+    }
+}
+
+// ---- validator ------------------------------------------------------------------------------------------
+
+#[test]
+fn the_validator_reports_the_first_failing_step() {
+    let d = parse::parse_domain(GRIPPER, "d").unwrap();
+    let p = parse::parse_problem(&gripper_problem(2), "p", &d).unwrap();
+    let plan = pddl::plan::parse_plan("(pick b1 a left)\n(drop b1 b left)\n", "plan").unwrap();
+    let e = validate::validate(&d, &p, &plan).unwrap_err().to_string();
+    assert!(e.contains("step 2") && e.contains("(at-robby b)"), "{e}");
+    let plan = pddl::plan::parse_plan("(pick b1 a left)\n(move a b)\n(drop b1 b left)\n", "plan").unwrap();
+    let e = validate::validate(&d, &p, &plan).unwrap_err().to_string();
+    assert!(e.contains("goal") && e.contains("(at b2 b)"), "{e}");
+    let plan = pddl::plan::parse_plan("(pick b1 a b)\n", "plan").unwrap();
+    let e = validate::validate(&d, &p, &plan).unwrap_err().to_string();
+    assert!(e.contains("step 1") && e.contains("must be a gripper"), "{e}");
+}
+
+// ---- the command line -----------------------------------------------------------------------------------
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_kitchen-sim"));
+    c.current_dir(root());
+    c
+}
+
+fn tmpdir() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("kitchen-sim-pddl-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn plan_and_validate_commands_print_ipc_plans_and_use_distinct_exit_codes() {
+    let dir = tmpdir();
+    let plan_file = dir.join("kitchen.plan");
+    let out = bin()
+        .args(["plan", "scenes/kitchen/domain.pddl", "scenes/kitchen/problem.pddl", "--plan-file"])
+        .arg(&plan_file)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.starts_with("(navigate franka nowhere indigo_drawer_handle)\n"), "{text}");
+    assert!(text.contains("; plan length 12") && text.contains("expanded") && text.contains("ground"), "{text}");
+    let v = bin()
+        .args(["validate", "scenes/kitchen/domain.pddl", "scenes/kitchen/problem.pddl"])
+        .arg(&plan_file)
+        .output()
+        .unwrap();
+    assert_eq!(v.status.code(), Some(0), "{}", String::from_utf8_lossy(&v.stdout));
+    // An invalid plan: exit 1, naming the step.
+    std::fs::write(dir.join("bad.plan"), "(open-drawer franka indigo_drawer indigo_drawer_handle)\n").unwrap();
+    let v = bin()
+        .args(["validate", "scenes/kitchen/domain.pddl", "scenes/kitchen/problem.pddl"])
+        .arg(dir.join("bad.plan"))
+        .output()
+        .unwrap();
+    assert_eq!(v.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&v.stdout).contains("step 1"));
+    // Unsolvable: exit 3.
+    std::fs::write(dir.join("one-shot.pddl"), ONE_SHOT).unwrap();
+    std::fs::write(dir.join("p.pddl"), "(define (problem p) (:domain one-shot) (:init (token)) (:goal (and (b) (c))))")
+        .unwrap();
+    let u = bin().arg("plan").arg(dir.join("one-shot.pddl")).arg(dir.join("p.pddl")).output().unwrap();
+    assert_eq!(u.status.code(), Some(3), "{}", String::from_utf8_lossy(&u.stdout));
+    // A time limit: exit 4 (breadth-first search on 40 balls cannot finish in 1 ms).
+    std::fs::write(dir.join("g.pddl"), GRIPPER).unwrap();
+    std::fs::write(dir.join("g40.pddl"), gripper_problem(40)).unwrap();
+    let t = bin()
+        .args(["plan", "--search", "bfs", "--timeout", "0.001"])
+        .arg(dir.join("g.pddl"))
+        .arg(dir.join("g40.pddl"))
+        .output()
+        .unwrap();
+    assert_eq!(t.status.code(), Some(4), "{}", String::from_utf8_lossy(&t.stdout));
+    // Bad input: exit 2 with file:line:col.
+    std::fs::write(dir.join("broken.pddl"), "(define (domain x)\n (:predicates (p))\n (:action a :effect (q)))")
+        .unwrap();
+    let b = bin().arg("plan").arg(dir.join("broken.pddl")).arg(dir.join("p.pddl")).output().unwrap();
+    assert_eq!(b.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&b.stderr);
+    assert!(err.contains("broken.pddl:3:") && err.contains("unknown predicate `q`"), "{err}");
+}
+
+// ---- robustness -----------------------------------------------------------------------------------------
+
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn kitchen_texts() -> (String, String) {
+        (
+            std::fs::read_to_string(root().join("scenes/kitchen/domain.pddl")).unwrap(),
+            std::fs::read_to_string(root().join("scenes/kitchen/problem.pddl")).unwrap(),
+        )
+    }
+
+    /// A mutation: delete, duplicate or replace a span, or insert a token.
+    fn mutate(text: &str, kind: u8, at: usize, len: usize, token: &str) -> String {
+        let b = text.as_bytes();
+        let at = at % (b.len() + 1);
+        let end = (at + len).min(b.len());
+        let mut out = Vec::with_capacity(b.len() + 16);
+        out.extend_from_slice(&b[..at]);
+        match kind % 4 {
+            0 => {}
+            1 => {
+                out.extend_from_slice(&b[at..end]);
+                out.extend_from_slice(&b[at..end]);
+            }
+            2 => out.extend_from_slice(token.as_bytes()),
+            _ => {
+                out.extend_from_slice(token.as_bytes());
+                out.extend_from_slice(&b[at..end]);
+            }
+        }
+        if kind % 4 != 1 {
+            out.extend_from_slice(&b[end..]);
+        } else {
+            out.extend_from_slice(&b[end..]);
+        }
+        String::from_utf8_lossy(&out).into_owned()
+    }
+
+    const TOKENS: [&str; 14] = [
+        "(",
+        ")",
+        " ",
+        "?x",
+        "-",
+        "not",
+        "and",
+        "(and)",
+        ":action",
+        "(= ?r ?r)",
+        "robot",
+        "\u{1F600}",
+        "\0",
+        "(either a b)",
+    ];
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 400, failure_persistence: None, ..ProptestConfig::default() })]
+        #[test]
+        fn mutated_kitchen_files_never_panic(kind in 0u8..8, at in 0usize..4000, len in 0usize..40, tok in 0usize..14, which in 0u8..2) {
+            let (d, p) = kitchen_texts();
+            let (d, p) = if which == 0 { (mutate(&d, kind, at, len, TOKENS[tok]), p) } else { (d, mutate(&p, kind, at, len, TOKENS[tok])) };
+            if let Ok(dom) = parse::parse_domain(&d, "d.pddl") {
+                if let Ok(prob) = parse::parse_problem(&p, "p.pddl", &dom) {
+                    let opts = PlanOptions { timeout: Some(Duration::from_millis(500)), ..Default::default() };
+                    let r = pddl::solve(&dom, &prob, &opts).unwrap();
+                    if let PlanOutcome::Solved(steps) = r.outcome {
+                        prop_assert!(validate::validate(&dom, &prob, &steps).is_ok());
+                    }
+                }
+            }
+        }
+    }
+}
