@@ -4,10 +4,13 @@
 //! - [`scene`]: the scene file (fixtures, drawers, boxes, robot, named places) -> [`sim`]: the rapier world;
 //! - [`pddl`]: PDDL -> grounded task -> plan (the activity planner);
 //! - [`robot`]: the robot model from its URDF (kinematic chain, limits, the mobile base);
+//! - [`collision`] and [`motion`]: the robot as spheres, obstacles, IK and sampling-based planners;
 //! - [`record`]: recordings (Rerun, MCAP) that listen to everything above;
 //! - [`run`]: the main run that ties the pieces together.
 
+pub mod collision;
 pub mod math;
+pub mod motion;
 pub mod pddl;
 pub mod record;
 pub mod robot;

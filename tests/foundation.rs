@@ -241,7 +241,7 @@ fn malformed_scene_exits_nonzero_naming_the_field() {
             Box::new(|t: String| t.replace("on = \"back_right_burner\"", "on = \"no_such_burner\"")),
             "place[burner].on",
         ),
-        ("home.toml", Box::new(|t: String| t.replace("home = [0.012", "home = [9.0")), "robot.home"),
+        ("home.toml", Box::new(|t: String| t.replace("home = [0.0, -1.2", "home = [9.0, -1.2")), "robot.home"),
     ];
     for (file, edit, needle) in cases {
         let p = write_scene_variant(file, edit);

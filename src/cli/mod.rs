@@ -1,5 +1,6 @@
 //! Command-line arguments and dispatch. Each subcommand lives in its own module.
 
+mod bench_motion;
 mod bench_pddl;
 mod bench_sim;
 mod plan;
@@ -68,6 +69,8 @@ pub enum BenchCommand {
     Sim(bench_sim::BenchSimArgs),
     /// The PDDL planner on the IPC benchmark set, beside Fast Downward and FF 2.3.
     Pddl(bench_pddl::BenchPddlArgs),
+    /// The motion planners on MotionBenchMaker problems, beside VAMP and OMPL.
+    Motion(bench_motion::BenchMotionArgs),
 }
 
 pub fn init_tracing(verbose: u8) {
@@ -88,5 +91,6 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Validate(a)) => plan::validate(&a),
         Some(Command::Bench(BenchCommand::Sim(a))) => bench_sim::run(&a),
         Some(Command::Bench(BenchCommand::Pddl(a))) => bench_pddl::run(&a),
+        Some(Command::Bench(BenchCommand::Motion(a))) => bench_motion::run(&a),
     }
 }

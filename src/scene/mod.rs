@@ -77,4 +77,32 @@ impl Scene {
     pub fn place(&self, name: &str) -> Option<&PlaceSpec> {
         self.spec.places.iter().find(|p| p.name == name)
     }
+
+    /// Every primitive of the scene in the world frame: fixtures, drawer parts and handles at the openings
+    /// `drawer_opening` gives, and objects at the poses `object_pose` gives (`None`: left out, e.g. while
+    /// grasped). Names are the fixture, drawer, handle and object names.
+    pub fn world_primitives(
+        &self,
+        drawer_opening: impl Fn(&str) -> f64,
+        object_pose: impl Fn(&str) -> Option<crate::math::Iso>,
+    ) -> Vec<(String, ShapeSpec, crate::math::Iso)> {
+        let mut out = Vec::new();
+        for f in &self.spec.fixtures {
+            out.push((f.name.clone(), f.shape, f.pose.iso()));
+        }
+        for d in &self.spec.drawers {
+            let axis = crate::math::DVec3::from_array(d.axis).normalize();
+            let frame = d.frame.iso() * crate::math::Iso::from_translation(axis * drawer_opening(&d.name));
+            for p in &d.parts {
+                out.push((d.name.clone(), p.shape, frame * p.pose.iso()));
+            }
+            out.push((d.handle.name.clone(), d.handle.shape, frame * d.handle.pose.iso()));
+        }
+        for o in &self.spec.objects {
+            if let Some(pose) = object_pose(&o.name) {
+                out.push((o.name.clone(), ShapeSpec::Box(o.size), pose));
+            }
+        }
+        out
+    }
 }

@@ -211,8 +211,7 @@ pub fn eliminate_redundant_actions(task: &Task, plan: &[OpId]) -> Vec<OpId> {
 /// until the plan stops shrinking. Deterministic; the result is a valid plan no longer than the input.
 pub fn improve_plan(task: &Task, plan: &[OpId]) -> Vec<OpId> {
     let succ = crate::pddl::task::SuccessorGenerator::new(task);
-    let mut plan =
-        if std::env::var("KS_PNGS").is_ok() { plan_neighbourhood_search(task, plan, 2_000_000) } else { plan.to_vec() };
+    let mut plan = plan.to_vec();
     let mut ops = Vec::new();
     loop {
         let before = plan.len();
@@ -255,80 +254,5 @@ pub fn improve_plan(task: &Task, plan: &[OpId]) -> Vec<OpId> {
         if plan.len() >= before {
             return plan;
         }
-    }
-}
-
-/// Plan neighbourhood graph search (Nakhost & Müller, ICAPS 2010) with a neighbourhood of radius one: the graph
-/// of the plan's states and all their successors, searched breadth-first from the initial state for the
-/// shortest path to a goal state inside it. Repeated while it shortens the plan. The budget bounds the number of
-/// states the neighbourhood may hold.
-pub fn plan_neighbourhood_search(task: &Task, plan: &[OpId], budget: usize) -> Vec<OpId> {
-    let succ = crate::pddl::task::SuccessorGenerator::new(task);
-    let mut plan = plan.to_vec();
-    let mut ops = Vec::new();
-    loop {
-        // The neighbourhood: plan states and their successors.
-        let mut ids: FxHashMap<State, u32> = FxHashMap::default();
-        let mut nodes: Vec<State> = Vec::new();
-        let mut s = task.init.clone();
-        let mut plan_states = vec![s.clone()];
-        for &op in &plan {
-            s = task.apply(&s, op);
-            plan_states.push(s.clone());
-        }
-        for ps in &plan_states {
-            if !ids.contains_key(ps) {
-                ids.insert(ps.clone(), nodes.len() as u32);
-                nodes.push(ps.clone());
-            }
-        }
-        for ps in &plan_states {
-            succ.applicable(task, ps, &mut ops);
-            for &op in &ops {
-                let t = task.apply(ps, op);
-                if !ids.contains_key(&t) {
-                    ids.insert(t.clone(), nodes.len() as u32);
-                    nodes.push(t);
-                }
-            }
-            if nodes.len() > budget {
-                return plan;
-            }
-        }
-        // Breadth-first search inside the neighbourhood.
-        let n = nodes.len();
-        let mut parent: Vec<(u32, OpId)> = vec![(u32::MAX, 0); n];
-        let mut seen = vec![false; n];
-        seen[0] = true;
-        let mut queue = std::collections::VecDeque::from([0u32]);
-        let mut goal = None;
-        while let Some(u) = queue.pop_front() {
-            if task.is_goal(&nodes[u as usize]) {
-                goal = Some(u);
-                break;
-            }
-            succ.applicable(task, &nodes[u as usize], &mut ops);
-            for &op in &ops {
-                let t = task.apply(&nodes[u as usize], op);
-                if let Some(&v) = ids.get(&t) {
-                    if !seen[v as usize] {
-                        seen[v as usize] = true;
-                        parent[v as usize] = (u, op);
-                        queue.push_back(v);
-                    }
-                }
-            }
-        }
-        let Some(mut g) = goal else { return plan };
-        let mut better = Vec::new();
-        while parent[g as usize].0 != u32::MAX {
-            better.push(parent[g as usize].1);
-            g = parent[g as usize].0;
-        }
-        better.reverse();
-        if better.len() >= plan.len() {
-            return plan;
-        }
-        plan = better;
     }
 }

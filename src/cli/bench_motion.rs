@@ -1,0 +1,265 @@
+//! `kitchen-sim bench motion FILES...`: the sampling-based planners on MotionBenchMaker problem sets. Per
+//! problem: validity (start and goal within the current joint limits and collision-free), planning time of the
+//! whole call, simplification time, path length before and after, configuration checks; every path is re-checked
+//! at 5x finer resolution without the planning margin. Per scene and overall: medians and 95th percentiles,
+//! beside the VAMP and OMPL figures of the benchmark's README.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::Args;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use kitchen_sim::collision::{CollisionChecker, RobotGeometry};
+use kitchen_sim::motion::problems::ProblemSet;
+use kitchen_sim::motion::{Budget, JointSpace, MotionValidator, PlannerKind, Query, simplify};
+use kitchen_sim::robot::RobotModel;
+
+#[derive(Args, Debug)]
+pub struct BenchMotionArgs {
+    /// Problem files (MotionBenchMaker JSON).
+    #[arg(default_values = ["../shared/bench/mbm/table_pick.json", "../shared/bench/mbm/bookshelf_small.json", "../shared/bench/mbm/box.json"])]
+    files: Vec<PathBuf>,
+    #[arg(long, value_enum, default_value = "rrt-connect")]
+    planner: PlannerKind,
+    /// Simplify every path (vertex reduction and shortcutting).
+    #[arg(long)]
+    simplify: bool,
+    #[arg(long, default_value = "assets/franka_panda/panda.urdf")]
+    urdf: PathBuf,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Collision margin added to the robot's spheres while planning (m).
+    #[arg(long, default_value_t = 0.0)]
+    margin: f32,
+    /// Edge checking resolution (rad, joint-space length between checks).
+    #[arg(long, default_value_t = 0.03)]
+    resolution: f64,
+    /// One JSON object per problem, then one per scene and one overall.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Debug, Default, serde::Serialize)]
+struct Row {
+    scene: String,
+    id: u64,
+    valid: bool,
+    invalid_reason: Option<String>,
+    solved: bool,
+    plan_us: f64,
+    simplify_us: f64,
+    length: f64,
+    length_simplified: f64,
+    waypoints: usize,
+    configuration_checks: u64,
+    edges: u64,
+    path_checked: bool,
+}
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let k = ((v.len() - 1) as f64 * p).round() as usize;
+    v[k]
+}
+
+pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
+    let model = RobotModel::load(&a.urdf).with_context(|| format!("loading {}", a.urdf.display()))?;
+    let geometry = RobotGeometry::new(&model, 0.04, None)?;
+    let space = JointSpace::new(&geometry.limits);
+    let mut rows: Vec<Row> = Vec::new();
+    let mut check_cost_ns: Vec<f64> = Vec::new();
+    for f in &a.files {
+        let set = ProblemSet::load(f, model.dof())?;
+        for p in &set.problems {
+            let env = p.environment();
+            let checker = CollisionChecker::new(geometry.clone(), env.clone(), a.margin);
+            let strict = CollisionChecker::new(geometry.clone(), env, 0.0);
+            let mut row = Row { scene: set.scene.clone(), id: p.id, ..Default::default() };
+            let reason = if !space.contains(&p.start) {
+                Some("start outside the current joint limits".to_string())
+            } else if !space.contains(&p.goal) {
+                Some("goal outside the current joint limits".to_string())
+            } else if let Some(c) = checker.contact(&p.start) {
+                Some(format!("start in collision: {c}"))
+            } else {
+                checker.contact(&p.goal).map(|c| format!("goal in collision: {c}"))
+            };
+            if let Some(r) = reason {
+                row.invalid_reason = Some(r);
+                rows.push(row);
+                continue;
+            }
+            row.valid = true;
+            let motion = MotionValidator::new(&checker, a.resolution);
+            let mut rng = ChaCha8Rng::seed_from_u64(a.seed ^ p.id.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+            let goals = vec![p.goal.clone()];
+            let query = Query { start: &p.start, goals: &goals, budget: Budget::default(), record_tree: false };
+            let mut planner = a.planner.build(&space);
+            checker.reset_counts();
+            let t0 = Instant::now();
+            let result = planner.solve(&space, &motion, &query, &mut rng);
+            row.plan_us = t0.elapsed().as_secs_f64() * 1e6;
+            row.configuration_checks = checker.counts().configurations;
+            row.edges = motion.counts().0;
+            let Ok((path, stats)) = result else {
+                rows.push(row);
+                continue;
+            };
+            row.solved = true;
+            row.length = stats.path_length;
+            let path = if a.simplify {
+                let t1 = Instant::now();
+                let (sp, s) = simplify::simplify(&path, &motion, &mut rng, None);
+                row.simplify_us = t1.elapsed().as_secs_f64() * 1e6;
+                row.length_simplified = s.length_after;
+                sp
+            } else {
+                row.length_simplified = row.length;
+                path
+            };
+            row.waypoints = path.len();
+            let fine = MotionValidator::new(&strict, a.resolution / 5.0);
+            row.path_checked = path.first() == Some(&p.start)
+                && path.last() == Some(&p.goal)
+                && path.iter().all(|q| space.contains(q))
+                && fine.path_valid(&path);
+            // Cost of one configuration check in this scene: a fixed seeded set of random configurations.
+            let mut q = vec![0.0; space.dof()];
+            let mut crng = ChaCha8Rng::seed_from_u64(p.id);
+            let samples: Vec<Vec<f64>> = (0..2000)
+                .map(|_| {
+                    space.sample(&mut crng, &mut q);
+                    q.clone()
+                })
+                .collect();
+            let t2 = Instant::now();
+            let mut free = 0usize;
+            for s in &samples {
+                free += checker.is_free(s) as usize;
+            }
+            check_cost_ns.push(t2.elapsed().as_secs_f64() * 1e9 / samples.len() as f64);
+            std::hint::black_box(free);
+            rows.push(row);
+        }
+    }
+    // Reference figures from the MBM README.
+    let readme = a.files.first().and_then(|f| f.parent()).map(|d| d.join("README.md"));
+    let refs = readme.and_then(|p| std::fs::read_to_string(p).ok()).unwrap_or_default();
+    let vamp_median_us = refs.find("median 63 us").map(|_| 63.0);
+    let ompl_median_us = refs.find("median about 4 ms").map(|_| 4000.0);
+    let mut scenes: Vec<String> = rows.iter().map(|r| r.scene.clone()).collect();
+    scenes.dedup();
+    scenes.push("overall".into());
+    if a.json {
+        for r in &rows {
+            println!("{}", serde_json::to_string(r)?);
+        }
+    } else {
+        println!(
+            "bench motion: planner {}, simplify {}, margin {} m, edge resolution {} rad, seed {}",
+            a.planner.to_possible_value_name(),
+            a.simplify,
+            a.margin,
+            a.resolution,
+            a.seed
+        );
+        println!(
+            "{:<16} {:>6} {:>7} {:>7} {:>10} {:>10} {:>11} {:>9} {:>9} {:>9} {:>8}",
+            "scene",
+            "valid",
+            "solved",
+            "checked",
+            "median us",
+            "p95 us",
+            "simplify us",
+            "length",
+            "simpl len",
+            "checks",
+            "check ns"
+        );
+        println!("{:>120}", "(edges)");
+    }
+    let mut overall_median = f64::NAN;
+    for sc in &scenes {
+        let sel: Vec<&Row> = rows.iter().filter(|r| sc == "overall" || &r.scene == sc).collect();
+        let valid = sel.iter().filter(|r| r.valid).count();
+        let solved: Vec<&&Row> = sel.iter().filter(|r| r.solved).collect();
+        let checked = solved.iter().filter(|r| r.path_checked).count();
+        let mut t: Vec<f64> = solved.iter().map(|r| r.plan_us).collect();
+        let med = percentile(&mut t, 0.5);
+        let p95 = percentile(&mut t, 0.95);
+        let mut st: Vec<f64> = solved.iter().map(|r| r.simplify_us).collect();
+        let mut l: Vec<f64> = solved.iter().map(|r| r.length).collect();
+        let mut ls: Vec<f64> = solved.iter().map(|r| r.length_simplified).collect();
+        let mut c: Vec<f64> = solved.iter().map(|r| r.configuration_checks as f64).collect();
+        let mut e: Vec<f64> = solved.iter().map(|r| r.edges as f64).collect();
+        if sc == "overall" {
+            overall_median = med;
+        }
+        let cost = percentile(&mut check_cost_ns.clone(), 0.5);
+        if a.json {
+            println!(
+                "{}",
+                serde_json::json!({"scene": sc, "valid": valid, "solved": solved.len(), "paths_checked": checked,
+                "median_plan_us": med, "p95_plan_us": p95, "median_simplify_us": percentile(&mut st, 0.5),
+                "median_length": percentile(&mut l, 0.5), "median_simplified_length": percentile(&mut ls, 0.5),
+                "median_checks": percentile(&mut c, 0.5), "median_edges": percentile(&mut e, 0.5), "configuration_check_ns": cost})
+            );
+        } else {
+            println!(
+                "{:<16} {:>6} {:>7} {:>7} {:>10.1} {:>10.1} {:>11.1} {:>9.3} {:>9.3} {:>9.0} {:>8.0} {:>6.0}",
+                sc,
+                valid,
+                solved.len(),
+                checked,
+                med,
+                p95,
+                percentile(&mut st, 0.5),
+                percentile(&mut l, 0.5),
+                percentile(&mut ls, 0.5),
+                percentile(&mut c, 0.5),
+                cost,
+                percentile(&mut e, 0.5)
+            );
+        }
+    }
+    if !a.json {
+        for r in rows.iter().filter(|r| !r.valid) {
+            println!("  invalid: {} #{}: {}", r.scene, r.id, r.invalid_reason.as_deref().unwrap_or(""));
+        }
+        for r in rows.iter().filter(|r| r.valid && !r.solved) {
+            println!("  NOT SOLVED: {} #{}", r.scene, r.id);
+        }
+        for r in rows.iter().filter(|r| r.solved && !r.path_checked) {
+            println!("  PATH FAILS THE FINE RE-CHECK: {} #{}", r.scene, r.id);
+        }
+        if let Some(v) = vamp_median_us {
+            println!(
+                "\nreference (../shared/bench/mbm/README.md, one core, machine like ours): VAMP RRT-Connect median {v} us planning; OMPL RRT-Connect median about 4 ms"
+            );
+            println!(
+                "ours / VAMP: {:.2}x   ours / OMPL: {:.3}x   (median whole-call planning time)",
+                overall_median / v,
+                overall_median / ompl_median_us.unwrap_or(f64::NAN)
+            );
+        }
+    }
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
+trait ValueName {
+    fn to_possible_value_name(&self) -> String;
+}
+
+impl ValueName for PlannerKind {
+    fn to_possible_value_name(&self) -> String {
+        use clap::ValueEnum;
+        self.to_possible_value().map(|v| v.get_name().to_string()).unwrap_or_default()
+    }
+}

@@ -1,0 +1,304 @@
+//! The configuration and motion checks the planners call: the robot model against an [`Environment`] of
+//! obstacles and against itself. A configuration check runs f32 forward kinematics, tests each link's bounding
+//! sphere against each obstacle (exact sphere-primitive tests double as the broad phase), tests a link's own
+//! spheres only where its bound overlaps, checks self-collision pairs the same way, and stops at the first
+//! contact. Checks are counted.
+
+use std::cell::Cell;
+
+use super::geometry::{Obstacle, Vec3A, Xf};
+use super::robot::RobotGeometry;
+
+/// Obstacles in the robot's root frame.
+#[derive(Clone, Debug, Default)]
+pub struct Environment {
+    pub obstacles: Vec<Obstacle>,
+    pub names: Vec<String>,
+}
+
+impl Environment {
+    pub fn push(&mut self, name: impl Into<String>, o: Obstacle) {
+        self.obstacles.push(o);
+        self.names.push(name.into());
+    }
+
+    pub fn len(&self) -> usize {
+        self.obstacles.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.obstacles.is_empty()
+    }
+}
+
+/// Counters of the checks done.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct CheckCounts {
+    /// Configurations checked.
+    pub configurations: u64,
+    /// Sphere-versus-primitive and sphere-versus-sphere tests.
+    pub primitive_tests: u64,
+}
+
+/// A collision checker for one environment.
+#[derive(Clone, Debug)]
+pub struct CollisionChecker {
+    pub robot: RobotGeometry,
+    pub env: Environment,
+    /// Added to every robot sphere (m).
+    pub margin: f32,
+    /// Also check self-collision.
+    pub self_collision: bool,
+    configurations: Cell<u64>,
+    tests: Cell<u64>,
+}
+
+/// Why a configuration is in collision (for messages).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Contact {
+    Obstacle { link: String, obstacle: String },
+    SelfCollision { a: String, b: String },
+}
+
+impl std::fmt::Display for Contact {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Contact::Obstacle { link, obstacle } => write!(f, "{link} touches {obstacle}"),
+            Contact::SelfCollision { a, b } => write!(f, "{a} touches {b} (self-collision)"),
+        }
+    }
+}
+
+/// Most arm joints the checker handles.
+pub const MAX_DOF: usize = 16;
+/// Most links (arm, base, attached objects) the checker handles.
+pub const MAX_LINKS: usize = 32;
+
+impl CollisionChecker {
+    pub fn new(robot: RobotGeometry, env: Environment, margin: f32) -> Self {
+        CollisionChecker { robot, env, margin, self_collision: true, configurations: Cell::new(0), tests: Cell::new(0) }
+    }
+
+    pub fn counts(&self) -> CheckCounts {
+        CheckCounts { configurations: self.configurations.get(), primitive_tests: self.tests.get() }
+    }
+
+    pub fn reset_counts(&self) {
+        self.configurations.set(0);
+        self.tests.set(0);
+    }
+
+    /// Whether configuration `q` (f64, in joint order) is collision-free.
+    #[inline]
+    pub fn is_free(&self, q: &[f64]) -> bool {
+        let mut qf = [0f32; MAX_DOF];
+        for (d, s) in qf.iter_mut().zip(q) {
+            *d = *s as f32;
+        }
+        self.first_contact_f32(&qf[..q.len()], true).is_none()
+    }
+
+    /// The first contact found at `q`, if any (for messages and tests).
+    pub fn contact(&self, q: &[f64]) -> Option<Contact> {
+        let qf: Vec<f32> = q.iter().map(|v| *v as f32).collect();
+        self.first_contact_f32(&qf, false)
+    }
+
+    fn first_contact_f32(&self, q: &[f32], fast: bool) -> Option<Contact> {
+        self.configurations.set(self.configurations.get() + 1);
+        let r = &self.robot;
+        let mut frames = [Xf::IDENTITY; MAX_DOF];
+        r.joint_frames(q, &mut frames[..q.len()]);
+        let m = self.margin;
+        let mut tests = 0u64;
+        // Link frames, distal links first (they move most, so they hit first).
+        let mut lf = [Xf::IDENTITY; MAX_LINKS];
+        let nl = r.links.len().min(MAX_LINKS);
+        for k in 0..nl {
+            lf[k] = r.link_frame(k, &frames);
+        }
+        for k in (0..nl).rev() {
+            let l = &r.links[k];
+            if l.joint.is_none() && !l.attached {
+                continue; // root-fixed links (link0, chassis) never move relative to the environment
+            }
+            let bc = lf[k].apply(l.bound_c);
+            let br = l.bound_r + m;
+            for (oi, o) in self.env.obstacles.iter().enumerate() {
+                tests += 1;
+                if !o.overlaps_sphere(bc, br) {
+                    continue;
+                }
+                for s in &r.spheres[l.first..l.first + l.count] {
+                    tests += 1;
+                    if o.overlaps_sphere(lf[k].apply(s.c), s.r + m) {
+                        self.tests.set(self.tests.get() + tests);
+                        return Some(if fast {
+                            Contact::Obstacle { link: String::new(), obstacle: String::new() }
+                        } else {
+                            Contact::Obstacle { link: l.name.clone(), obstacle: self.env.names[oi].clone() }
+                        });
+                    }
+                }
+            }
+        }
+        if self.self_collision {
+            for &(a, b) in &r.self_pairs {
+                let (a, b) = (a as usize, b as usize);
+                let (la, lb) = (&r.links[a], &r.links[b]);
+                let (ca, cb) = (lf[a].apply(la.bound_c), lf[b].apply(lb.bound_c));
+                let rr = la.bound_r + lb.bound_r + 2.0 * m;
+                tests += 1;
+                if (ca - cb).length_squared() > rr * rr {
+                    continue;
+                }
+                for sa in &r.spheres[la.first..la.first + la.count] {
+                    let pa = lf[a].apply(sa.c);
+                    // Skip spheres of `a` that cannot reach `b`'s bound.
+                    let ra = sa.r + lb.bound_r + 2.0 * m;
+                    if (pa - cb).length_squared() > ra * ra {
+                        continue;
+                    }
+                    for sb in &r.spheres[lb.first..lb.first + lb.count] {
+                        tests += 1;
+                        let pb: Vec3A = lf[b].apply(sb.c);
+                        let rs = sa.r + sb.r + 2.0 * m;
+                        if (pa - pb).length_squared() <= rs * rs {
+                            self.tests.set(self.tests.get() + tests);
+                            return Some(if fast {
+                                Contact::SelfCollision { a: String::new(), b: String::new() }
+                            } else {
+                                Contact::SelfCollision { a: la.name.clone(), b: lb.name.clone() }
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        self.tests.set(self.tests.get() + tests);
+        None
+    }
+
+    /// Per-link clearance lower bounds at `q`, for conservative advancement: `clear[k]` is a distance link `k`
+    /// may move without touching an obstacle or (taking half of each gap) another checked link, capped at
+    /// `cap`; `lever[k][i]` bounds the distance from joint `i`'s origin to any point of link `k` (0 if joint
+    /// `i` does not move it), so link `k` moves at most `sum_i |dq_i| * lever[k][i]` for a joint change `dq`.
+    /// Returns the number of links and whether every clearance is positive (`false`: a possible contact; the
+    /// clearances are then incomplete, the lever arms complete).
+    pub fn link_clearances(
+        &self,
+        q: &[f64],
+        cap: f32,
+        clear: &mut [f32; MAX_LINKS],
+        lever: &mut [[f32; MAX_DOF]; MAX_LINKS],
+    ) -> (usize, bool) {
+        self.configurations.set(self.configurations.get() + 1);
+        let r = &self.robot;
+        let mut qf = [0f32; MAX_DOF];
+        for (d, s) in qf.iter_mut().zip(q) {
+            *d = *s as f32;
+        }
+        let n = q.len();
+        let mut frames = [Xf::IDENTITY; MAX_DOF];
+        r.joint_frames(&qf[..n], &mut frames[..n]);
+        let m = self.margin;
+        let nl = r.links.len().min(MAX_LINKS);
+        let mut lf = [Xf::IDENTITY; MAX_LINKS];
+        let mut centers = [Vec3A::ZERO; MAX_LINKS];
+        for k in 0..nl {
+            lf[k] = r.link_frame(k, &frames);
+            centers[k] = lf[k].apply(r.links[k].bound_c);
+            clear[k] = cap;
+            let moved_by = r.links[k].joint.map_or(0, |j| j + 1);
+            for i in 0..n {
+                lever[k][i] =
+                    if i < moved_by { (centers[k] - frames[i].t).length() + r.links[k].bound_r + m } else { 0.0 };
+            }
+        }
+        let mut tests = 0u64;
+        let refine: f32 = 0.03;
+        let mut free = true;
+        'links: for k in 0..nl {
+            let l = &r.links[k];
+            if l.joint.is_none() && !l.attached {
+                continue;
+            }
+            for o in &self.env.obstacles {
+                tests += 1;
+                let best = clear[k];
+                let gap = (centers[k] - o.center).length() - o.bound - l.bound_r - m;
+                if gap >= best {
+                    continue;
+                }
+                let d = o.distance(centers[k]) - l.bound_r - m;
+                if d >= best {
+                    continue;
+                }
+                if d > refine {
+                    clear[k] = d;
+                    continue;
+                }
+                for s in &r.spheres[l.first..l.first + l.count] {
+                    tests += 1;
+                    let ds = o.distance(lf[k].apply(s.c)) - s.r - m;
+                    if ds < clear[k] {
+                        clear[k] = ds;
+                        if ds <= 0.0 {
+                            free = false;
+                            break 'links;
+                        }
+                    }
+                }
+            }
+        }
+        if free && self.self_collision {
+            'pairs: for &(a, b) in &r.self_pairs {
+                let (a, b) = (a as usize, b as usize);
+                let (la, lb) = (&r.links[a], &r.links[b]);
+                tests += 1;
+                let best = clear[a].min(clear[b]);
+                let d = 0.5 * ((centers[a] - centers[b]).length() - la.bound_r - lb.bound_r - 2.0 * m);
+                if d >= best {
+                    continue;
+                }
+                let mut dmin = d;
+                if d <= refine {
+                    dmin = best;
+                    for sa in &r.spheres[la.first..la.first + la.count] {
+                        let pa = lf[a].apply(sa.c);
+                        for sb in &r.spheres[lb.first..lb.first + lb.count] {
+                            tests += 1;
+                            let ds = 0.5 * ((pa - lf[b].apply(sb.c)).length() - sa.r - sb.r - 2.0 * m);
+                            if ds < dmin {
+                                dmin = ds;
+                                if ds <= 0.0 {
+                                    free = false;
+                                    break 'pairs;
+                                }
+                            }
+                        }
+                    }
+                }
+                clear[a] = clear[a].min(dmin);
+                clear[b] = clear[b].min(dmin);
+            }
+        }
+        self.tests.set(self.tests.get() + tests);
+        (nl, free)
+    }
+
+    /// World (root-frame) positions of every sphere at `q`, with radii, in link order: for drawing and tests.
+    pub fn spheres_at(&self, q: &[f64]) -> Vec<(String, Vec3A, f32)> {
+        let qf: Vec<f32> = q.iter().map(|v| *v as f32).collect();
+        let mut frames = vec![Xf::IDENTITY; qf.len()];
+        self.robot.joint_frames(&qf, &mut frames);
+        let mut out = Vec::new();
+        for (k, l) in self.robot.links.iter().enumerate() {
+            let f = self.robot.link_frame(k, &frames);
+            for s in &self.robot.spheres[l.first..l.first + l.count] {
+                out.push((l.name.clone(), f.apply(s.c), s.r + self.margin));
+            }
+        }
+        out
+    }
+}

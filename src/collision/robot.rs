@@ -1,0 +1,401 @@
+//! The robot as collision geometry: every link's URDF collision primitives (capsules, boxes, cylinders, spheres)
+//! covered by spheres whose union contains them (so "free" for the spheres implies free for the primitives),
+//! a bounding sphere per link for the broad phase, the optional mobile-base chassis, and attached objects (a
+//! grasped box becomes part of the hand). Forward kinematics here is a specialised f32 version of
+//! [`crate::robot::Chain`] for revolute z-axis joints, allocation-free.
+//!
+//! Self-collision pairs follow MoveIt's setup assistant: links attached to the same or adjacent joints, and pairs
+//! that collide in nearly every random configuration, are never checked against each other.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::geometry::{Vec3A, Xf};
+use crate::math::Iso;
+use crate::robot::{Chain, JointKind, RobotModel};
+
+/// A sphere in a link frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sphere {
+    pub c: Vec3A,
+    pub r: f32,
+}
+
+/// A link's spheres and bounding sphere.
+#[derive(Clone, Debug)]
+pub struct LinkGeometry {
+    pub name: String,
+    /// The chain joint whose frame carries the link (`None`: the root).
+    pub joint: Option<usize>,
+    /// Link frame relative to that joint frame.
+    pub offset: Xf,
+    pub first: usize,
+    pub count: usize,
+    pub bound_c: Vec3A,
+    pub bound_r: f32,
+    /// Whether this is an attached object.
+    pub attached: bool,
+}
+
+/// One primitive of the collision model (for exact reference checks).
+#[derive(Clone, Debug)]
+pub enum Primitive {
+    Capsule { a: Vec3A, b: Vec3A, radius: f32 },
+    Box { pose: Xf, half: Vec3A },
+    Sphere { c: Vec3A, radius: f32 },
+    Cylinder { pose: Xf, radius: f32, half_length: f32 },
+}
+
+/// Why a collision model cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("joint {0:?}: the collision checker supports revolute joints about z only")]
+    UnsupportedJoint(String),
+    #[error("mesh geometry on link {0:?} is not supported")]
+    Mesh(String),
+}
+
+/// The robot collision model.
+#[derive(Clone, Debug)]
+pub struct RobotGeometry {
+    /// Per joint: origin transform and axis sign (+1 or -1 about z).
+    origins: Vec<(Xf, f32)>,
+    pub links: Vec<LinkGeometry>,
+    pub spheres: Vec<Sphere>,
+    /// The exact primitives each link's spheres cover (same order as `links`).
+    pub primitives: Vec<Vec<Primitive>>,
+    /// Link pairs checked for self-collision.
+    pub self_pairs: Vec<(u16, u16)>,
+    /// Finger opening the finger links are placed at.
+    pub opening: f64,
+    /// Joint limits (lower, upper).
+    pub limits: Vec<(f64, f64)>,
+    /// Per joint: an upper bound on the distance from the joint's axis to any sphere surface it moves (m), so a
+    /// joint change of `d` radians moves no robot point more than `d` times this.
+    pub lever_arms: Vec<f64>,
+}
+
+/// Sphere radius inflation allowed when covering a capsule (the cover's radius is at most this times the
+/// capsule's): smaller means more spheres.
+const COVER_INFLATION: f32 = 1.15;
+
+fn cover_segment(a: Vec3A, b: Vec3A, r: f32, out: &mut Vec<Sphere>) {
+    let len = (b - a).length();
+    // Spheres of radius R spaced s apart cover the capsule if R^2 >= r^2 + (s/2)^2.
+    let smax = 2.0 * r * (COVER_INFLATION * COVER_INFLATION - 1.0).sqrt();
+    let k = if len <= 1e-9 { 1 } else { (len / smax).ceil() as usize + 1 };
+    let s = if k > 1 { len / (k - 1) as f32 } else { 0.0 };
+    let big = (r * r + 0.25 * s * s).sqrt();
+    for i in 0..k {
+        let t = if k > 1 { i as f32 / (k - 1) as f32 } else { 0.5 };
+        out.push(Sphere { c: a + (b - a) * t, r: big });
+    }
+}
+
+/// Covers a box (pose, half extents) by a grid of spheres, cells no larger than `cell`.
+pub fn cover_box(pose: &Xf, half: Vec3A, cell: f32, out: &mut Vec<Sphere>) {
+    let n = |h: f32| ((2.0 * h / cell).ceil() as usize).max(1);
+    let (nx, ny, nz) = (n(half.x), n(half.y), n(half.z));
+    let step = Vec3A::new(2.0 * half.x / nx as f32, 2.0 * half.y / ny as f32, 2.0 * half.z / nz as f32);
+    let r = (step * 0.5).length();
+    for i in 0..nx {
+        for j in 0..ny {
+            for k in 0..nz {
+                let local = Vec3A::new(
+                    -half.x + step.x * (i as f32 + 0.5),
+                    -half.y + step.y * (j as f32 + 0.5),
+                    -half.z + step.z * (k as f32 + 0.5),
+                );
+                out.push(Sphere { c: pose.apply(local), r });
+            }
+        }
+    }
+}
+
+fn bound(spheres: &[Sphere]) -> (Vec3A, f32) {
+    if spheres.is_empty() {
+        return (Vec3A::ZERO, 0.0);
+    }
+    let c = spheres.iter().fold(Vec3A::ZERO, |a, s| a + s.c) / spheres.len() as f32;
+    let r = spheres.iter().map(|s| (s.c - c).length() + s.r).fold(0.0, f32::max);
+    (c, r)
+}
+
+impl RobotGeometry {
+    /// Builds the model of the arm in `robot` (its root frame is the planning frame), with the fingers at
+    /// `opening`, optionally with the base chassis (a box pose and half extents in the arm's root frame).
+    pub fn new(
+        robot: &RobotModel,
+        opening: f64,
+        chassis: Option<(Iso, [f64; 3])>,
+    ) -> Result<RobotGeometry, ModelError> {
+        let chain: &Chain = &robot.chain;
+        let mut origins = Vec::new();
+        for j in &chain.joints {
+            if j.kind != JointKind::Revolute || (j.axis.x.abs() > 1e-9 || j.axis.y.abs() > 1e-9) {
+                return Err(ModelError::UnsupportedJoint(j.name.clone()));
+            }
+            origins.push((Xf::from_iso(&j.origin), j.axis.z.signum() as f32));
+        }
+        let mut links = Vec::new();
+        let mut spheres = Vec::new();
+        let mut primitives = Vec::new();
+        for cl in &chain.links {
+            let Some(link) = robot.urdf.links.iter().find(|l| l.name == cl.name) else { continue };
+            if link.collision.is_empty() {
+                continue;
+            }
+            let mut offset = cl.offset;
+            if let Some(axis) = cl.slide {
+                offset.translation += offset.rotation * (axis * opening);
+            }
+            let first = spheres.len();
+            let mut prims = Vec::new();
+            for c in &link.collision {
+                let o = Xf::from_iso(&Iso::from_xyz_rpy(c.origin.xyz.0, c.origin.rpy.0));
+                match &c.geometry {
+                    urdf_rs::Geometry::Capsule { radius, length } => {
+                        let a = o.apply(Vec3A::new(0.0, 0.0, -(*length as f32) / 2.0));
+                        let b = o.apply(Vec3A::new(0.0, 0.0, *length as f32 / 2.0));
+                        cover_segment(a, b, *radius as f32, &mut spheres);
+                        prims.push(Primitive::Capsule { a, b, radius: *radius as f32 });
+                    }
+                    urdf_rs::Geometry::Sphere { radius } => {
+                        spheres.push(Sphere { c: o.t, r: *radius as f32 });
+                        prims.push(Primitive::Sphere { c: o.t, radius: *radius as f32 });
+                    }
+                    urdf_rs::Geometry::Box { size } => {
+                        let half = Vec3A::new(size.0[0] as f32, size.0[1] as f32, size.0[2] as f32) * 0.5;
+                        let cell = (2.0 * half.min_element()).max(0.01);
+                        cover_box(&o, half, cell, &mut spheres);
+                        prims.push(Primitive::Box { pose: o, half });
+                    }
+                    urdf_rs::Geometry::Cylinder { radius, length } => {
+                        let (r, h) = (*radius as f32, *length as f32 / 2.0);
+                        let a = o.apply(Vec3A::new(0.0, 0.0, -h));
+                        let b = o.apply(Vec3A::new(0.0, 0.0, h));
+                        // A capsule of the same radius contains the cylinder.
+                        cover_segment(a, b, r, &mut spheres);
+                        prims.push(Primitive::Cylinder { pose: o, radius: r, half_length: h });
+                    }
+                    urdf_rs::Geometry::Mesh { .. } => return Err(ModelError::Mesh(cl.name.clone())),
+                }
+            }
+            let (bc, br) = bound(&spheres[first..]);
+            links.push(LinkGeometry {
+                name: cl.name.clone(),
+                joint: cl.joint,
+                offset: Xf::from_iso(&offset),
+                first,
+                count: spheres.len() - first,
+                bound_c: bc,
+                bound_r: br,
+                attached: false,
+            });
+            primitives.push(prims);
+        }
+        if let Some((pose, size)) = chassis {
+            let half = Vec3A::new(size[0] as f32, size[1] as f32, size[2] as f32) * 0.5;
+            let first = spheres.len();
+            let xf = Xf::from_iso(&pose);
+            cover_box(&Xf::IDENTITY, half, 0.08, &mut spheres);
+            let (bc, br) = bound(&spheres[first..]);
+            links.push(LinkGeometry {
+                name: crate::robot::base::BASE_LINK.to_string(),
+                joint: None,
+                offset: xf,
+                first,
+                count: spheres.len() - first,
+                bound_c: bc,
+                bound_r: br,
+                attached: false,
+            });
+            primitives.push(vec![Primitive::Box { pose: Xf::IDENTITY, half }]);
+        }
+        let limits = chain.joints.iter().map(|j| (j.limits.lower, j.limits.upper)).collect();
+        let mut g = RobotGeometry {
+            origins,
+            links,
+            spheres,
+            primitives,
+            self_pairs: Vec::new(),
+            opening,
+            limits,
+            lever_arms: Vec::new(),
+        };
+        g.self_pairs = g.compute_self_pairs();
+        g.lever_arms = g.compute_lever_arms();
+        Ok(g)
+    }
+
+    /// For joint i: the chain's length from joint i onwards (sum of the later joint offsets) plus the farthest
+    /// sphere surface from its link frame, a bound on the distance from joint i's axis to anything it moves.
+    fn compute_lever_arms(&self) -> Vec<f64> {
+        let n = self.dof();
+        (0..n)
+            .map(|i| {
+                let chain: f32 = self.origins[i + 1..].iter().map(|(o, _)| o.t.length()).sum();
+                let reach = self
+                    .links
+                    .iter()
+                    .filter(|l| l.joint.is_some_and(|j| j >= i))
+                    .map(|l| {
+                        let j = l.joint.expect("filtered");
+                        // From joint j's frame back to joint i: at most the offsets in between (already in `chain`).
+                        let _ = j;
+                        l.offset.t.length() + l.bound_c.length() + l.bound_r
+                    })
+                    .fold(0.0f32, f32::max);
+                (chain + reach) as f64
+            })
+            .collect()
+    }
+
+    /// Number of arm joints.
+    pub fn dof(&self) -> usize {
+        self.origins.len()
+    }
+
+    /// Joint frames for `q` (f32 forward kinematics).
+    #[inline]
+    pub fn joint_frames(&self, q: &[f32], frames: &mut [Xf]) {
+        let mut cur = Xf::IDENTITY;
+        for (i, (o, sign)) in self.origins.iter().enumerate() {
+            let m = cur.mul(o);
+            let (s, c) = (sign * q[i]).sin_cos();
+            let (x, y) = (m.r.x_axis, m.r.y_axis);
+            cur = Xf { r: rapier3d::math::glamx::Mat3A::from_cols(x * c + y * s, y * c - x * s, m.r.z_axis), t: m.t };
+            frames[i] = cur;
+        }
+    }
+
+    /// World pose of link `k` from joint frames.
+    #[inline]
+    pub fn link_frame(&self, k: usize, frames: &[Xf]) -> Xf {
+        let l = &self.links[k];
+        match l.joint {
+            Some(j) => frames[j].mul(&l.offset),
+            None => l.offset,
+        }
+    }
+
+    /// Adds an attached object (a box in the frame of link `parent`, e.g. the hand) as a new link, checked
+    /// against obstacles and against the arm links except `parent` and links on the same joint.
+    pub fn attach_box(&mut self, name: &str, parent: &str, pose_in_parent: &Iso, half: [f64; 3]) -> Option<usize> {
+        let pk = self.links.iter().position(|l| l.name == parent)?;
+        let parent_link = self.links[pk].clone();
+        let half = Vec3A::new(half[0] as f32, half[1] as f32, half[2] as f32);
+        let xf = Xf::from_iso(pose_in_parent);
+        let first = self.spheres.len();
+        let cell = (2.0 * half.min_element()).clamp(0.02, 0.06);
+        cover_box(&Xf::IDENTITY, half, cell, &mut self.spheres);
+        let (bc, br) = bound(&self.spheres[first..]);
+        let idx = self.links.len();
+        self.links.push(LinkGeometry {
+            name: name.to_string(),
+            joint: parent_link.joint,
+            offset: parent_link.offset.mul(&xf),
+            first,
+            count: self.spheres.len() - first,
+            bound_c: bc,
+            bound_r: br,
+            attached: true,
+        });
+        self.primitives.push(vec![Primitive::Box { pose: Xf::IDENTITY, half }]);
+        self.lever_arms = self.compute_lever_arms();
+        // The attached object may touch the hand and fingers (same joint frame): skip those and the links of
+        // the two previous joints (the wrist), check every other link.
+        for (k, l) in self.links.iter().enumerate().take(idx) {
+            let near = match (l.joint, parent_link.joint) {
+                (Some(a), Some(b)) => a + 1 >= b,
+                (None, None) => true,
+                _ => false,
+            };
+            if !near {
+                self.self_pairs.push((k as u16, idx as u16));
+            }
+        }
+        Some(idx)
+    }
+
+    /// Removes every attached object.
+    pub fn detach_all(&mut self) {
+        while let Some(l) = self.links.last() {
+            if !l.attached {
+                break;
+            }
+            let l = self.links.pop().expect("non-empty");
+            self.primitives.pop();
+            self.spheres.truncate(l.first);
+            let k = self.links.len() as u16;
+            self.self_pairs.retain(|(a, b)| *a != k && *b != k);
+        }
+        self.lever_arms = self.compute_lever_arms();
+    }
+
+    /// Whether two links' spheres overlap at the given joint frames.
+    pub fn links_overlap(&self, a: usize, b: usize, frames: &[Xf]) -> bool {
+        let (fa, fb) = (self.link_frame(a, frames), self.link_frame(b, frames));
+        let (la, lb) = (&self.links[a], &self.links[b]);
+        let (ca, cb) = (fa.apply(la.bound_c), fb.apply(lb.bound_c));
+        let rr = la.bound_r + lb.bound_r;
+        if (ca - cb).length_squared() > rr * rr {
+            return false;
+        }
+        for sa in &self.spheres[la.first..la.first + la.count] {
+            let pa = fa.apply(sa.c);
+            for sb in &self.spheres[lb.first..lb.first + lb.count] {
+                let pb = fb.apply(sb.c);
+                let r = sa.r + sb.r;
+                if (pa - pb).length_squared() <= r * r {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// MoveIt-style allowed collision matrix: adjacent links, links on the same joint frame, pairs that collide
+    /// in at least 95 % of 2000 seeded random configurations ("always"), and links at most two joints apart
+    /// that collide in at least 10 % of them are not checked. The last rule removes artefacts of the padded
+    /// capsule model around shared joints (link1 against link3 at the shoulder: MoveIt's Panda SRDF marks that
+    /// pair "Never"), not real collisions.
+    fn compute_self_pairs(&self) -> Vec<(u16, u16)> {
+        let n = self.links.len();
+        let mut rng = ChaCha8Rng::seed_from_u64(0x5e1f);
+        let samples = 2000;
+        let mut hits = vec![0u32; n * n];
+        let mut frames = vec![Xf::IDENTITY; self.dof()];
+        let mut q = vec![0f32; self.dof()];
+        for _ in 0..samples {
+            for (j, (lo, hi)) in self.limits.iter().enumerate() {
+                q[j] = rng.random_range(*lo as f32..=*hi as f32);
+            }
+            self.joint_frames(&q, &mut frames);
+            for a in 0..n {
+                for b in a + 1..n {
+                    if self.links_overlap(a, b, &frames) {
+                        hits[a * n + b] += 1;
+                    }
+                }
+            }
+        }
+        let mut pairs = Vec::new();
+        for a in 0..n {
+            for b in a + 1..n {
+                // Joint distance: root-fixed links count as joint -1.
+                let ja = self.links[a].joint.map_or(-1, |j| j as i64);
+                let jb = self.links[b].joint.map_or(-1, |j| j as i64);
+                let apart = ja.abs_diff(jb);
+                let rate = hits[a * n + b] as f64 / samples as f64;
+                let adjacent = apart <= 1;
+                let always = rate >= 0.95;
+                let artefact = apart <= 2 && rate >= 0.10;
+                if !adjacent && !always && !artefact {
+                    pairs.push((a as u16, b as u16));
+                }
+            }
+        }
+        pairs
+    }
+}

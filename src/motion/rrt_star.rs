@@ -1,0 +1,154 @@
+//! RRT* (Karaman & Frazzoli, IJRR 2011): every new node picks the cheapest collision-free parent among its
+//! neighbours within a radius that shrinks as `(log n / n)^(1/d)`, and rewires neighbours through itself when
+//! that is shorter. It keeps improving the best path until its iteration budget is spent.
+
+use std::time::Instant;
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+use super::{JointSpace, MotionValidator, Nodes, Path, PlanError, PlanStats, Planner, Query, check_endpoints, steer};
+
+pub struct RrtStar {
+    pub range: f64,
+    pub goal_bias: f64,
+    /// Iterations spent in total (improvement continues after the first solution).
+    pub iterations: u64,
+}
+
+impl RrtStar {
+    pub fn new(space: &JointSpace) -> Self {
+        RrtStar { range: 0.2 * space.extent(), goal_bias: 0.05, iterations: 3000 }
+    }
+}
+
+impl Planner for RrtStar {
+    fn name(&self) -> &'static str {
+        "rrt-star"
+    }
+
+    fn solve(
+        &mut self,
+        space: &JointSpace,
+        motion: &MotionValidator<'_>,
+        q: &Query<'_>,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<(Path, PlanStats), PlanError> {
+        let t0 = Instant::now();
+        check_endpoints(space, motion, q)?;
+        let goals: Vec<&Vec<f64>> = q.goals.iter().filter(|g| motion.is_valid(g)).collect();
+        let dof = space.dof();
+        let mut tree = Nodes::new(dof);
+        let mut cost: Vec<f64> = Vec::new();
+        let mut children: Vec<Vec<u32>> = Vec::new();
+        tree.push(q.start, u32::MAX);
+        cost.push(0.0);
+        children.push(Vec::new());
+        let mut stats = PlanStats::default();
+        let mut best: Option<(usize, f64)> = None;
+        let mut sample = vec![0.0; dof];
+        let mut new = vec![0.0; dof];
+        let d = dof as f64;
+        // gamma from the space's volume (Karaman & Frazzoli's lower bound, with OMPL's rewire factor 1.1).
+        let vol: f64 = space.lower.iter().zip(&space.upper).map(|(l, u)| u - l).product();
+        let unit_ball = std::f64::consts::PI.powf(d / 2.0) / libm_gamma(d / 2.0 + 1.0);
+        let gamma = 1.1 * 2.0 * (1.0 + 1.0 / d).powf(1.0 / d) * (vol / unit_ball).powf(1.0 / d);
+        let total = self.iterations.min(q.budget.max_iterations);
+        for it in 0..total {
+            stats.iterations = it + 1;
+            if it % 256 == 0 && q.budget.time_limit.is_some_and(|l| t0.elapsed() > l) {
+                break;
+            }
+            if rng.random_bool(self.goal_bias) {
+                sample.copy_from_slice(goals[rng.random_range(0..goals.len())]);
+            } else {
+                space.sample(rng, &mut sample);
+            }
+            let n = tree.nearest(&sample);
+            steer(tree.get(n), &sample, self.range, &mut new);
+            if !motion.is_valid(&new) || !motion.edge_valid(tree.get(n), &new) {
+                continue;
+            }
+            let count = tree.len() as f64;
+            let radius = (gamma * ((count + 1.0).ln() / (count + 1.0)).powf(1.0 / d)).min(self.range);
+            let near: Vec<usize> =
+                (0..tree.len()).filter(|&i| JointSpace::distance(tree.get(i), &new) <= radius).collect();
+            // Cheapest parent.
+            let mut parent = n;
+            let mut pc = cost[n] + JointSpace::distance(tree.get(n), &new);
+            let mut valid_from: Vec<(usize, bool)> = Vec::with_capacity(near.len());
+            for &i in &near {
+                if i == n {
+                    valid_from.push((i, true));
+                    continue;
+                }
+                let c = cost[i] + JointSpace::distance(tree.get(i), &new);
+                if c < pc {
+                    let ok = motion.edge_valid(tree.get(i), &new);
+                    valid_from.push((i, ok));
+                    if ok {
+                        parent = i;
+                        pc = c;
+                    }
+                }
+            }
+            let k = tree.push(&new, parent as u32);
+            cost.push(pc);
+            children.push(Vec::new());
+            children[parent].push(k as u32);
+            // Rewire.
+            for &i in &near {
+                if i == parent {
+                    continue;
+                }
+                let c = pc + JointSpace::distance(&new, tree.get(i));
+                if c + 1e-12 < cost[i] && motion.edge_valid(&new, tree.get(i)) {
+                    let old = tree.parent[i] as usize;
+                    children[old].retain(|x| *x as usize != i);
+                    tree.parent[i] = k as u32;
+                    children[k].push(i as u32);
+                    let delta = cost[i] - c;
+                    // Propagate the saving to the subtree.
+                    let mut stack = vec![i];
+                    while let Some(x) = stack.pop() {
+                        cost[x] -= delta;
+                        stack.extend(children[x].iter().map(|c| *c as usize));
+                    }
+                }
+            }
+            if goals.iter().any(|g| g.as_slice() == new.as_slice()) && best.is_none_or(|(_, bc)| pc < bc) {
+                best = Some((k, pc));
+            }
+            // Costs of goal nodes can drop through rewiring: refresh the best.
+            if let Some((b, _)) = best {
+                best = Some((b, cost[b]));
+            }
+        }
+        stats.nodes = tree.len() as u64;
+        if q.record_tree {
+            stats.tree_edges = tree.edges();
+        }
+        stats.planning_time = t0.elapsed();
+        match best {
+            Some((b, _)) => {
+                let path = tree.path_to(b);
+                stats.path_length = JointSpace::path_length(&path);
+                Ok((path, stats))
+            }
+            None => Err(PlanError::NotFound { iterations: stats.iterations }),
+        }
+    }
+}
+
+/// The gamma function for positive half-integers and integers (all RRT* needs: d/2 + 1).
+fn libm_gamma(x: f64) -> f64 {
+    // Gamma(n) = (n-1)!, Gamma(n + 1/2) = (2n)! sqrt(pi) / (4^n n!).
+    if (x - x.round()).abs() < 1e-9 {
+        (1..x.round() as u64).map(|k| k as f64).product()
+    } else {
+        let n = (x - 0.5).round() as u64;
+        let num: f64 = (1..=2 * n).map(|k| k as f64).product();
+        let den: f64 = 4f64.powi(n as i32) * (1..=n).map(|k| k as f64).product::<f64>();
+        num * std::f64::consts::PI.sqrt() / den
+    }
+}

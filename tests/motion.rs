@@ -1,0 +1,450 @@
+//! Kinematics, IK, collision checking and sampling-based planning: FK against the Franka facts and an
+//! independent DH computation, IK round trips, agreement with parry3d's exact queries, path validity at a 5x
+//! finer resolution, determinism, and a kitchen query.
+
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+use std::path::PathBuf;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use kitchen_sim::collision::robot::Primitive;
+use kitchen_sim::collision::{
+    CollisionChecker, Environment, Obstacle, RobotGeometry, Shape, Vec3A, Xf, environment_from,
+};
+use kitchen_sim::math::{DMat3, DQuat, DVec3, Iso, angle_between};
+use kitchen_sim::motion::ik::{CartesianOptions, IkOptions, cartesian_path, solve_ik};
+use kitchen_sim::motion::problems::ProblemSet;
+use kitchen_sim::motion::{Budget, JointSpace, MotionValidator, PlannerKind, Query, simplify};
+use kitchen_sim::robot::{FLANGE_LINK, RobotModel};
+use kitchen_sim::scene::Scene;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn panda() -> RobotModel {
+    RobotModel::load(root().join("assets/franka_panda/panda.urdf")).unwrap()
+}
+
+/// Craig's modified DH transform: Rot_x(alpha) Trans_x(a) Rot_z(theta) Trans_z(d).
+fn mdh(a: f64, d: f64, alpha: f64, theta: f64) -> Iso {
+    Iso::from_rotation(DQuat::from_rotation_x(alpha))
+        * Iso::from_translation(DVec3::new(a, 0.0, 0.0))
+        * Iso::from_rotation(DQuat::from_rotation_z(theta))
+        * Iso::from_translation(DVec3::new(0.0, 0.0, d))
+}
+
+/// The flange from the Franka DH table (../shared/facts/franka-panda.md section 2), computed independently of
+/// the URDF.
+fn dh_flange(q: &[f64]) -> Iso {
+    let rows = [
+        (0.0, 0.333, 0.0),
+        (0.0, 0.0, -FRAC_PI_2),
+        (0.0, 0.316, FRAC_PI_2),
+        (0.0825, 0.0, FRAC_PI_2),
+        (-0.0825, 0.384, -FRAC_PI_2),
+        (0.0, 0.0, FRAC_PI_2),
+        (0.088, 0.0, FRAC_PI_2),
+    ];
+    let mut t = Iso::IDENTITY;
+    for (i, (a, d, alpha)) in rows.iter().enumerate() {
+        t = t * mdh(*a, *d, *alpha, q[i]);
+    }
+    t * mdh(0.0, 0.107, 0.0, 0.0)
+}
+
+#[test]
+fn fk_matches_the_facts_and_an_independent_dh_computation() {
+    let m = panda();
+    let flange = |q: &[f64]| m.chain.named_link_pose(FLANGE_LINK, q, 0.04).unwrap();
+    assert!((flange(&[0.0; 7]).translation - DVec3::new(0.088, 0.0, 0.926)).length() < 1e-9);
+    let ready = [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4];
+    assert!((flange(&ready).translation - DVec3::new(0.3069, 0.0, 0.5903)).length() < 1e-4);
+    // The TCP at ready: 0.1034 below the flange, tool z pointing down.
+    let tcp = m.chain.tip_pose(&ready);
+    assert!((tcp.translation - DVec3::new(0.3069, 0.0, 0.4869)).length() < 1e-4, "{:?}", tcp.translation);
+    assert!(((tcp.rotation * DVec3::Z) - DVec3::new(0.0, 0.0, -1.0)).length() < 1e-9);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for _ in 0..20 {
+        let q: Vec<f64> = m.limits().map(|l| rng.random_range(l.lower..l.upper)).collect();
+        let (a, b) = (flange(&q), dh_flange(&q));
+        assert!((a.translation - b.translation).length() < 1e-9);
+        assert!(angle_between(a.rotation, b.rotation) < 1e-9);
+    }
+}
+
+#[test]
+fn jacobian_matches_finite_differences() {
+    let m = panda();
+    let q = [0.3, -0.5, 0.2, -2.0, 0.4, 1.8, -0.6];
+    let mut frames = vec![Iso::IDENTITY; 7];
+    m.chain.joint_frames(&q, &mut frames);
+    let tip = m.chain.tip_from_frames(&frames);
+    let mut jac = vec![[0.0; 6]; 7];
+    m.chain.jacobian_from_frames(&frames, &tip, &mut jac);
+    let h = 1e-6;
+    for i in 0..7 {
+        let mut qp = q;
+        qp[i] += h;
+        let tp = m.chain.tip_pose(&qp);
+        let dv = (tp.translation - tip.translation) / h;
+        let dw = kitchen_sim::math::rotation_vector(tp.rotation * tip.rotation.conjugate()) / h;
+        let col = jac[i];
+        assert!((dv - DVec3::new(col[0], col[1], col[2])).length() < 1e-5, "joint {i} linear");
+        assert!((dw - DVec3::new(col[3], col[4], col[5])).length() < 1e-5, "joint {i} angular");
+    }
+}
+
+#[test]
+fn ik_round_trips_on_1000_random_reachable_poses() {
+    let m = panda();
+    let mut rng = ChaCha8Rng::seed_from_u64(2024);
+    let opts = IkOptions::default();
+    let seed = [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4];
+    let mut ok = 0;
+    for _ in 0..1000 {
+        let q: Vec<f64> = m.limits().map(|l| rng.random_range(l.lower..l.upper)).collect();
+        let target = m.chain.tip_pose(&q);
+        if let Ok(s) = solve_ik(&m.chain, &target, &seed, &opts, &mut rng, None) {
+            let got = m.chain.tip_pose(&s.q);
+            assert!((got.translation - target.translation).length() < 1e-4);
+            assert!(angle_between(got.rotation, target.rotation) < 1e-3);
+            assert!(m.within_limits(&s.q, 0.0), "limits respected: {:?}", s.q);
+            ok += 1;
+        }
+    }
+    assert!(ok >= 995, "IK success {ok} / 1000");
+}
+
+#[test]
+fn cartesian_line_moves_the_tcp_straight_and_continuously() {
+    let m = panda();
+    let start = [0.0, -0.3, 0.0, -2.2, 0.0, 1.9, FRAC_PI_4];
+    let from = m.chain.tip_pose(&start);
+    let target = Iso::new(from.translation + DVec3::new(0.15, 0.05, -0.1), from.rotation);
+    let path = cartesian_path(&m.chain, &start, &target, &CartesianOptions::default(), None).unwrap();
+    assert!(path.len() > 10);
+    for w in path.windows(2) {
+        let jump = w[0].iter().zip(&w[1]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(jump <= 0.2);
+    }
+    // Every waypoint is on the line.
+    let dir = (target.translation - from.translation).normalize();
+    for q in &path {
+        let p = m.chain.tip_pose(q).translation - from.translation;
+        assert!((p - dir * p.dot(dir)).length() < 1e-4, "off the line by {}", (p - dir * p.dot(dir)).length());
+    }
+    let end = m.chain.tip_pose(path.last().unwrap());
+    assert!((end.translation - target.translation).length() < 1e-4);
+}
+
+// ---- collision checking against parry3d ----------------------------------------------------------------
+
+fn parry_pose(x: &Xf) -> parry3d::math::Pose {
+    let m = rapier3d::math::glamx::Mat3::from(x.r);
+    parry3d::math::Pose::from_parts(x.t.into(), rapier3d::math::glamx::Quat::from_mat3(&m))
+}
+
+/// Exact: does any robot primitive intersect any obstacle, or two checked links intersect?
+fn parry_collides(checker: &CollisionChecker, q: &[f64]) -> bool {
+    use parry3d::shape::{Ball, Capsule, Cuboid, Cylinder, SharedShape};
+    let g = &checker.robot;
+    let qf: Vec<f32> = q.iter().map(|v| *v as f32).collect();
+    let mut frames = vec![Xf::IDENTITY; 7];
+    g.joint_frames(&qf, &mut frames);
+    let shapes: Vec<Vec<(parry3d::math::Pose, SharedShape)>> = g
+        .links
+        .iter()
+        .enumerate()
+        .map(|(k, _)| {
+            let f = g.link_frame(k, &frames);
+            g.primitives[k]
+                .iter()
+                .map(|p| match p {
+                    Primitive::Capsule { a, b, radius } => {
+                        (parry_pose(&f), SharedShape::new(Capsule::new((*a).into(), (*b).into(), *radius)))
+                    }
+                    Primitive::Box { pose, half } => {
+                        (parry_pose(&f.mul(pose)), SharedShape::new(Cuboid::new((*half).into())))
+                    }
+                    Primitive::Sphere { c, radius } => (
+                        parry_pose(&f.mul(&Xf { r: rapier3d::math::glamx::Mat3A::IDENTITY, t: *c })),
+                        SharedShape::new(Ball::new(*radius)),
+                    ),
+                    Primitive::Cylinder { pose, radius, half_length } => {
+                        let zup = Xf {
+                            r: rapier3d::math::glamx::Mat3A::from_rotation_x(std::f32::consts::FRAC_PI_2),
+                            t: Vec3A::ZERO,
+                        };
+                        (parry_pose(&f.mul(pose).mul(&zup)), SharedShape::new(Cylinder::new(*half_length, *radius)))
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let obstacles: Vec<(parry3d::math::Pose, SharedShape)> = checker
+        .env
+        .obstacles
+        .iter()
+        .map(|o| match o.shape {
+            Shape::Box { half } => (parry_pose(&o.pose), SharedShape::new(Cuboid::new(half.into()))),
+            Shape::Ball { radius } => (parry_pose(&o.pose), SharedShape::new(Ball::new(radius))),
+            Shape::Cylinder { radius, half_length } => {
+                let zup = Xf {
+                    r: rapier3d::math::glamx::Mat3A::from_rotation_x(std::f32::consts::FRAC_PI_2),
+                    t: Vec3A::ZERO,
+                };
+                (parry_pose(&o.pose.mul(&zup)), SharedShape::new(Cylinder::new(half_length, radius)))
+            }
+        })
+        .collect();
+    let hit = |a: &(parry3d::math::Pose, SharedShape), b: &(parry3d::math::Pose, SharedShape)| {
+        parry3d::query::distance(&a.0, a.1.as_ref(), &b.0, b.1.as_ref()).unwrap().distance <= 0.0
+    };
+    for (k, l) in g.links.iter().enumerate() {
+        if l.joint.is_none() {
+            continue;
+        }
+        for s in &shapes[k] {
+            if obstacles.iter().any(|o| hit(s, o)) {
+                return true;
+            }
+        }
+    }
+    for &(a, b) in &g.self_pairs {
+        for sa in &shapes[a as usize] {
+            if shapes[b as usize].iter().any(|sb| hit(sa, sb)) {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+fn random_environment(rng: &mut ChaCha8Rng) -> Environment {
+    let mut env = Environment::default();
+    for k in 0..8 {
+        let c = Vec3A::new(rng.random_range(-0.7..0.7), rng.random_range(-0.7..0.7), rng.random_range(0.0..1.1));
+        let r = rapier3d::math::glamx::Mat3A::from_quat(rapier3d::math::glamx::Quat::from_euler(
+            rapier3d::math::glamx::EulerRot::XYZ,
+            rng.random_range(-PI..PI) as f32,
+            rng.random_range(-PI..PI) as f32,
+            rng.random_range(-PI..PI) as f32,
+        ));
+        let shape = match k % 3 {
+            0 => Shape::Box {
+                half: Vec3A::new(rng.random_range(0.02..0.2), rng.random_range(0.02..0.2), rng.random_range(0.02..0.2)),
+            },
+            1 => Shape::Cylinder { radius: rng.random_range(0.02..0.1), half_length: rng.random_range(0.05..0.2) },
+            _ => Shape::Ball { radius: rng.random_range(0.03..0.12) },
+        };
+        env.push(format!("o{k}"), Obstacle::new(shape, Xf { r, t: c }));
+    }
+    env
+}
+
+#[test]
+fn collision_checks_never_say_free_when_parry_finds_contact() {
+    let m = panda();
+    let g = RobotGeometry::new(&m, 0.04, None).unwrap();
+    let space = JointSpace::new(&g.limits);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (mut both, mut only_ours, mut free) = (0, 0, 0);
+    for _ in 0..10 {
+        let checker = CollisionChecker::new(g.clone(), random_environment(&mut rng), 0.0);
+        for _ in 0..200 {
+            let mut q = vec![0.0; 7];
+            space.sample(&mut rng, &mut q);
+            let exact = parry_collides(&checker, &q);
+            let ours = !checker.is_free(&q);
+            assert!(ours || !exact, "false free at {q:?}");
+            match (exact, ours) {
+                (true, true) => both += 1,
+                (false, true) => only_ours += 1,
+                _ => free += 1,
+            }
+        }
+    }
+    // The sphere cover is conservative but tight: few configurations are in collision only for it.
+    assert!(only_ours * 10 < both + free, "too conservative: {only_ours} extra of {}", both + only_ours + free);
+    assert!(both > 100 && free > 100, "a meaningful sample: {both} colliding, {free} free");
+}
+
+// ---- planners -------------------------------------------------------------------------------------------
+
+fn check_path(
+    checker: &CollisionChecker,
+    space: &JointSpace,
+    path: &[Vec<f64>],
+    start: &[f64],
+    goal: &[f64],
+    resolution: f64,
+) {
+    assert_eq!(path.first().unwrap().as_slice(), start);
+    assert_eq!(path.last().unwrap().as_slice(), goal);
+    assert!(path.iter().all(|q| space.contains(q)), "joint limits");
+    let strict = CollisionChecker::new(checker.robot.clone(), checker.env.clone(), 0.0);
+    let fine = MotionValidator::new(&strict, resolution / 5.0);
+    assert!(fine.path_valid(path), "collision-free at 5x finer resolution");
+}
+
+fn plan(
+    kind: PlannerKind,
+    checker: &CollisionChecker,
+    start: &[f64],
+    goal: &[f64],
+    seed: u64,
+    do_simplify: bool,
+) -> Vec<Vec<f64>> {
+    let space = JointSpace::new(&checker.robot.limits);
+    let motion = MotionValidator::new(checker, 0.03);
+    let goals = vec![goal.to_vec()];
+    let q = Query { start, goals: &goals, budget: Budget::default(), record_tree: false };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (path, _) = kind.build(&space).solve(&space, &motion, &q, &mut rng).unwrap_or_else(|e| panic!("{kind:?}: {e}"));
+    if do_simplify {
+        let (p, s) = simplify::simplify(&path, &motion, &mut rng, None);
+        assert!(s.length_after <= s.length_before + 1e-9);
+        p
+    } else {
+        path
+    }
+}
+
+#[test]
+fn every_planner_returns_valid_deterministic_paths() {
+    let m = panda();
+    let g = RobotGeometry::new(&m, 0.04, None).unwrap();
+    let space = JointSpace::new(&g.limits);
+    // A radial wall between two arm poses that differ by a turn of joint 1: the arm must go around it.
+    let mut env = Environment::default();
+    let a = 0.94f32;
+    env.push(
+        "wall",
+        Obstacle::new(
+            Shape::Box { half: Vec3A::new(0.2, 0.02, 0.2) },
+            Xf {
+                r: rapier3d::math::glamx::Mat3A::from_rotation_z(a),
+                t: Vec3A::new(0.55 * a.cos(), 0.55 * a.sin(), 0.35),
+            },
+        ),
+    );
+    env.push(
+        "floor",
+        Obstacle::new(
+            Shape::Box { half: Vec3A::new(1.0, 1.0, 0.05) },
+            Xf { r: rapier3d::math::glamx::Mat3A::IDENTITY, t: Vec3A::new(0.0, 0.0, -0.16) },
+        ),
+    );
+    let checker = CollisionChecker::new(g, env, 0.0);
+    let start = vec![0.0, 0.4, 0.0, -1.6, 0.0, 2.0, FRAC_PI_4];
+    let goal = vec![PI * 0.6, 0.4, 0.0, -1.6, 0.0, 2.0, FRAC_PI_4];
+    assert!(
+        checker.is_free(&start) && checker.is_free(&goal),
+        "{:?} {:?}",
+        checker.contact(&start),
+        checker.contact(&goal)
+    );
+    assert!(!MotionValidator::new(&checker, 0.03).edge_valid(&start, &goal), "the straight line is blocked");
+    for kind in [PlannerKind::RrtConnect, PlannerKind::Rrt, PlannerKind::RrtStar] {
+        for simp in [false, true] {
+            let p = plan(kind, &checker, &start, &goal, 42, simp);
+            check_path(&checker, &space, &p, &start, &goal, 0.03);
+            assert_eq!(p, plan(kind, &checker, &start, &goal, 42, simp), "{kind:?}: same seed, same path");
+        }
+    }
+}
+
+#[test]
+fn motionbenchmaker_paths_are_valid_when_rechecked() {
+    let Some(dir) = Some(root().join("../shared/bench/mbm")).filter(|d| d.exists()) else { return };
+    let m = panda();
+    let g = RobotGeometry::new(&m, 0.04, None).unwrap();
+    let space = JointSpace::new(&g.limits);
+    for f in ["table_pick.json", "bookshelf_small.json", "box.json"] {
+        let set = ProblemSet::load(dir.join(f), 7).unwrap();
+        for p in set.problems.iter().take(8) {
+            if !space.contains(&p.start) || !space.contains(&p.goal) {
+                continue;
+            }
+            let checker = CollisionChecker::new(g.clone(), p.environment(), 0.0);
+            if !checker.is_free(&p.start) || !checker.is_free(&p.goal) {
+                continue;
+            }
+            let path = plan(PlannerKind::RrtConnect, &checker, &p.start, &p.goal, p.id, true);
+            check_path(&checker, &space, &path, &p.start, &p.goal, 0.03);
+        }
+    }
+}
+
+#[test]
+fn problem_files_with_errors_name_the_field() {
+    let d = std::env::temp_dir().join(format!("kitchen-sim-mbm-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let cases = [
+        (
+            r#"{"scene":"s","joint_order":["a","b","c","d","e","f","g"],"problems":[{"id":1,"start":[0,0,0,0,0,0,0],"goal":[0,0,0,0,0,0],"obstacles":[]}]}"#,
+            "problems[0].goal",
+        ),
+        (
+            r#"{"scene":"s","joint_order":["a","b","c","d","e","f","g"],"problems":[{"id":1,"start":[0,0,0,0,0,0,0],"goal":[0,0,0,0,0,0,0],"obstacles":[{"type":"sphere","center":[0,0,0],"radius":-1}]}]}"#,
+            "problems[0].obstacles[0].radius",
+        ),
+        (
+            r#"{"scene":"s","joint_order":["a","b","c","d","e","f","g"],"problems":[{"id":1,"start":[0,0,0,0,0,0,0],"goal":[0,0,0,0,0,0,0],"obstacles":[{"type":"box","center":[0,0,0],"rotation":[1,0,0,0,1,0,0,0,2],"half_extents":[1,1,1]}]}]}"#,
+            "problems[0].obstacles[0].rotation",
+        ),
+        (r#"{"scene":"s","joint_order":["a"],"problems":[]}"#, "joint_order"),
+        (
+            r#"{"scene":"s","joint_order":["a","b","c","d","e","f","g"],"problems":[{"id":1,"start":[0,0,0,0,0,0,0],"goal":[0,0,0,0,0,0,0],"obstacles":[{"type":"cone"}]}]}"#,
+            "line 1",
+        ),
+        (r#"{"scene": "s", "joint_order": ["#, "EOF"),
+    ];
+    for (i, (text, want)) in cases.iter().enumerate() {
+        let p = d.join(format!("bad{i}.json"));
+        std::fs::write(&p, text).unwrap();
+        let e = ProblemSet::load(&p, 7).unwrap_err().to_string();
+        assert!(e.contains(want) && e.contains(&format!("bad{i}.json")), "{e}");
+    }
+}
+
+// ---- the kitchen ----------------------------------------------------------------------------------------
+
+#[test]
+fn a_kitchen_query_is_solved_home_to_a_pregrasp_at_the_spam_box() {
+    let scene = Scene::load(root().join("scenes/kitchen/scene.toml")).unwrap();
+    let m = panda();
+    // A base pose in front of the range, facing the kitchen (-x); the arm root sits `mount` ahead of it.
+    let base = Iso::new(DVec3::new(0.8, 0.55, 0.0), DQuat::from_rotation_z(PI));
+    let mount = scene.spec.robot.base.mount;
+    let arm_root = base * Iso::from_translation(DVec3::from_array(mount));
+    let prims = scene.world_primitives(|_| 0.0, |name| scene.object(name).map(|o| o.pose.iso()));
+    let env = environment_from(&prims, &arm_root);
+    let chassis = scene.spec.robot.base.chassis;
+    let chassis_pose = Iso::from_translation(
+        DVec3::new(0.0, 0.0, scene.spec.robot.base.clearance + chassis[2] / 2.0) - DVec3::from_array(mount),
+    );
+    let g = RobotGeometry::new(&m, 0.04, Some((chassis_pose, chassis))).unwrap();
+    let checker = CollisionChecker::new(g, env, 0.01);
+    let home = scene.spec.robot.home.clone();
+    assert!(checker.is_free(&home), "home is free: {:?}", checker.contact(&home));
+    // Side pre-grasp 10 cm back from the spam box (yaw pi/4): approach along the box's -y face normal, fingers
+    // across its 5 cm side.
+    let approach = DVec3::new(-FRAC_PI_4.cos(), FRAC_PI_4.sin(), 0.0);
+    let fingers = DVec3::new(FRAC_PI_4.cos(), FRAC_PI_4.sin(), 0.0);
+    let rot = DQuat::from_mat3(&DMat3::from_cols(fingers.cross(approach), fingers, approach));
+    // The fingertips take the upper part of the box, so that the hand clears the countertop.
+    let spam = scene.object("spam_box").unwrap();
+    let grip = DVec3::from_array(spam.pose.xyz) + DVec3::new(0.0, 0.0, spam.size[2] / 2.0 - 0.02);
+    let tcp_world = Iso::new(grip - approach * 0.10, rot);
+    let target = arm_root.inverse() * tcp_world;
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let goal = solve_ik(&m.chain, &target, &home, &IkOptions::default(), &mut rng, Some(&checker))
+        .expect("a collision-free IK solution")
+        .q;
+    let path = plan(PlannerKind::RrtConnect, &checker, &home, &goal, 9, true);
+    let space = JointSpace::new(&checker.robot.limits);
+    check_path(&checker, &space, &path, &home, &goal, 0.03);
+}
