@@ -6,14 +6,14 @@
 //! - [`robot`]: the robot model from its URDF (kinematic chain, limits, the mobile base);
 //! - [`collision`] and [`motion`]: the robot as spheres, obstacles, IK and sampling-based planners;
 //! - [`record`]: recordings (Rerun, MCAP) that listen to everything above;
-//! - [`run`]: the main run that ties the pieces together.
+//! - [`exec`]: execution, which ties the plan to motion to simulation: skills, base, monitor, replanning.
 
 pub mod collision;
+pub mod exec;
 pub mod math;
 pub mod motion;
 pub mod pddl;
 pub mod record;
 pub mod robot;
-pub mod run;
 pub mod scene;
 pub mod sim;

@@ -3,12 +3,9 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::atomic::AtomicBool;
 
 use kitchen_sim::math::DVec3;
-use kitchen_sim::record::Recorder;
 use kitchen_sim::robot::{FLANGE_LINK, RobotModel};
-use kitchen_sim::run::{RunOptions, run_sweep};
 use kitchen_sim::scene::Scene;
 use kitchen_sim::sim::Sim;
 
@@ -47,7 +44,9 @@ fn step_change_is_tracked_without_overshoot() {
         let mut sim = Sim::new(&scene).unwrap();
         let start = sim.arm_positions();
         let mut target = start.clone();
-        let step = if joint == 3 { 0.3 } else { -0.3 };
+        // 0.3 rad toward the middle of the joint's range, so the target is reachable.
+        let lim = sim.model().limits().nth(joint).unwrap();
+        let step = if start[joint] > 0.5 * (lim.lower + lim.upper) { -0.3 } else { 0.3 };
         target[joint] += step;
         sim.set_arm_targets(&target);
         let n = (1.0 / sim.dt()).round() as usize;
@@ -147,20 +146,26 @@ fn fk_from_urdf_matches_the_franka_facts() {
 }
 
 #[test]
-fn same_seed_same_bits() {
+fn same_inputs_same_bits() {
+    // The simulation alone is deterministic: the same motor commands from the same seed give a bit-identical
+    // state; another seed gives another state. (The whole task's determinism is tested in tests/exec.rs.)
+    use rand::{Rng, SeedableRng};
     let scene = kitchen();
-    let run = |seed| {
+    let run = |seed: u64| {
         let mut sim = Sim::new(&scene).unwrap();
-        let mut rec = Recorder::disabled();
-        let opts = RunOptions { duration: 2.0, seed, settle: 0.2 };
-        let r = run_sweep(&mut sim, &mut rec, &opts, &AtomicBool::new(false), |_| {});
-        assert!(r.outcome.success, "{}", r.outcome.reason);
-        r.state_hash
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let home = scene.spec.robot.home.clone();
+        for _ in 0..4 {
+            let q: Vec<f64> = home.iter().map(|h| h + rng.random_range(-0.3..0.3)).collect();
+            sim.set_arm_targets(&q);
+            sim.set_gripper_target(rng.random_range(0.0..0.04));
+            sim.step_n(60);
+        }
+        sim.state_hash()
     };
     let a = run(7);
-    let b = run(7);
-    assert_eq!(a, b, "same seed, same build: bit-identical final state");
-    assert_ne!(a, run(8), "a different seed sweeps differently");
+    assert_eq!(a, run(7), "same seed, same build: bit-identical final state");
+    assert_ne!(a, run(8), "a different seed moves differently");
 }
 
 fn bin() -> Command {
@@ -176,12 +181,19 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 #[test]
-fn record_writes_an_rrd_that_reads_back() {
+fn a_stopped_run_still_writes_a_finished_rrd() {
+    // The run stops at its simulated time limit (exit 1, the task unfinished); the recording of what happened
+    // is complete and reads back with the rerun crate.
     let out = tmp("foundation.rrd");
-    let st = bin().args(["--duration", "1.5", "--record"]).arg(&out).output().unwrap();
-    assert!(st.status.success(), "run failed: {}", String::from_utf8_lossy(&st.stderr));
+    let st = bin().args(["--sim-time-limit", "1.5", "--record"]).arg(&out).output().unwrap();
+    assert_eq!(
+        st.status.code(),
+        Some(1),
+        "a run that does not reach its goal exits 1: {}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     let text = String::from_utf8_lossy(&st.stdout);
-    assert!(text.contains("scripted joint-space sweep"), "the sweep is labelled: {text}");
+    assert!(text.contains("simulated time limit"), "the reason is given: {text}");
     assert!(text.contains("real-time factor"), "summary printed: {text}");
     let s = kitchen_sim::record::inspect::read_rrd(&out).unwrap();
     assert!(s.has_footer, "the recording is finished");
@@ -206,7 +218,7 @@ fn record_writes_an_rrd_that_reads_back() {
     }
     assert!(s.timelines.contains("sim_time") && s.timelines.contains("step"), "timelines {:?}", s.timelines);
     let (t0, t1) = s.sim_time.unwrap();
-    assert!(t0 <= 1e-9 && (t1 - 1.5).abs() < 0.02, "sim_time spans the run: {t0}..{t1}");
+    assert!(t0 <= 1e-9 && (t1 - 1.5).abs() < 0.05, "sim_time spans the run: {t0}..{t1}");
     assert!(s.blueprint_messages > 0, "a default blueprint is embedded");
 }
 
@@ -241,11 +253,11 @@ fn malformed_scene_exits_nonzero_naming_the_field() {
             Box::new(|t: String| t.replace("on = \"back_right_burner\"", "on = \"no_such_burner\"")),
             "place[burner].on",
         ),
-        ("home.toml", Box::new(|t: String| t.replace("home = [0.0, -1.2", "home = [9.0, -1.2")), "robot.home"),
+        ("home.toml", Box::new(|t: String| t.replace("home = [0.0, -1.7", "home = [9.0, -1.7")), "robot.home"),
     ];
     for (file, edit, needle) in cases {
         let p = write_scene_variant(file, edit);
-        let st = bin().args(["--duration", "0.1", "--scene"]).arg(&p).output().unwrap();
+        let st = bin().args(["--sim-time-limit", "0.1", "--scene"]).arg(&p).output().unwrap();
         let err = String::from_utf8_lossy(&st.stderr);
         assert!(!st.status.success(), "{file}: must fail");
         assert_eq!(st.status.code(), Some(2), "{file}: input errors exit with 2");

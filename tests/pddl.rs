@@ -419,15 +419,14 @@ mod fuzz {
         fn mutated_kitchen_files_never_panic(kind in 0u8..8, at in 0usize..4000, len in 0usize..40, tok in 0usize..14, which in 0u8..2) {
             let (d, p) = kitchen_texts();
             let (d, p) = if which == 0 { (mutate(&d, kind, at, len, TOKENS[tok]), p) } else { (d, mutate(&p, kind, at, len, TOKENS[tok])) };
-            if let Ok(dom) = parse::parse_domain(&d, "d.pddl") {
-                if let Ok(prob) = parse::parse_problem(&p, "p.pddl", &dom) {
+            if let Ok(dom) = parse::parse_domain(&d, "d.pddl")
+                && let Ok(prob) = parse::parse_problem(&p, "p.pddl", &dom) {
                     let opts = PlanOptions { timeout: Some(Duration::from_millis(500)), ..Default::default() };
                     let r = pddl::solve(&dom, &prob, &opts).unwrap();
                     if let PlanOutcome::Solved(steps) = r.outcome {
                         prop_assert!(validate::validate(&dom, &prob, &steps).is_ok());
                     }
                 }
-            }
         }
     }
 }

@@ -5,6 +5,7 @@ mod bench_pddl;
 mod bench_sim;
 mod plan;
 mod run;
+mod sweep;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -44,12 +45,27 @@ pub struct RunArgs {
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Simulated duration (s).
-    #[arg(long, default_value_t = 8.0)]
-    pub duration: f64,
+    /// How joint-space motions are planned.
+    #[arg(long, value_enum, default_value = "rrt-connect")]
+    pub motion: kitchen_sim::exec::MotionKind,
+    /// Inject a fault (for testing the execution monitor).
+    #[arg(long, value_enum)]
+    pub inject: Option<kitchen_sim::exec::Fault>,
+    /// Record the planners' search trees.
+    #[arg(long)]
+    pub debug: bool,
+    /// Stop after this much simulated time (s).
+    #[arg(long, default_value_t = 600.0)]
+    pub sim_time_limit: f64,
     /// Recording rate (frames per second of sim time).
     #[arg(long, default_value_t = 60.0)]
     pub record_rate: f64,
+    /// Shift each box's start pose by up to this much along x and y (m), from the seed (as `sweep` does).
+    #[arg(long, default_value_t = 0.0)]
+    pub shift: f64,
+    /// Turn each box's start pose by up to this much about the vertical (degrees), from the seed.
+    #[arg(long, default_value_t = 0.0)]
+    pub turn: f64,
 }
 
 #[derive(Subcommand, Debug)]
@@ -58,6 +74,8 @@ pub enum Command {
     Plan(plan::PlanArgs),
     /// Check a plan against a PDDL domain and problem.
     Validate(plan::ValidateArgs),
+    /// Run the task many times with the boxes' start poses perturbed; successes and failures by cause.
+    Sweep(sweep::SweepArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -89,6 +107,7 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         None => run::run(&cli.run),
         Some(Command::Plan(a)) => plan::plan(&a),
         Some(Command::Validate(a)) => plan::validate(&a),
+        Some(Command::Sweep(a)) => sweep::run(&a),
         Some(Command::Bench(BenchCommand::Sim(a))) => bench_sim::run(&a),
         Some(Command::Bench(BenchCommand::Pddl(a))) => bench_pddl::run(&a),
         Some(Command::Bench(BenchCommand::Motion(a))) => bench_motion::run(&a),

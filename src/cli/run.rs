@@ -1,4 +1,5 @@
-//! `kitchen-sim [--scene S] [--record F] [--seed N] [--duration S]`: the main run.
+//! `kitchen-sim [--scene S] [--record F] [--seed N] [--motion M] [--inject FAULT]`: plans and executes the
+//! scene's task in the simulation.
 
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -6,8 +7,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 
-use kitchen_sim::record::{Recorder, Sink, rerun_sink::RerunSink};
-use kitchen_sim::run::{RunOptions, run_sweep};
+use kitchen_sim::exec::{ExecOptions, Executor};
+use kitchen_sim::record::{Level, Outcome, Recorder, Sink, rerun_sink::RerunSink};
 use kitchen_sim::scene::Scene;
 use kitchen_sim::sim::Sim;
 
@@ -23,11 +24,14 @@ pub fn cancel_flag() -> Arc<AtomicBool> {
 }
 
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
-    if !(args.duration.is_finite() && args.duration > 0.0) {
-        anyhow::bail!("--duration must be a positive number of seconds, got {}", args.duration);
+    let mut scene = Scene::load(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
+    if !(args.shift >= 0.0 && args.shift.is_finite() && args.turn >= 0.0 && args.turn.is_finite()) {
+        anyhow::bail!("--shift and --turn must be finite and not negative");
     }
-    let scene = Scene::load(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
-    let mut sim = Sim::new(&scene).with_context(|| format!("building the simulation of {}", args.scene.display()))?;
+    if args.shift > 0.0 || args.turn > 0.0 {
+        scene = scene.perturbed(args.seed, args.shift, args.turn.to_radians());
+    }
+    let sim = Sim::new(&scene).with_context(|| format!("building the simulation of {}", args.scene.display()))?;
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
     if let Some(path) = &args.record {
         sinks.push(Box::new(
@@ -37,25 +41,50 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut rec = Recorder::for_sim(sinks, &scene, &sim, args.record_rate);
     let cancel = cancel_flag();
     println!(
-        "kitchen-sim: scene {} ({}), seed {}, {:.2} s of sim at dt = {:.5} s",
+        "kitchen-sim: scene {} ({}), seed {}, motion {:?}{}{}",
         scene.spec.name,
         args.scene.display(),
         args.seed,
-        args.duration,
-        sim.dt()
+        args.motion,
+        if args.shift > 0.0 || args.turn > 0.0 {
+            format!(", boxes shifted up to {:.0} mm and turned up to {:.1} deg", args.shift * 1e3, args.turn)
+        } else {
+            String::new()
+        },
+        args.inject.map(|f| format!(", injecting {f:?}")).unwrap_or_default()
     );
-    let opts = RunOptions { duration: args.duration, seed: args.seed, ..Default::default() };
-    let report = run_sweep(&mut sim, &mut rec, &opts, &cancel, |line| println!("  {line}"));
-    let rec_result = rec.finish(&report.outcome);
-    println!("summary:");
-    println!("  result: {} ({})", if report.outcome.success { "ok" } else { "FAILED" }, report.outcome.reason);
-    for l in &report.outcome.summary {
+    let opts = ExecOptions {
+        seed: args.seed,
+        motion: args.motion,
+        inject: args.inject,
+        record_trees: args.debug,
+        sim_time_limit: args.sim_time_limit,
+        ..Default::default()
+    };
+    let report = match Executor::new(&scene, sim, &mut rec, opts, &cancel, |line| println!("  {line}")) {
+        Ok(mut ex) => Ok(ex.run()),
+        Err(e) => Err(e),
+    };
+    let report = match report {
+        Ok(r) => r,
+        Err(e) => {
+            let msg = format!("{e}");
+            rec.log(Level::Error, &msg);
+            let _ = rec.finish(&Outcome { success: false, reason: msg.clone(), summary: vec![] });
+            return Err(anyhow::anyhow!(e)).with_context(|| format!("preparing the task of {}", args.scene.display()));
+        }
+    };
+    let outcome = Executor::outcome(&report);
+    let rec_result = rec.finish(&outcome);
+    println!("summary: {} ({})", if report.success { "SUCCESS" } else { "FAILURE" }, report.reason);
+    for l in report.summary() {
         println!("  {l}");
     }
+    println!("  final state: {}", report.final_facts.join(" "));
     println!("  state hash {:016x}", report.state_hash);
     for p in rec.paths() {
         println!("  recording: {} ({} frames)", p.display(), rec.frames());
     }
     rec_result.context("finishing the recording")?;
-    Ok(if report.outcome.success { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILED) })
+    Ok(if report.success { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILED) })
 }

@@ -83,12 +83,12 @@ impl Obstacle {
             }
             Shape::Cylinder { radius, half_length } => {
                 let z = self.pose.r.z_axis.abs();
-                let ex = Vec3A::new(
+
+                Vec3A::new(
                     radius * (1.0 - z.x * z.x).max(0.0).sqrt() + half_length * z.x,
                     radius * (1.0 - z.y * z.y).max(0.0).sqrt() + half_length * z.y,
                     radius * (1.0 - z.z * z.z).max(0.0).sqrt() + half_length * z.z,
-                );
-                ex
+                )
             }
             Shape::Ball { radius } => Vec3A::splat(radius),
         };

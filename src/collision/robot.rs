@@ -35,6 +35,8 @@ pub struct LinkGeometry {
     pub bound_r: f32,
     /// Whether this is an attached object.
     pub attached: bool,
+    /// For gripper links: the offset at opening 0 and the slide axis (link frame).
+    pub slide: Option<(Iso, crate::math::DVec3)>,
 }
 
 /// One primitive of the collision model (for exact reference checks).
@@ -191,6 +193,7 @@ impl RobotGeometry {
                 bound_c: bc,
                 bound_r: br,
                 attached: false,
+                slide: cl.slide.map(|a| (cl.offset, a)),
             });
             primitives.push(prims);
         }
@@ -209,6 +212,7 @@ impl RobotGeometry {
                 bound_c: bc,
                 bound_r: br,
                 attached: false,
+                slide: None,
             });
             primitives.push(vec![Primitive::Box { pose: Xf::IDENTITY, half }]);
         }
@@ -251,6 +255,18 @@ impl RobotGeometry {
             .collect()
     }
 
+    /// Moves the gripper links to another finger opening (the checked pairs stay as computed).
+    pub fn set_opening(&mut self, opening: f64) {
+        for l in &mut self.links {
+            if let Some((base, axis)) = l.slide {
+                let mut o = base;
+                o.translation += o.rotation * (axis * opening);
+                l.offset = Xf::from_iso(&o);
+            }
+        }
+        self.opening = opening;
+    }
+
     /// Number of arm joints.
     pub fn dof(&self) -> usize {
         self.origins.len()
@@ -287,7 +303,8 @@ impl RobotGeometry {
         let half = Vec3A::new(half[0] as f32, half[1] as f32, half[2] as f32);
         let xf = Xf::from_iso(pose_in_parent);
         let first = self.spheres.len();
-        let cell = (2.0 * half.min_element()).clamp(0.02, 0.06);
+        // Small cells: the cover then protrudes only about a centimetre beyond the box's faces.
+        let cell = (2.0 * half.min_element()).clamp(0.015, 0.025);
         cover_box(&Xf::IDENTITY, half, cell, &mut self.spheres);
         let (bc, br) = bound(&self.spheres[first..]);
         let idx = self.links.len();
@@ -300,6 +317,7 @@ impl RobotGeometry {
             bound_c: bc,
             bound_r: br,
             attached: true,
+            slide: None,
         });
         self.primitives.push(vec![Primitive::Box { pose: Xf::IDENTITY, half }]);
         self.lever_arms = self.compute_lever_arms();

@@ -142,11 +142,11 @@ pub fn solve_ik(
         let (pe, re) = descend(chain, target, &mut q, opts);
         best = best.min(pe);
         if pe < opts.position_tolerance && re < opts.rotation_tolerance {
-            if let Some(v) = validity {
-                if !v.is_valid(&q) {
-                    collided = true;
-                    continue;
-                }
+            if let Some(v) = validity
+                && !v.is_valid(&q)
+            {
+                collided = true;
+                continue;
             }
             return Ok(IkSolution { q, position_error: pe, rotation_error: re, attempts: attempt + 1 });
         }
@@ -206,10 +206,10 @@ pub fn cartesian_path(
         if jump > opts.max_joint_jump {
             return Err(IkError::CartesianBroken { step: k, steps, reason: format!("a joint jumps {jump:.3} rad") });
         }
-        if let Some(v) = validity {
-            if !v.is_valid(&s.q) {
-                return Err(IkError::CartesianBroken { step: k, steps, reason: "the waypoint is in collision".into() });
-            }
+        if let Some(v) = validity
+            && !v.is_valid(&s.q)
+        {
+            return Err(IkError::CartesianBroken { step: k, steps, reason: "the waypoint is in collision".into() });
         }
         q = s.q;
         path.push(q.clone());

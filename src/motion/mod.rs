@@ -106,6 +106,11 @@ impl JointSpace {
             && q.iter().zip(&self.lower).zip(&self.upper).all(|((v, l), u)| *v >= *l - 1e-9 && *v <= *u + 1e-9)
     }
 
+    /// `q` moved into the limits.
+    pub fn clamp(&self, q: &[f64]) -> Vec<f64> {
+        q.iter().zip(&self.lower).zip(&self.upper).map(|((v, l), u)| v.clamp(*l, *u)).collect()
+    }
+
     /// The diagonal of the box (OMPL's "maximum extent").
     pub fn extent(&self) -> f64 {
         self.lower.iter().zip(&self.upper).map(|(l, u)| (u - l) * (u - l)).sum::<f64>().sqrt()

@@ -642,10 +642,10 @@ fn prune_unreachable(task: &mut Task) {
     }
     let ops = std::mem::take(&mut task.operators);
     task.operators = ops.into_iter().zip(fired).filter(|(_, f)| *f).map(|(o, _)| o).collect();
-    if task.unreachable_goal.is_none() {
-        if let Some(g) = task.goal.iter().find(|g| !reached[**g as usize]) {
-            task.unreachable_goal =
-                Some(format!("{} is not reachable even ignoring delete effects", task.facts[*g as usize]));
-        }
+    if task.unreachable_goal.is_none()
+        && let Some(g) = task.goal.iter().find(|g| !reached[**g as usize])
+    {
+        task.unreachable_goal =
+            Some(format!("{} is not reachable even ignoring delete effects", task.facts[*g as usize]));
     }
 }

@@ -54,10 +54,10 @@ impl Ctx<'_> {
                 let Some(t) = items.get(i + 1) else {
                     return self.err(e.pos(), "expected a type after `-`");
                 };
-                if let Some(l) = t.list() {
-                    if l.first().and_then(|h| h.atom()) == Some("either") {
-                        return self.err(t.pos(), "`either` types are not supported");
-                    }
+                if let Some(l) = t.list()
+                    && l.first().and_then(|h| h.atom()) == Some("either")
+                {
+                    return self.err(t.pos(), "`either` types are not supported");
                 }
                 let ty = self.name(t, "a type name")?;
                 if pending.is_empty() {
@@ -127,11 +127,10 @@ impl Ctx<'_> {
                 if l.len() != 2 {
                     return self.err(e.pos(), "`not` takes exactly one atom");
                 }
-                if let Some(h) = l[1].list().and_then(|x| x.first()).and_then(|h| h.atom()) {
-                    if matches!(h, "and" | "or" | "not" | "imply" | "exists" | "forall" | "when") {
-                        return self
-                            .err(l[1].pos(), format!("`not` around `{h}` is not supported (only negated atoms)"));
-                    }
+                if let Some(h) = l[1].list().and_then(|x| x.first()).and_then(|h| h.atom())
+                    && matches!(h, "and" | "or" | "not" | "imply" | "exists" | "forall" | "when")
+                {
+                    return self.err(l[1].pos(), format!("`not` around `{h}` is not supported (only negated atoms)"));
                 }
                 out.push(Literal { positive: false, atom: self.atom_formula(&l[1])? });
                 Ok(())
@@ -478,10 +477,10 @@ fn check_problem(c: &Ctx, d: &Domain, p: &Problem) -> Result<(), PddlError> {
         if o.ty != "object" && !d.types.iter().any(|t| t.name == o.ty) {
             return c.err(o.pos, format!("object `{}` has an unknown type `{}`", o.name, o.ty));
         }
-        if let Some(prev) = objects.insert(&o.name, &o.ty) {
-            if prev != o.ty || d.constants.iter().all(|k| k.name != o.name) {
-                return c.err(o.pos, format!("object `{}` is declared twice", o.name));
-            }
+        if let Some(prev) = objects.insert(&o.name, &o.ty)
+            && (prev != o.ty || d.constants.iter().all(|k| k.name != o.name))
+        {
+            return c.err(o.pos, format!("object `{}` is declared twice", o.name));
         }
     }
     let check_atom = |a: &Atom, what: &str| -> Result<(), PddlError> {

@@ -153,10 +153,10 @@ impl Recorder {
 
     fn each(&mut self, mut f: impl FnMut(&mut dyn Sink, &SceneGeometry) -> Result<(), RecordError>) {
         for s in self.sinks.iter_mut() {
-            if let Err(e) = f(s.as_mut(), &self.scene) {
-                if self.error.is_none() {
-                    self.error = Some(e);
-                }
+            if let Err(e) = f(s.as_mut(), &self.scene)
+                && self.error.is_none()
+            {
+                self.error = Some(e);
             }
         }
     }

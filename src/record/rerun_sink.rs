@@ -51,6 +51,11 @@ fn err(path: &Path, e: impl std::fmt::Display) -> RecordError {
     RecordError::Write { path: path.to_path_buf(), message: e.to_string() }
 }
 
+/// An entity path component from free text: letters, digits and `_` only.
+fn component(name: &str) -> String {
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' }).collect()
+}
+
 fn vec3(v: DVec3) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
 }
@@ -304,7 +309,7 @@ impl Sink for RerunSink {
                 let strip: Vec<[f32; 3]> = points.iter().map(|p| vec3(*p)).collect();
                 self.rec()?
                     .log(
-                        format!("world/paths/{name}/{sub}"),
+                        format!("world/paths/{}/{sub}", component(name)),
                         &rerun::LineStrips3D::new([strip]).with_colors([c]).with_radii([0.004]),
                     )
                     .map_err(e)?;
@@ -313,7 +318,7 @@ impl Sink for RerunSink {
                 let strips: Vec<Vec<[f32; 3]>> = segments.iter().map(|s| vec![vec3(s[0]), vec3(s[1])]).collect();
                 self.rec()?
                     .log(
-                        format!("world/trees/{name}"),
+                        format!("world/trees/{}", component(name)),
                         &rerun::LineStrips3D::new(strips)
                             .with_colors([rerun::Color::from_rgb(120, 200, 120)])
                             .with_radii([0.0015]),

@@ -1,11 +1,13 @@
 //! The scene file format (TOML). Units are metres, kilograms, seconds and radians; z is up.
 //!
+//! A scene may extend another one and state only what differs: see [`super::extend`] (`extends = "..."`).
+//!
 //! ```toml
 //! name = "kitchen"
 //!
 //! [sim]                      # optional; these are the defaults
 //! dt = 0.004166666666666667  # fixed time step (1/240 s)
-//! substeps = 4               # rapier solver substeps per step
+//! substeps = 4               # rapier solver iterations per step (the kitchen uses 1)
 //! gravity = [0.0, 0.0, -9.81]
 //!
 //! [robot]
@@ -18,9 +20,9 @@
 //! clearance = 0.03           # gap between the chassis and the floor
 //! mass = 40.0
 //! mount = [0.2, 0.0, 0.53]   # panda_link0 in the base frame
-//! [robot.motors]             # joint motor gains (rapier acceleration-based: k ~ w^2, c ~ 2 zeta w)
-//! arm_stiffness = 10000.0
-//! arm_damping = 200.0
+//! [robot.motors]             # joint motor gains (force-based: N m/rad, N m s/rad; see MotorSpec)
+//! arm_stiffness = 50000.0
+//! arm_damping = 300.0
 //!
 //! [[fixture]]                # static geometry
 //! name = "floor"
@@ -33,6 +35,11 @@
 //! frame = { xyz = [0.0915, 1.211, 0.8227] } # the drawer body's pose when closed
 //! axis = [1.0, 0.0, 0.0]     # slide axis in the drawer frame
 //! limits = [0.0, 0.4]
+//! damping = 40.0             # viscous (N s/m) and dry (N) joint friction
+//! friction = 1.0
+//! open = 0.0                 # opening at the start (m)
+//! closed_below = 0.02        # counts as closed below this opening (m)
+//! open_to = 0.2              # how far the robot pulls it open (m; default: the upper limit)
 //! interior = { min = [..], max = [..] }     # the cavity, in the drawer frame
 //! [[drawer.part]]            # its boxes, in the drawer frame
 //! shape = { box = [0.511, 0.699, 0.004] }
@@ -215,7 +222,11 @@ fn default_chassis_color() -> [f64; 3] {
     [0.25, 0.3, 0.4]
 }
 
-/// Joint motor gains. Rapier's acceleration-based position motors: `k ~ omega^2`, `c ~ 2 zeta omega`.
+/// Joint motor gains: rapier's force-based position motors, implicit springs in absolute units (N m/rad and
+/// N m s/rad for revolute joints, N/m and N s/m for prismatic ones), each capped at its joint's effort limit
+/// (the URDF's for the arm, `finger_force`, `base_force`). Rapier's default acceleration-based motors scale
+/// the gains by a per-joint mass that leaves the shoulder soft under a load (8 cm of lag carrying a box), so
+/// every motor here is force-based.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct MotorSpec {
@@ -240,25 +251,25 @@ pub struct MotorSpec {
 }
 
 fn d_arm_k() -> f64 {
-    1.0e4
+    5.0e4
 }
 fn d_arm_c() -> f64 {
-    200.0
+    300.0
 }
 fn d_finger_k() -> f64 {
-    2.5e3
+    4.0e3
 }
 fn d_finger_c() -> f64 {
-    100.0
+    40.0
 }
 fn d_finger_f() -> f64 {
     35.0
 }
 fn d_base_k() -> f64 {
-    400.0
+    4.0e4
 }
 fn d_base_c() -> f64 {
-    40.0
+    3.0e3
 }
 fn d_base_f() -> f64 {
     2000.0
@@ -360,6 +371,9 @@ pub struct DrawerSpec {
     /// Openings at or below this count as closed (m).
     #[serde(default = "default_closed_below")]
     pub closed_below: f64,
+    /// How far the robot opens the drawer (m); openings at or above 80 % of this count as open.
+    #[serde(default)]
+    pub open_to: Option<f64>,
     /// The cavity that holds items, in the drawer frame.
     pub interior: AabbSpec,
     #[serde(default, rename = "part")]
@@ -381,6 +395,13 @@ fn default_drawer_mass() -> f64 {
 }
 fn default_closed_below() -> f64 {
     0.02
+}
+
+impl DrawerSpec {
+    /// The opening the robot pulls the drawer to: `open_to`, or half the travel.
+    pub fn open_target(&self) -> f64 {
+        self.open_to.unwrap_or(self.limits[0] + 0.5 * (self.limits[1] - self.limits[0]))
+    }
 }
 
 /// A dynamic box the robot can move.

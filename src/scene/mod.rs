@@ -7,6 +7,7 @@
 //! Loading never panics: TOML syntax and type errors come back with the file, line, column and key from the
 //! `toml` crate; semantic errors (a negative mass, a NaN, an unknown body name) name the file and the field path.
 
+pub mod extend;
 pub mod format;
 mod validate;
 
@@ -35,6 +36,8 @@ pub struct Scene {
     pub spec: SceneSpec,
     /// The scene file itself.
     pub path: PathBuf,
+    /// The scene files it extends, nearest first.
+    pub bases: Vec<PathBuf>,
 }
 
 impl Scene {
@@ -47,19 +50,45 @@ impl Scene {
 
     /// Parses and validates scene text; `path` is used for messages and to resolve relative paths.
     pub fn from_str(text: &str, path: PathBuf) -> Result<Scene, SceneError> {
-        let spec: SceneSpec = toml::from_str(text)
-            .map_err(|e| SceneError::Parse { path: path.clone(), message: e.to_string().trim_end().to_string() })?;
+        let (table, bases) = extend::load_table(text, &path)?;
+        let spec: SceneSpec = if bases.is_empty() {
+            // Straight from the text, so type errors carry their line and column.
+            toml::from_str(text)
+                .map_err(|e| SceneError::Parse { path: path.clone(), message: e.to_string().trim_end().to_string() })?
+        } else {
+            use serde::Deserialize;
+            SceneSpec::deserialize(toml::Value::Table(table)).map_err(|e| SceneError::Parse {
+                path: path.clone(),
+                message: format!("{} (in the scene as extended from {})", e.to_string().trim_end(), bases[0].display()),
+            })?
+        };
         validate::validate(&spec).map_err(|(field, reason)| SceneError::Invalid {
             path: path.clone(),
             field,
             reason,
         })?;
-        Ok(Scene { spec, path })
+        Ok(Scene { spec, path, bases })
     }
 
     /// Resolves a path written in the scene file (relative to the file's directory).
     pub fn resolve(&self, p: &Path) -> PathBuf {
         if p.is_absolute() { p.to_path_buf() } else { self.path.parent().unwrap_or_else(|| Path::new(".")).join(p) }
+    }
+
+    /// A copy with every box's start pose moved by up to `xy` metres along x and y and turned by up to `yaw`
+    /// radians about the vertical (uniformly, from `seed`), for robustness sweeps. Heights stay: a box still
+    /// rests on what it rested on if the offsets are small against its support.
+    pub fn perturbed(&self, seed: u64, xy: f64, yaw: f64) -> Scene {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut out = self.clone();
+        for o in &mut out.spec.objects {
+            // rpy is applied as Rz * Ry * Rx, so adding to the yaw turns the box about the world's z axis.
+            o.pose.xyz[0] += rng.random_range(-xy..=xy);
+            o.pose.xyz[1] += rng.random_range(-xy..=xy);
+            o.pose.rpy[2] += rng.random_range(-yaw..=yaw);
+        }
+        out
     }
 
     pub fn object(&self, name: &str) -> Option<&ObjectSpec> {

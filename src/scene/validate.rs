@@ -160,6 +160,15 @@ pub(super) fn validate(s: &SceneSpec) -> Check {
             return fail(format!("{p}.open"), format!("{} is outside the limits {:?}", d.open, d.limits));
         }
         finite(&format!("{p}.closed_below"), &[d.closed_below])?;
+        if let Some(o) = d.open_to {
+            finite(&format!("{p}.open_to"), &[o])?;
+            if o <= d.closed_below || o > d.limits[1] {
+                return fail(
+                    format!("{p}.open_to"),
+                    format!("{o} must be above closed_below and within the limits {:?}", d.limits),
+                );
+            }
+        }
         finite(&format!("{p}.interior.min"), &d.interior.min)?;
         finite(&format!("{p}.interior.max"), &d.interior.max)?;
         for k in 0..3 {

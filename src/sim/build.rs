@@ -61,6 +61,16 @@ pub(super) fn build(scene: &Scene) -> Result<Sim, SimError> {
     world.gravity = Vector::new(g[0] as f32, g[1] as f32, g[2] as f32);
     world.integration_parameters.dt = spec.sim.dt as f32;
     world.integration_parameters.num_solver_iterations = spec.sim.substeps as usize;
+    // Rapier 0.36 recycles a contact pair's points until the two colliders have moved 5 cm relative to each
+    // other: a finger sliding toward a box then pushes it through stale contact points, and the contacts we
+    // monitor report distances that are centimetres off. Every pair is recomputed every step instead.
+    world.integration_parameters.contact_recycling = false;
+    // The default slop lets contacts sink 5 mm before they are corrected: a third of a drawer handle's
+    // height between two finger pads. 0.5 mm keeps grasps on the pads.
+    world.integration_parameters.normalized_allowed_linear_error = 0.0005;
+    // With one solver iteration, friction solved only in the relax pass lets finger pads squeezing a drawer
+    // handle with 40 N slide off it under a 3 N pull; solved in the biased pass too, the friction grasp holds.
+    world.integration_parameters.friction_in_bias_pass = true;
 
     let mut colliders: Vec<NamedCollider> = Vec::new();
 
@@ -86,7 +96,8 @@ pub(super) fn build(scene: &Scene) -> Result<Sim, SimError> {
     let mut objects = Vec::new();
     for o in &spec.objects {
         let pose = o.pose.iso();
-        let body = world.insert_body(RigidBodyBuilder::dynamic().pose(pose.to_pose()).ccd_enabled(false));
+        let body =
+            world.insert_body(RigidBodyBuilder::dynamic().pose(pose.to_pose()).ccd_enabled(false).can_sleep(false));
         let [x, y, z] = o.size;
         let co = ColliderBuilder::cuboid(x as f32 / 2.0, y as f32 / 2.0, z as f32 / 2.0)
             .mass(o.mass as f32)
@@ -94,7 +105,7 @@ pub(super) fn build(scene: &Scene) -> Result<Sim, SimError> {
             .collision_groups(groups(GROUP_OBJECT));
         let ch = world.insert_collider(co, Some(body));
         colliders.push(NamedCollider { handle: ch, name: o.name.clone(), kind: BodyKind::Object });
-        objects.push(ObjectBody { name: o.name.clone(), body, collider: ch, size: o.size });
+        objects.push(ObjectBody { name: o.name.clone(), body, size: o.size });
     }
 
     // Robot.
@@ -123,6 +134,7 @@ pub(super) fn build(scene: &Scene) -> Result<Sim, SimError> {
         colliders,
         grasp: None,
         external_forces: Vec::new(),
+        arm_goal: None,
     };
     // Initial configuration: base start pose, arm home, gripper, drawer openings.
     let [bx, by, byaw] = spec.robot.base.start;
@@ -186,9 +198,7 @@ fn insert_drawer(
         joint: jh,
         frame,
         axis,
-        limits: d.limits,
         closed_below: d.closed_below,
-        handle_collider,
     })
 }
 
@@ -286,8 +296,6 @@ fn insert_robot(
     };
     let base = [base_joint(0, JointAxis::LinX)?, base_joint(1, JointAxis::LinX)?, base_joint(2, JointAxis::AngX)?];
     let hand = body_of(robot::HAND_LINK)?;
-    let finger_bodies = [body_of(robot::FINGER_LINKS[0])?, body_of(robot::FINGER_LINKS[1])?];
-    let chassis = body_of(robot::base::BASE_LINK)?;
     let arm_root = body_of(robot::ARM_ROOT_LINK)?;
     let tcp_offset = model
         .chain
@@ -297,13 +305,19 @@ fn insert_robot(
         .zip(model.chain.links.iter().find(|l| l.name == robot::HAND_LINK))
         .map(|(t, h)| h.offset.inverse() * t.offset)
         .unwrap_or(Iso::IDENTITY);
-    let mut bodies =
-        RobotBodies { links, arm, fingers, base, hand, finger_bodies, chassis, arm_root, tcp_offset, urdf: full };
+    let mut bodies = RobotBodies { links, arm, fingers, base, hand, arm_root, tcp_offset, urdf: full };
     for m in bodies.arm.iter().chain(bodies.fingers.iter()).chain(bodies.base.iter()) {
         let (mb, id) = world.multibody_joints.get_mut(m.handle).expect("inserted");
         let data = &mut mb.link_mut(id).expect("link").joint.data;
         data.set_motor_position(m.axis, 0.0, m.stiffness as f32, m.damping as f32);
         data.set_motor_max_force(m.axis, m.max_force as f32);
+    }
+    // Every motor is a force-based spring (see MotorSpec): acceleration-based gains on 30 g fingers would
+    // squeeze with a fraction of a newton, and on the arm and base they let the load and the arm's reaction
+    // torques push the joints off their targets.
+    for m in bodies.fingers.iter().chain(bodies.arm.iter()).chain(bodies.base.iter()) {
+        let (mb, id) = world.multibody_joints.get_mut(m.handle).expect("inserted");
+        mb.link_mut(id).expect("link").joint.data.set_motor_model(m.axis, MotorModel::ForceBased);
     }
     // The finger joints have no joint damping in rapier unless set.
     bodies.links.shrink_to_fit();

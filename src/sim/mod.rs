@@ -68,8 +68,6 @@ pub(crate) struct RobotBodies {
     pub fingers: [MotorJoint; 2],
     pub base: [MotorJoint; 3],
     pub hand: RigidBodyHandle,
-    pub finger_bodies: [RigidBodyHandle; 2],
-    pub chassis: RigidBodyHandle,
     pub arm_root: RigidBodyHandle,
     /// TCP in the hand frame.
     pub tcp_offset: Iso,
@@ -88,9 +86,7 @@ pub(crate) struct DrawerBody {
     pub frame: Iso,
     /// Slide axis in the drawer frame.
     pub axis: DVec3,
-    pub limits: [f64; 2],
     pub closed_below: f64,
-    pub handle_collider: ColliderHandle,
 }
 
 /// A movable box.
@@ -98,7 +94,6 @@ pub(crate) struct DrawerBody {
 pub(crate) struct ObjectBody {
     pub name: String,
     pub body: RigidBodyHandle,
-    pub collider: ColliderHandle,
     pub size: [f64; 3],
 }
 
@@ -118,6 +113,11 @@ pub struct Contact {
     pub b_kind: BodyKind,
     /// Deepest penetration (m, positive when overlapping).
     pub depth: f64,
+    /// Smallest distance between the two over the contact points (m; negative when overlapping). Rapier keeps
+    /// speculative contact points up to its prediction distance apart, so a pair can be listed without touching.
+    pub gap: f64,
+    /// Total normal force the contact carried over the last step (N).
+    pub force: f64,
 }
 
 /// The simulated kitchen.
@@ -133,6 +133,44 @@ pub struct Sim {
     pub(crate) grasp: Option<Grasp>,
     /// Forces applied at every step until cleared: (body, force in world frame, point in world frame).
     external_forces: Vec<(RigidBodyHandle, DVec3, Option<DVec3>)>,
+    /// The arm's position goal while it is reached through the rate limiter.
+    arm_goal: Option<RateLimiter>,
+}
+
+/// A position goal reached through a rate limiter, as libfranka's `limitRate` does for a real Panda: the motors
+/// follow a reference that moves toward the goal within each joint's velocity and acceleration limits
+/// (decelerating to arrive at rest), so a step in the command is not a step in the motor targets.
+#[derive(Clone, Debug)]
+pub(crate) struct RateLimiter {
+    goal: Vec<f64>,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    vmax: Vec<f64>,
+    amax: Vec<f64>,
+}
+
+impl RateLimiter {
+    /// Advances the reference by `dt`; returns whether it has arrived.
+    fn advance(&mut self, dt: f64) -> bool {
+        let mut arrived = true;
+        for i in 0..self.goal.len() {
+            let e = self.goal[i] - self.q[i];
+            let (a, vmax) = (self.amax[i], self.vmax[i]);
+            // The fastest speed from which the joint can still stop at the goal.
+            let v_des = (e.signum() * (2.0 * a * e.abs()).sqrt()).clamp(-vmax, vmax);
+            let v = self.qd[i] + (v_des - self.qd[i]).clamp(-a * dt, a * dt);
+            let next = self.q[i] + v * dt;
+            if (self.goal[i] - next) * e <= 0.0 || (e.abs() < 1e-9 && v.abs() < a * dt) {
+                self.q[i] = self.goal[i];
+                self.qd[i] = 0.0;
+            } else {
+                self.q[i] = next;
+                self.qd[i] = v;
+                arrived = false;
+            }
+        }
+        arrived
+    }
 }
 
 impl Sim {
@@ -143,6 +181,15 @@ impl Sim {
 
     /// Advances the world by one fixed time step.
     pub fn step(&mut self) {
+        if let Some(mut r) = self.arm_goal.take() {
+            let arrived = r.advance(self.dt);
+            for ((m, q), qd) in self.robot.arm.iter().zip(&r.q).zip(&r.qd) {
+                Self::set_motor(&mut self.world, m, *q, *qd);
+            }
+            if !arrived {
+                self.arm_goal = Some(r);
+            }
+        }
         for (b, f, p) in &self.external_forces {
             if let Some(rb) = self.world.bodies.get_mut(*b) {
                 let fv = Vector::new(f.x as f32, f.y as f32, f.z as f32);
@@ -252,23 +299,59 @@ impl Sim {
         self.robot.arm.iter().map(|m| m.name.clone()).collect()
     }
 
-    /// Sets arm position targets (velocity target zero).
+    /// Sends the arm to a position goal through the rate limiter (see [`RateLimiter`]): from the current motor
+    /// targets, within the joints' velocity and acceleration limits, arriving at rest.
     pub fn set_arm_targets(&mut self, q: &[f64]) {
-        for (m, v) in self.robot.arm.iter().zip(q) {
-            Self::set_motor(&mut self.world, m, *v, 0.0);
-        }
+        let (from, v) = match self.arm_goal.take() {
+            Some(r) => (r.q, r.qd),
+            None => (self.arm_targets(), self.arm_target_velocities()),
+        };
+        let lim: Vec<_> = self.model.limits().collect();
+        self.arm_goal = Some(RateLimiter {
+            goal: q.to_vec(),
+            q: from,
+            qd: v,
+            vmax: lim.iter().map(|l| l.velocity).collect(),
+            amax: self.model.accel_limits.clone(),
+        });
     }
 
-    /// Sets arm position and velocity targets (for trajectory tracking).
+    /// Sets arm position and velocity targets directly (streaming a trajectory that is already within the
+    /// limits); cancels a rate-limited goal.
     pub fn set_arm_trajectory_point(&mut self, q: &[f64], qd: &[f64]) {
+        self.arm_goal = None;
         for ((m, v), w) in self.robot.arm.iter().zip(q).zip(qd) {
             Self::set_motor(&mut self.world, m, *v, *w);
         }
     }
 
+    fn arm_target_velocities(&self) -> Vec<f64> {
+        self.robot
+            .arm
+            .iter()
+            .map(|m| {
+                let (mb, id) = self.world.multibody_joints.get(m.handle).expect("robot joint");
+                mb.link(id).expect("link").joint().data.motor(m.axis).map_or(0.0, |mo| mo.target_vel as f64)
+            })
+            .collect()
+    }
+
     /// Finger openings (m per finger).
     pub fn finger_positions(&self) -> [f64; 2] {
         [self.joint_coord(&self.robot.fingers[0]), self.joint_coord(&self.robot.fingers[1])]
+    }
+
+    /// Finger velocities (m/s).
+    pub fn finger_velocities(&self) -> [f64; 2] {
+        [self.joint_vel(&self.robot.fingers[0]), self.joint_vel(&self.robot.fingers[1])]
+    }
+
+    /// Holds the fingers where they are (after a weld, so they do not close through the held box).
+    pub fn hold_fingers(&mut self) {
+        for m in self.robot.fingers.clone() {
+            let p = self.joint_coord(&m);
+            Self::set_motor(&mut self.world, &m, p, 0.0);
+        }
     }
 
     /// Commands both fingers to an opening (m per finger), clamped to the finger range.
@@ -393,6 +476,16 @@ impl Sim {
         Ok(d.frame.rotation * d.axis)
     }
 
+    /// Sets a drawer's dry friction (N): a sticking drawer, for fault injection.
+    pub fn set_drawer_friction(&mut self, name: &str, friction: f64) -> Result<(), SimError> {
+        let d = self.drawers[self.drawer_index(name)?].clone();
+        let (mb, id) = self.world.multibody_joints.get_mut(d.joint).expect("drawer joint");
+        let dof = mb.link(id).expect("link").assembly_id();
+        mb.frictions_mut()[dof] = friction as f32;
+        self.world.bodies[d.body].wake_up(true);
+        Ok(())
+    }
+
     /// Applies a constant world-frame force to a named body every step until [`Sim::clear_forces`].
     pub fn apply_force(&mut self, body: &str, force: DVec3, point: Option<DVec3>) -> Result<(), SimError> {
         let h = self.body_handle(body)?;
@@ -475,12 +568,31 @@ impl Sim {
             };
             let depth =
                 pair.manifolds().iter().flat_map(|m| m.points.iter()).map(|p| -p.dist as f64).fold(0.0f64, f64::max);
+            let gap = pair
+                .manifolds()
+                .iter()
+                .flat_map(|m| m.points.iter())
+                .map(|p| p.dist as f64)
+                .fold(f64::INFINITY, f64::min);
+            let force =
+                pair.manifolds().iter().flat_map(|m| m.points.iter()).map(|p| p.data.impulse.abs() as f64).sum::<f64>()
+                    / self.dt();
             let (a, b) =
                 if (a.name.as_str(), a.kind as u8) <= (b.name.as_str(), b.kind as u8) { (a, b) } else { (b, a) };
             if let Some(c) = out.iter_mut().find(|c| c.a == a.name && c.b == b.name) {
                 c.depth = c.depth.max(depth);
+                c.gap = c.gap.min(gap);
+                c.force += force;
             } else {
-                out.push(Contact { a: a.name.clone(), a_kind: a.kind, b: b.name.clone(), b_kind: b.kind, depth });
+                out.push(Contact {
+                    a: a.name.clone(),
+                    a_kind: a.kind,
+                    b: b.name.clone(),
+                    b_kind: b.kind,
+                    depth,
+                    gap,
+                    force,
+                });
             }
         }
         out.sort_by(|x, y| (&x.a, &x.b).cmp(&(&y.a, &y.b)));
@@ -502,6 +614,67 @@ impl Sim {
             }
         }
         false
+    }
+
+    /// Whether colliders named `a` and `b` are within `gap` metres of each other (a contact point at that
+    /// distance or closer; rapier also reports predicted contacts a little apart, which this filters out).
+    pub fn touching(&self, a: &str, b: &str, gap: f64) -> bool {
+        let matches = |c: &NamedCollider, n: &str| c.name == n || (n == "robot" && c.kind == BodyKind::Robot);
+        for pair in self.world.narrow_phase.contact_pairs() {
+            let (Some(x), Some(y)) = (self.collider_info(pair.collider1), self.collider_info(pair.collider2)) else {
+                continue;
+            };
+            if !((matches(x, a) && matches(y, b)) || (matches(x, b) && matches(y, a))) {
+                continue;
+            }
+            if pair.manifolds().iter().flat_map(|m| m.points.iter()).any(|p| (p.dist as f64) <= gap) {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Whether a robot link is within `gap` of a fixture, a drawer or an object other than the grasped one.
+    pub fn robot_touches_scene(&self, gap: f64) -> bool {
+        let grasped = self.grasped();
+        for pair in self.world.narrow_phase.contact_pairs() {
+            let (Some(x), Some(y)) = (self.collider_info(pair.collider1), self.collider_info(pair.collider2)) else {
+                continue;
+            };
+            let other = match (x.kind == BodyKind::Robot, y.kind == BodyKind::Robot) {
+                (true, false) => y,
+                (false, true) => x,
+                _ => continue,
+            };
+            if Some(other.name.as_str()) == grasped {
+                continue;
+            }
+            if pair.manifolds().iter().flat_map(|m| m.points.iter()).any(|p| (p.dist as f64) <= gap) {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Contact points (world) between colliders named `a` and `b`, with their distances: for diagnostics.
+    pub fn contact_points(&self, a: &str, b: &str) -> Vec<(DVec3, f64)> {
+        let mut out = Vec::new();
+        for pair in self.world.narrow_phase.contact_pairs() {
+            let (Some(x), Some(y)) = (self.collider_info(pair.collider1), self.collider_info(pair.collider2)) else {
+                continue;
+            };
+            if !((x.name == a && y.name == b) || (x.name == b && y.name == a)) {
+                continue;
+            }
+            let pos = *self.world.colliders[pair.collider1].position();
+            for m in pair.manifolds() {
+                for p in &m.points {
+                    let w = pos * p.local_p1;
+                    out.push((DVec3::new(w.x as f64, w.y as f64, w.z as f64), p.dist as f64));
+                }
+            }
+        }
+        out
     }
 
     /// Whether each finger touches the named body.

@@ -76,7 +76,7 @@ impl Limits {
         if self.max_evaluations.is_some_and(|m| stats.evaluated >= m) {
             return Some("evaluation budget exhausted".into());
         }
-        if stats.expanded % 1024 == 0 && self.deadline_passed() {
+        if stats.expanded.is_multiple_of(1024) && self.deadline_passed() {
             return Some("time limit reached".into());
         }
         None
@@ -227,20 +227,21 @@ pub fn improve_plan(task: &Task, plan: &[OpId]) -> Vec<OpId> {
                 last.insert(s, j);
             }
             for i in 0..plan.len() {
-                if let Some(&j) = last.get(&states[i]) {
-                    if j > i {
-                        plan.drain(i..j);
-                        continue 'restart;
-                    }
+                if let Some(&j) = last.get(&states[i])
+                    && j > i
+                {
+                    plan.drain(i..j);
+                    continue 'restart;
                 }
                 succ.applicable(task, &states[i], &mut ops);
                 let mut best: Option<(usize, OpId)> = None;
                 for &op in &ops {
                     let t = task.apply(&states[i], op);
-                    if let Some(&j) = last.get(&t) {
-                        if j > i + 1 && best.is_none_or(|(bj, _)| j > bj) {
-                            best = Some((j, op));
-                        }
+                    if let Some(&j) = last.get(&t)
+                        && j > i + 1
+                        && best.is_none_or(|(bj, _)| j > bj)
+                    {
+                        best = Some((j, op));
                     }
                 }
                 if let Some((j, op)) = best {

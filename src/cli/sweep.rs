@@ -1,0 +1,279 @@
+//! `kitchen-sim sweep --runs N [--json]`: the task run many times with the boxes' start poses perturbed (a few
+//! centimetres, a few degrees, one seed per run), in parallel on the machine's cores; prints successes, failures
+//! by cause and the per-run wall time and real-time factor (medians).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use kitchen_sim::exec::{ExecOptions, ExecReport, Executor, MotionKind};
+use kitchen_sim::record::Recorder;
+use kitchen_sim::scene::Scene;
+use kitchen_sim::sim::Sim;
+
+use super::EXIT_FAILED;
+use super::run::cancel_flag;
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// Scene file.
+    #[arg(long, default_value = "scenes/kitchen/scene.toml")]
+    pub scene: PathBuf,
+    /// Number of runs.
+    #[arg(long, default_value_t = 100)]
+    pub runs: usize,
+    /// Seed of the first run (run i uses seed + i, for its perturbation and its planners).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Largest shift of each box along x and along y (m).
+    #[arg(long, default_value_t = 0.03)]
+    pub shift: f64,
+    /// Largest turn of each box about the vertical (degrees).
+    #[arg(long, default_value_t = 5.0)]
+    pub turn: f64,
+    /// How joint-space motions are planned.
+    #[arg(long, value_enum, default_value = "rrt-connect")]
+    pub motion: MotionKind,
+    /// Worker threads (default: the available cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Print the results as JSON (one object) instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One run of the sweep.
+#[derive(Clone, Debug, serde::Serialize)]
+struct RunResult {
+    run: usize,
+    seed: u64,
+    success: bool,
+    /// `ok`, or what failed (the action and why, without run-specific numbers).
+    cause: String,
+    reason: String,
+    actions: usize,
+    replans: usize,
+    robot_contacts: usize,
+    max_tracking_error: f64,
+    sim_time: f64,
+    wall_time: f64,
+    real_time_factor: f64,
+    state_hash: String,
+}
+
+/// A failure's cause, comparable across runs: the first failed action's name and what went wrong, numbers
+/// dropped.
+fn cause_of(r: &ExecReport) -> String {
+    if r.success {
+        return "ok".into();
+    }
+    let strip = |s: &str| -> String {
+        let s: String = s.chars().map(|c| if c.is_ascii_digit() { '#' } else { c }).collect();
+        let mut out = String::new();
+        for c in s.chars() {
+            if !((c == '#' || c == '.') && out.ends_with('#')) {
+                out.push(c);
+            }
+        }
+        out
+    };
+    match r.actions.iter().find(|a| !a.ok) {
+        Some(a) => {
+            let name = a.action.trim_start_matches('(').split_whitespace().next().unwrap_or("?").to_string();
+            let what = a.detail.split_once("effects do not hold: ").map(|(_, m)| m).unwrap_or(&a.detail);
+            format!("{name}: {}", strip(what))
+        }
+        None => strip(&r.reason),
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+fn percentile(mut v: Vec<f64>, p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+fn one_run(base: &Scene, args: &SweepArgs, i: usize, cancel: &AtomicBool) -> anyhow::Result<RunResult> {
+    let seed = args.seed + i as u64;
+    let scene = base.perturbed(seed, args.shift, args.turn.to_radians());
+    let sim = Sim::new(&scene).with_context(|| format!("run {i}: building the simulation"))?;
+    let mut rec = Recorder::disabled();
+    let opts = ExecOptions { seed, motion: args.motion, ..Default::default() };
+    let mut ex = Executor::new(&scene, sim, &mut rec, opts, cancel, |_| {})
+        .with_context(|| format!("run {i}: preparing the task"))?;
+    let r = ex.run();
+    Ok(RunResult {
+        run: i,
+        seed,
+        success: r.success,
+        cause: cause_of(&r),
+        reason: r.reason.clone(),
+        actions: r.actions.len(),
+        replans: r.replans,
+        robot_contacts: r.contacts.len(),
+        max_tracking_error: r.max_tracking_error,
+        sim_time: r.sim_time,
+        wall_time: r.wall_time,
+        real_time_factor: r.real_time_factor(),
+        state_hash: format!("{:016x}", r.state_hash),
+    })
+}
+
+pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
+    if args.runs == 0 {
+        anyhow::bail!("--runs must be at least 1");
+    }
+    if !(args.shift >= 0.0 && args.shift.is_finite() && args.turn >= 0.0 && args.turn.is_finite()) {
+        anyhow::bail!("--shift and --turn must be finite and not negative");
+    }
+    let scene = Scene::load(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
+    let cancel = cancel_flag();
+    let jobs =
+        args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).clamp(1, args.runs);
+    let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(args.runs as u64) };
+    bar.set_style(
+        ProgressStyle::with_template("  {bar:40} {pos}/{len} runs, {msg} [{elapsed_precise}]").expect("valid template"),
+    );
+    let next = AtomicUsize::new(0);
+    let failures = AtomicUsize::new(0);
+    let results: Mutex<Vec<RunResult>> = Mutex::new(Vec::new());
+    let first_error: Mutex<Option<anyhow::Error>> = Mutex::new(None);
+    let wall = Instant::now();
+    if !args.json {
+        println!(
+            "kitchen-sim sweep: scene {}, {} runs from seed {}, boxes shifted up to {:.0} mm and turned up to {:.1} deg, {} workers",
+            scene.spec.name,
+            args.runs,
+            args.seed,
+            args.shift * 1e3,
+            args.turn,
+            jobs
+        );
+    }
+    std::thread::scope(|s| {
+        for _ in 0..jobs {
+            s.spawn(|| {
+                loop {
+                    if cancel.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    if i >= args.runs {
+                        break;
+                    }
+                    match one_run(&scene, args, i, &cancel) {
+                        Ok(r) => {
+                            if !r.success {
+                                failures.fetch_add(1, Ordering::SeqCst);
+                                let line = format!(
+                                    "  run {i} failed: {}\n    to replay it: kitchen-sim --scene {} --seed {} --shift {} --turn {} --record run.rrd",
+                                    r.reason,
+                                    args.scene.display(),
+                                    r.seed,
+                                    args.shift,
+                                    args.turn
+                                );
+                                if bar.is_hidden() {
+                                    if !args.json {
+                                        println!("{line}");
+                                    }
+                                } else {
+                                    bar.println(line);
+                                }
+                            }
+                            results.lock().expect("no panics while holding the lock").push(r);
+                        }
+                        Err(e) => {
+                            first_error.lock().expect("no panics while holding the lock").get_or_insert(e);
+                            cancel.store(true, Ordering::SeqCst);
+                        }
+                    }
+                    bar.set_message(format!("{} failed", failures.load(Ordering::SeqCst)));
+                    bar.inc(1);
+                }
+            });
+        }
+    });
+    bar.finish_and_clear();
+    if let Some(e) = first_error.into_inner().expect("workers joined") {
+        return Err(e);
+    }
+    let mut results = results.into_inner().expect("workers joined");
+    results.sort_by_key(|r| r.run);
+    let total_wall = wall.elapsed().as_secs_f64();
+    let ok = results.iter().filter(|r| r.success).count();
+    let mut causes: BTreeMap<String, usize> = BTreeMap::new();
+    for r in results.iter().filter(|r| !r.success) {
+        *causes.entry(r.cause.clone()).or_default() += 1;
+    }
+    let walls: Vec<f64> = results.iter().map(|r| r.wall_time).collect();
+    let rtfs: Vec<f64> = results.iter().map(|r| r.real_time_factor).collect();
+    let sims: Vec<f64> = results.iter().map(|r| r.sim_time).collect();
+    let interrupted = results.len() < args.runs;
+    if args.json {
+        let v = serde_json::json!({
+            "scene": scene.spec.name,
+            "runs": args.runs,
+            "completed": results.len(),
+            "interrupted": interrupted,
+            "successes": ok,
+            "failures": results.len() - ok,
+            "causes": causes,
+            "shift_m": args.shift,
+            "turn_deg": args.turn,
+            "workers": jobs,
+            "total_wall_time": total_wall,
+            "median_wall_time": median(walls.clone()),
+            "median_sim_time": median(sims.clone()),
+            "median_real_time_factor": median(rtfs.clone()),
+            "results": results,
+        });
+        println!("{}", serde_json::to_string_pretty(&v).context("writing JSON")?);
+    } else {
+        println!(
+            "summary: {ok} of {} runs succeeded{}",
+            results.len(),
+            if interrupted { " (interrupted)" } else { "" }
+        );
+        if !causes.is_empty() {
+            println!("  failures by cause:");
+            let mut by_count: Vec<_> = causes.iter().collect();
+            by_count.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
+            for (c, n) in by_count {
+                println!("    {n:>4}  {c}");
+            }
+        }
+        println!(
+            "  per run: wall time median {:.2} s (p95 {:.2} s), sim time median {:.1} s, real-time factor median {:.1}x",
+            median(walls.clone()),
+            percentile(walls, 0.95),
+            median(sims),
+            median(rtfs)
+        );
+        println!(
+            "  replans: {} runs needed any; robot contacts with fixtures: {} runs had any",
+            results.iter().filter(|r| r.replans > 0).count(),
+            results.iter().filter(|r| r.robot_contacts > 0).count()
+        );
+        println!("  total wall time {total_wall:.1} s on {jobs} workers");
+    }
+    Ok(if ok == args.runs { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILED) })
+}

@@ -1,0 +1,187 @@
+//! The mobile base: its footprint in the plane (the chassis and the tucked arm above it), collision checking
+//! of that footprint against the scene's fixtures projected to the floor, the choice of a parking pose from
+//! which the task's manipulation poses are reachable, and a collision-free path there, planned in (x, y, yaw)
+//! with the same RRT-Connect the arm uses.
+
+use rand_chacha::ChaCha8Rng;
+
+use crate::math::{DVec3, Iso, wrap_angle};
+use crate::motion::{Budget, JointSpace, MotionValidator, Path, PlannerKind, Query, ValidityChecker, simplify};
+use crate::scene::Scene;
+
+use super::world::world_aabb;
+
+/// An axis-aligned rectangle in the plane.
+#[derive(Clone, Copy, Debug)]
+pub struct Rect {
+    pub min: [f64; 2],
+    pub max: [f64; 2],
+}
+
+/// The base footprint in the plane: a rectangle in the base frame, against obstacle rectangles.
+#[derive(Clone, Debug)]
+pub struct BaseChecker {
+    /// Footprint corners' extent in the base frame (x forward).
+    pub footprint: Rect,
+    pub obstacles: Vec<(String, Rect)>,
+    pub margin: f64,
+}
+
+impl BaseChecker {
+    /// Fixtures, drawers (at `drawer_opening`) and objects that reach into the height the robot occupies
+    /// become rectangles; `footprint` is the robot's outline in its base frame.
+    pub fn new(
+        scene: &Scene,
+        footprint: Rect,
+        top: f64,
+        drawer_opening: impl Fn(&str) -> f64,
+        margin: f64,
+    ) -> BaseChecker {
+        let prims = scene.world_primitives(drawer_opening, |o| scene.object(o).map(|s| s.pose.iso()));
+        let mut obstacles = Vec::new();
+        for (name, shape, pose) in prims {
+            let (lo, hi) = world_aabb(&shape, &pose);
+            if hi.z <= 0.01 || lo.z >= top {
+                continue; // the floor, or above the robot
+            }
+            obstacles.push((name, Rect { min: [lo.x, lo.y], max: [hi.x, hi.y] }));
+        }
+        BaseChecker { footprint, obstacles, margin }
+    }
+
+    /// Whether the footprint at (x, y, yaw) overlaps an obstacle (separating axis test, rectangles inflated by
+    /// the margin).
+    pub fn collides(&self, x: f64, y: f64, yaw: f64) -> Option<&str> {
+        let (c, s) = (yaw.cos(), yaw.sin());
+        let f = &self.footprint;
+        let corners: Vec<[f64; 2]> =
+            [[f.min[0], f.min[1]], [f.max[0], f.min[1]], [f.max[0], f.max[1]], [f.min[0], f.max[1]]]
+                .iter()
+                .map(|p| [x + c * p[0] - s * p[1], y + s * p[0] + c * p[1]])
+                .collect();
+        let m = self.margin;
+        for (name, r) in &self.obstacles {
+            let (rmin, rmax) = ([r.min[0] - m, r.min[1] - m], [r.max[0] + m, r.max[1] + m]);
+            // World axes.
+            let sep_world =
+                (0..2).any(|k| corners.iter().all(|p| p[k] < rmin[k]) || corners.iter().all(|p| p[k] > rmax[k]));
+            if sep_world {
+                continue;
+            }
+            // Footprint axes.
+            let rc = [[rmin[0], rmin[1]], [rmax[0], rmin[1]], [rmax[0], rmax[1]], [rmin[0], rmax[1]]];
+            let mut sep = false;
+            for (ax, lo, hi) in [([c, s], f.min[0], f.max[0]), ([-s, c], f.min[1], f.max[1])] {
+                let o = ax[0] * x + ax[1] * y;
+                let proj: Vec<f64> = rc.iter().map(|p| ax[0] * p[0] + ax[1] * p[1] - o).collect();
+                if proj.iter().all(|v| *v < lo) || proj.iter().all(|v| *v > hi) {
+                    sep = true;
+                    break;
+                }
+            }
+            if !sep {
+                return Some(name);
+            }
+        }
+        None
+    }
+}
+
+impl ValidityChecker for BaseChecker {
+    fn is_valid(&self, q: &[f64]) -> bool {
+        self.collides(q[0], q[1], q[2]).is_none()
+    }
+}
+
+/// The robot's outline in the base frame: the chassis and the arm's collision spheres at `home`, and the
+/// highest point of the arm.
+pub fn footprint(scene: &Scene, model: &crate::robot::RobotModel, home: &[f64]) -> (Rect, f64) {
+    let b = &scene.spec.robot.base;
+    let (mut min, mut max) = ([-b.chassis[0] / 2.0, -b.chassis[1] / 2.0], [b.chassis[0] / 2.0, b.chassis[1] / 2.0]);
+    let mut top = b.clearance + b.chassis[2];
+    if let Ok(g) = crate::collision::RobotGeometry::new(model, 0.04, None) {
+        let c = crate::collision::CollisionChecker::new(g, crate::collision::Environment::default(), 0.0);
+        for (_, p, r) in c.spheres_at(home) {
+            let (x, y, z) = (p.x as f64 + b.mount[0], p.y as f64 + b.mount[1], p.z as f64 + b.mount[2]);
+            let r = r as f64;
+            min = [min[0].min(x - r), min[1].min(y - r)];
+            max = [max[0].max(x + r), max[1].max(y + r)];
+            top = top.max(z + r);
+        }
+    }
+    (Rect { min, max }, top)
+}
+
+/// Candidate parking poses, best first: free footprints with the arm's root as close as possible to every
+/// interaction point (the farthest one decides), facing the points' centroid.
+pub fn parking_candidates(
+    checker: &BaseChecker,
+    mount: [f64; 3],
+    targets: &[DVec3],
+    bounds: Rect,
+    step: f64,
+) -> Vec<[f64; 3]> {
+    if targets.is_empty() {
+        return Vec::new();
+    }
+    let centroid = targets.iter().fold(DVec3::ZERO, |a, p| a + *p) / targets.len() as f64;
+    let mut out: Vec<([f64; 3], f64)> = Vec::new();
+    let nx = ((bounds.max[0] - bounds.min[0]) / step).ceil() as usize;
+    let ny = ((bounds.max[1] - bounds.min[1]) / step).ceil() as usize;
+    for i in 0..=nx {
+        for j in 0..=ny {
+            let x = bounds.min[0] + i as f64 * step;
+            let y = bounds.min[1] + j as f64 * step;
+            let facing = (centroid.y - y).atan2(centroid.x - x);
+            for dyaw in [0.0, 0.25, -0.25, 0.5, -0.5] {
+                let yaw = facing + dyaw;
+                if checker.collides(x, y, yaw).is_some() {
+                    continue;
+                }
+                let root = DVec3::new(
+                    x + yaw.cos() * mount[0] - yaw.sin() * mount[1],
+                    y + yaw.sin() * mount[0] + yaw.cos() * mount[1],
+                    mount[2],
+                );
+                let shoulder = root + DVec3::new(0.0, 0.0, 0.333);
+                let worst = targets.iter().map(|p| (*p - shoulder).length()).fold(0.0, f64::max);
+                out.push(([x, y, yaw], worst + 0.05 * dyaw.abs()));
+            }
+        }
+    }
+    out.sort_by(|a, b| a.1.total_cmp(&b.1));
+    out.into_iter().map(|(p, _)| p).collect()
+}
+
+/// A collision-free base path from `start` to `goal` (yaw unwrapped to the nearest turn).
+pub fn plan_path(
+    checker: &BaseChecker,
+    bounds: Rect,
+    start: [f64; 3],
+    goal: [f64; 3],
+    rng: &mut ChaCha8Rng,
+) -> Option<Path> {
+    let goal = [goal[0], goal[1], start[2] + wrap_angle(goal[2] - start[2])];
+    let space = JointSpace::new(&[
+        (bounds.min[0], bounds.max[0]),
+        (bounds.min[1], bounds.max[1]),
+        (start[2] - std::f64::consts::PI, start[2] + std::f64::consts::PI),
+    ]);
+    let motion = MotionValidator::new(checker, 0.01);
+    let goals = vec![goal.to_vec()];
+    let q = Query {
+        start: &start,
+        goals: &goals,
+        budget: Budget { max_iterations: 20_000, ..Default::default() },
+        record_tree: false,
+    };
+    let mut planner = PlannerKind::RrtConnect.build(&space);
+    let (path, _) = planner.solve(&space, &motion, &q, rng).ok()?;
+    let (path, _) = simplify::simplify(&path, &motion, rng, None);
+    Some(path)
+}
+
+/// The base's world pose as an isometry.
+pub fn base_iso(p: [f64; 3]) -> Iso {
+    Iso::new(DVec3::new(p[0], p[1], 0.0), crate::math::DQuat::from_rotation_z(p[2]))
+}

@@ -1,0 +1,236 @@
+//! The task's view of the world: which scene entity each PDDL object is (bindings), the geometry of named
+//! places (surface regions, drawer interiors, handles), and perception, which reads the symbolic state off the
+//! simulation (where each box rests, whether the hand holds it, whether a drawer is closed).
+//!
+//! The predicates of the kitchen domain have a fixed physical meaning here: `robot-at`, `hand-empty`,
+//! `holding`, `in`, `full`, `closed` are perceived; any other predicate must be static (given by the problem).
+
+use std::collections::BTreeMap;
+
+use crate::math::{DVec3, Iso};
+use crate::pddl::ast::{Atom, Domain, Problem, Term};
+use crate::scene::{PlaceKind, Scene, ShapeSpec};
+use crate::sim::Sim;
+
+use super::ExecError;
+
+/// The predicates perception maintains.
+pub const PERCEIVED: [&str; 6] = ["robot-at", "hand-empty", "holding", "in", "full", "closed"];
+
+/// Geometry of a named place.
+#[derive(Clone, Debug)]
+pub enum PlaceGeometry {
+    /// The top face of a fixture: items rest on it within the xy rectangle.
+    Surface { top: f64, min: [f64; 2], max: [f64; 2] },
+    /// A drawer's interior (drawer frame); its world pose follows the drawer.
+    Container { drawer: String },
+    /// A drawer's handle.
+    Handle { drawer: String },
+    /// Free space.
+    Free,
+}
+
+/// A named place.
+#[derive(Clone, Debug)]
+pub struct Place {
+    pub name: String,
+    pub geometry: PlaceGeometry,
+}
+
+/// PDDL objects bound to scene entities, and the places' geometry.
+#[derive(Clone, Debug)]
+pub struct World {
+    /// The robot's PDDL name.
+    pub robot: String,
+    /// PDDL object -> scene object (movable boxes).
+    pub items: BTreeMap<String, String>,
+    /// PDDL object -> place.
+    pub places: BTreeMap<String, Place>,
+    /// The static facts of the problem (predicates no action changes).
+    pub static_facts: Vec<Atom>,
+}
+
+/// World-frame axis-aligned bounds of a primitive at a pose.
+pub fn world_aabb(shape: &ShapeSpec, pose: &Iso) -> (DVec3, DVec3) {
+    let h = DVec3::from_array(shape.half_extents());
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for i in 0..8 {
+        let c = DVec3::new(
+            if i & 1 == 0 { -h.x } else { h.x },
+            if i & 2 == 0 { -h.y } else { h.y },
+            if i & 4 == 0 { -h.z } else { h.z },
+        );
+        let p = pose.transform_point(c);
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    (lo, hi)
+}
+
+impl World {
+    /// Binds the problem's objects to the scene: `[pddl.bind]` entries first, then objects whose name is a
+    /// scene object or place. Fails naming the first object that stays unbound.
+    pub fn new(scene: &Scene, domain: &Domain, problem: &Problem) -> Result<World, ExecError> {
+        let bind = scene.spec.pddl.as_ref().map(|p| p.bind.clone()).unwrap_or_default();
+        let mut robot = None;
+        let mut items = BTreeMap::new();
+        let mut places = BTreeMap::new();
+        for o in &problem.objects {
+            let target = bind.get(&o.name).cloned().unwrap_or_else(|| o.name.clone());
+            if target == "robot" || domain.is_subtype(&o.ty, "robot") {
+                robot = Some(o.name.clone());
+            } else if scene.object(&target).is_some() {
+                items.insert(o.name.clone(), target);
+            } else if let Some(p) = scene.place(&target) {
+                let geometry = match p.kind {
+                    PlaceKind::Surface => {
+                        let f = scene
+                            .fixture(p.on.as_deref().unwrap_or_default())
+                            .ok_or_else(|| ExecError::Binding(format!("place {} has no fixture", p.name)))?;
+                        let (lo, hi) = world_aabb(&f.shape, &f.pose.iso());
+                        let (mut min, mut max) = ([lo.x, lo.y], [hi.x, hi.y]);
+                        if let Some(r) = &p.region {
+                            min = [min[0].max(r.min[0]), min[1].max(r.min[1])];
+                            max = [max[0].min(r.max[0]), max[1].min(r.max[1])];
+                        }
+                        PlaceGeometry::Surface { top: hi.z, min, max }
+                    }
+                    PlaceKind::Container => PlaceGeometry::Container { drawer: p.on.clone().unwrap_or_default() },
+                    PlaceKind::Handle => PlaceGeometry::Handle { drawer: p.on.clone().unwrap_or_default() },
+                    PlaceKind::Free => PlaceGeometry::Free,
+                };
+                places.insert(o.name.clone(), Place { name: p.name.clone(), geometry });
+            } else {
+                return Err(ExecError::Binding(format!(
+                    "PDDL object `{}` is not bound to the scene: add `{} = \"<object or place>\"` under [pddl.bind] in {}",
+                    o.name,
+                    o.name,
+                    scene.path.display()
+                )));
+            }
+        }
+        let robot = robot.ok_or_else(|| ExecError::Binding("the problem has no robot object".into()))?;
+        // Every fluent predicate must be one perception maintains.
+        let mut fluent = std::collections::BTreeSet::new();
+        for a in &domain.actions {
+            for l in &a.eff {
+                fluent.insert(l.atom.pred.clone());
+            }
+        }
+        for p in &fluent {
+            if !PERCEIVED.contains(&p.as_str()) {
+                return Err(ExecError::Binding(format!(
+                    "predicate `{p}` changes during the task but has no physical interpretation (perceived: {})",
+                    PERCEIVED.join(", ")
+                )));
+            }
+        }
+        let static_facts = problem.init.iter().filter(|a| !fluent.contains(&a.pred)).cloned().collect();
+        Ok(World { robot, items, places, static_facts })
+    }
+
+    /// The PDDL name of a scene object.
+    pub fn item_name(&self, scene_object: &str) -> Option<&str> {
+        self.items.iter().find(|(_, v)| *v == scene_object).map(|(k, _)| k.as_str())
+    }
+
+    /// The interior of a drawer in the world at its current opening: (pose of the drawer frame, min, max) in
+    /// the drawer frame.
+    pub fn drawer_interior(scene: &Scene, sim: &Sim, drawer: &str) -> Option<(Iso, DVec3, DVec3)> {
+        let d = scene.drawer(drawer)?;
+        let pose = sim.drawer_pose(drawer).ok()?;
+        Some((pose, DVec3::from_array(d.interior.min), DVec3::from_array(d.interior.max)))
+    }
+
+    /// The PDDL place an object rests in or on, if any: a container when its centre is inside the drawer's
+    /// interior, a surface when its bottom is on the top face and its centre over the region.
+    pub fn place_of(&self, scene: &Scene, sim: &Sim, object: &str) -> Option<String> {
+        let size = sim.object_size(object).ok()?;
+        let pose = sim.body_pose(object).ok()?;
+        let (lo, _) = world_aabb(&ShapeSpec::Box(size), &pose);
+        let c = pose.translation;
+        for (pddl, p) in &self.places {
+            let inside = match &p.geometry {
+                PlaceGeometry::Surface { top, min, max } => {
+                    (lo.z - top).abs() < 0.015 && c.x >= min[0] && c.x <= max[0] && c.y >= min[1] && c.y <= max[1]
+                }
+                PlaceGeometry::Container { drawer } => match Self::drawer_interior(scene, sim, drawer) {
+                    Some((f, mn, mx)) => {
+                        let l = f.inverse().transform_point(c);
+                        l.x >= mn.x
+                            && l.x <= mx.x
+                            && l.y >= mn.y
+                            && l.y <= mx.y
+                            && l.z >= mn.z - 0.01
+                            && l.z <= mx.z + 0.05
+                    }
+                    None => false,
+                },
+                _ => false,
+            };
+            if inside {
+                return Some(pddl.clone());
+            }
+        }
+        None
+    }
+
+    /// The symbolic state read off the simulation. `robot_place` is where the last motion left the robot
+    /// (perception does not localise the hand among places).
+    pub fn perceive(&self, scene: &Scene, sim: &Sim, robot_place: &str) -> Vec<Atom> {
+        let atom = |pred: &str, args: &[&str]| Atom {
+            pred: pred.to_string(),
+            args: args.iter().map(|a| Term::Obj(a.to_string())).collect(),
+            pos: Default::default(),
+        };
+        let mut facts = self.static_facts.clone();
+        facts.push(atom("robot-at", &[&self.robot, robot_place]));
+        match sim.grasped().and_then(|g| self.item_name(g)) {
+            Some(item) => facts.push(atom("holding", &[&self.robot, item])),
+            None => facts.push(atom("hand-empty", &[&self.robot])),
+        }
+        let mut full = std::collections::BTreeSet::new();
+        for (item, obj) in &self.items {
+            if sim.grasped() == Some(obj.as_str()) {
+                continue;
+            }
+            if let Some(p) = self.place_of(scene, sim, obj) {
+                facts.push(atom("in", &[item, &p]));
+                full.insert(p);
+            }
+        }
+        for p in full {
+            facts.push(atom("full", &[&p]));
+        }
+        for (pddl, p) in &self.places {
+            if let PlaceGeometry::Container { drawer } = &p.geometry
+                && sim.drawer_closed(drawer).unwrap_or(false)
+            {
+                facts.push(atom("closed", &[pddl]));
+            }
+        }
+        facts
+    }
+}
+
+/// Formats atoms as `(pred a b)` strings, sorted.
+pub fn format_facts(facts: &[Atom]) -> Vec<String> {
+    let mut v: Vec<String> = facts
+        .iter()
+        .map(|a| {
+            let args: Vec<String> = a
+                .args
+                .iter()
+                .map(|t| match t {
+                    Term::Obj(o) => o.clone(),
+                    Term::Var(v) => format!("?{v}"),
+                })
+                .collect();
+            if args.is_empty() { format!("({})", a.pred) } else { format!("({} {})", a.pred, args.join(" ")) }
+        })
+        .collect();
+    v.sort();
+    v.dedup();
+    v
+}
