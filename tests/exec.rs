@@ -2,8 +2,10 @@
 //! checked on rapier's state; other scenes; injected faults caught and recovered; an impossible task failing
 //! cleanly with a finished recording; the sweep command.
 
+mod common;
+use common::{bin, root, tmp};
+
 use std::path::PathBuf;
-use std::process::Command;
 use std::sync::atomic::AtomicBool;
 
 use kitchen_sim::exec::{ExecOptions, ExecReport, Executor, Fault};
@@ -11,10 +13,6 @@ use kitchen_sim::math::{DVec3, Iso};
 use kitchen_sim::record::Recorder;
 use kitchen_sim::scene::{Scene, ShapeSpec};
 use kitchen_sim::sim::Sim;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn scene(name: &str) -> Scene {
     Scene::load(root().join(format!("scenes/{name}/scene.toml"))).expect("scene loads")
@@ -152,15 +150,9 @@ fn a_stuck_drawer_is_detected_and_recovered() {
     assert!(sim.drawer_closed("indigo_drawer").unwrap());
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("kitchen-sim-exec-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
-}
-
 /// A scene extending the kitchen with another problem.
 fn variant(name: &str, problem: &str) -> PathBuf {
-    let dir = tmp(name);
+    let dir = tmp("exec", name);
     std::fs::create_dir_all(&dir).unwrap();
     let base = root().join("scenes/kitchen/scene.toml");
     std::fs::write(
@@ -172,12 +164,6 @@ fn variant(name: &str, problem: &str) -> PathBuf {
     dir.join("scene.toml")
 }
 
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_kitchen-sim"));
-    c.current_dir(root());
-    c
-}
-
 #[test]
 fn an_impossible_task_fails_cleanly_with_a_finished_recording() {
     // The sugar box is 17.5 cm tall; the drawer holds 8.5 cm. The PDDL allows it; the physics does not.
@@ -186,7 +172,7 @@ fn an_impossible_task_fails_cleanly_with_a_finished_recording() {
         .replace("(in sugar_box countertop)\n    (in spam_box indigo_drawer)", "(in sugar_box indigo_drawer)");
     assert!(problem.contains("(in sugar_box indigo_drawer)"));
     let scene_file = variant("impossible", &problem);
-    let out = tmp("impossible.rrd");
+    let out = tmp("exec", "impossible.rrd");
     let st = bin().arg("--scene").arg(&scene_file).arg("--record").arg(&out).output().unwrap();
     let stdout = String::from_utf8_lossy(&st.stdout);
     assert_eq!(

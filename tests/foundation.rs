@@ -1,17 +1,15 @@
 //! The foundation: the kitchen in rapier, the Panda under motor control, FK from the URDF, determinism, and the
 //! `--record` recording read back with the rerun crate.
 
+mod common;
+use common::{bin, root, tmp};
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use kitchen_sim::math::DVec3;
 use kitchen_sim::robot::{FLANGE_LINK, RobotModel};
 use kitchen_sim::scene::Scene;
 use kitchen_sim::sim::Sim;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn kitchen() -> Scene {
     Scene::load(root().join("scenes/kitchen/scene.toml")).expect("kitchen scene loads")
@@ -168,23 +166,11 @@ fn same_inputs_same_bits() {
     assert_ne!(a, run(8), "a different seed moves differently");
 }
 
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_kitchen-sim"));
-    c.current_dir(root());
-    c
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("kitchen-sim-test-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
-}
-
 #[test]
 fn a_stopped_run_still_writes_a_finished_rrd() {
     // The run stops at its simulated time limit (exit 1, the task unfinished); the recording of what happened
     // is complete and reads back with the rerun crate.
-    let out = tmp("foundation.rrd");
+    let out = tmp("test", "foundation.rrd");
     let st = bin().args(["--sim-time-limit", "1.5", "--record"]).arg(&out).output().unwrap();
     assert_eq!(
         st.status.code(),
@@ -225,7 +211,7 @@ fn a_stopped_run_still_writes_a_finished_rrd() {
 fn write_scene_variant(name: &str, edit: impl Fn(String) -> String) -> PathBuf {
     let text = std::fs::read_to_string(root().join("scenes/kitchen/scene.toml")).unwrap();
     let text = edit(text).replace("../../assets/", &format!("{}/assets/", root().display()));
-    let p = tmp(name);
+    let p = tmp("test", name);
     std::fs::write(&p, text).unwrap();
     p
 }

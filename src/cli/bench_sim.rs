@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::Args;
 
-use kitchen_sim::record::{Recorder, Sink, rerun_sink::RerunSink};
+use kitchen_sim::record::{Recorder, Sink, mcap_sink::McapSink, rerun_sink::RerunSink};
 use kitchen_sim::scene::Scene;
 use kitchen_sim::sim::Sim;
 
@@ -31,12 +31,45 @@ pub struct BenchSimArgs {
     json: bool,
 }
 
-fn one_run(scene: &Scene, steps: usize, record: Option<&std::path::Path>) -> anyhow::Result<f64> {
+/// Which sinks a benchmark run records to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Sinks {
+    None,
+    Rerun,
+    Mcap,
+    Both,
+}
+
+impl Sinks {
+    fn label(self) -> &'static str {
+        match self {
+            Sinks::None => "kitchen-sim (rapier), all motors",
+            Sinks::Rerun => "  + Rerun recording 60 Hz",
+            Sinks::Mcap => "  + MCAP recording 60 Hz",
+            Sinks::Both => "  + Rerun and MCAP",
+        }
+    }
+    fn key(self) -> &'static str {
+        match self {
+            Sinks::None => "none",
+            Sinks::Rerun => "rerun",
+            Sinks::Mcap => "mcap",
+            Sinks::Both => "rerun+mcap",
+        }
+    }
+}
+
+/// One run: steps per second, and the bytes written per sink.
+fn one_run(scene: &Scene, steps: usize, which: Sinks, dir: &std::path::Path) -> anyhow::Result<(f64, Vec<u64>)> {
     let mut sim = Sim::new(scene)?;
-    let sinks: Vec<Box<dyn Sink>> = match record {
-        Some(p) => vec![Box::new(RerunSink::create(p, 0)?)],
-        None => vec![],
-    };
+    let (rrd, mcap) = (dir.join("bench.rrd"), dir.join("bench.mcap"));
+    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+    if matches!(which, Sinks::Rerun | Sinks::Both) {
+        sinks.push(Box::new(RerunSink::create(&rrd, 0)?));
+    }
+    if matches!(which, Sinks::Mcap | Sinks::Both) {
+        sinks.push(Box::new(McapSink::create(&mcap)?));
+    }
     let mut rec = Recorder::for_sim(sinks, scene, &sim, 60.0);
     let home = sim.arm_positions();
     let mut q = home.clone();
@@ -46,14 +79,19 @@ fn one_run(scene: &Scene, steps: usize, record: Option<&std::path::Path>) -> any
         for (j, h) in home.iter().enumerate() {
             q[j] = h + 0.2 * (std::f64::consts::TAU * 0.25 * t + j as f64).sin();
         }
-        sim.set_arm_targets(&q);
+        let qd: Vec<f64> = (0..q.len())
+            .map(|j| 0.2 * std::f64::consts::TAU * 0.25 * (std::f64::consts::TAU * 0.25 * t + j as f64).cos())
+            .collect();
+        sim.set_arm_trajectory_point(&q, &qd);
         sim.step();
         rec.sample(&sim, false);
     }
+    let paths = rec.paths();
     rec.finish(&kitchen_sim::record::Outcome { success: true, reason: "benchmark".into(), summary: vec![] })?;
     let secs = start.elapsed().as_secs_f64();
     sim.check_stable()?;
-    Ok(steps as f64 / secs)
+    let sizes = paths.iter().map(|p| std::fs::metadata(p).map(|m| m.len()).unwrap_or(0)).collect();
+    Ok((steps as f64 / secs, sizes))
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -81,50 +119,57 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
     let scene = Scene::load(&a.scene).with_context(|| format!("loading {}", a.scene.display()))?;
     let dir = std::env::temp_dir().join(format!("kitchen-sim-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
-    let rrd = dir.join("bench.rrd");
     let runs = a.runs.max(1);
-    let mut plain = Vec::new();
-    let mut recorded = Vec::new();
+    let configs = [Sinks::None, Sinks::Rerun, Sinks::Mcap, Sinks::Both];
+    let mut rates: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
+    let mut sizes: Vec<Vec<u64>> = vec![Vec::new(); configs.len()];
+    // Interleaved, so that a noisy neighbour hits every configuration alike.
     for _ in 0..runs {
-        plain.push(one_run(&scene, a.steps, None)?);
-        recorded.push(one_run(&scene, a.steps, Some(&rrd))?);
+        for (k, c) in configs.iter().enumerate() {
+            let (r, s) = one_run(&scene, a.steps, *c, &dir)?;
+            rates[k].push(r);
+            sizes[k] = s;
+        }
     }
-    let size = std::fs::metadata(&rrd).map(|m| m.len()).unwrap_or(0);
     let _ = std::fs::remove_dir_all(&dir);
     let dt = Sim::new(&scene)?.dt();
-    let (mp, mr) = (median(plain.clone()), median(recorded.clone()));
+    let medians: Vec<f64> = rates.iter().map(|r| median(r.clone())).collect();
+    let mp = medians[0];
+    let minutes = a.steps as f64 * dt / 60.0;
     let refs = references(&a.reference);
     if a.json {
         let j = serde_json::json!({
             "scene": scene.spec.name, "dt": dt, "steps_per_run": a.steps, "runs": runs,
-            "steps_per_s": {"median": mp, "all": plain},
-            "steps_per_s_recording": {"median": mr, "all": recorded},
+            "steps_per_s": {"median": mp, "all": rates[0]},
             "us_per_step": 1e6 / mp, "real_time_factor": mp * dt,
-            "recording_overhead": mp / mr - 1.0, "rrd_bytes": size,
+            "recording": configs.iter().enumerate().skip(1).map(|(k, c)| serde_json::json!({
+                "sinks": c.key(), "steps_per_s": {"median": medians[k], "all": rates[k]},
+                "overhead": mp / medians[k] - 1.0, "bytes": sizes[k],
+                "bytes_per_sim_minute": sizes[k].iter().map(|b| *b as f64 / minutes).collect::<Vec<_>>(),
+            })).collect::<Vec<_>>(),
             "references": refs.iter().map(|(e, s, d, r)| serde_json::json!({"engine": e, "scene": s, "dt": d, "steps_per_s": r, "ratio": mp / r})).collect::<Vec<_>>(),
         });
         println!("{}", serde_json::to_string_pretty(&j)?);
         return Ok(ExitCode::SUCCESS);
     }
     println!(
-        "bench sim: scene {}, dt {:.5} s, {} steps per run, median of {runs} fresh runs",
-        scene.spec.name, dt, a.steps
-    );
-    println!("{:<44} {:>12} {:>10} {:>8}", "configuration", "steps/s", "us/step", "RTF");
-    println!("{:<44} {:>12.0} {:>10.1} {:>7.1}x", "kitchen-sim (rapier), all motors", mp, 1e6 / mp, mp * dt);
-    println!(
-        "{:<44} {:>12.0} {:>10.1} {:>7.1}x",
-        "kitchen-sim (rapier), + Rerun recording 60 Hz",
-        mr,
-        1e6 / mr,
-        mr * dt
+        "bench sim: scene {}, dt {:.5} s, {} steps ({:.1} s of sim) per run, median of {runs} fresh runs",
+        scene.spec.name,
+        dt,
+        a.steps,
+        a.steps as f64 * dt
     );
     println!(
-        "recording overhead: {:+.1} %, .rrd size for {:.1} s of sim: {} KiB",
-        (mp / mr - 1.0) * 100.0,
-        a.steps as f64 * dt,
-        size / 1024
+        "{:<44} {:>12} {:>10} {:>8} {:>10} {:>18}",
+        "configuration", "steps/s", "us/step", "RTF", "overhead", "MiB per sim minute"
     );
+    for (k, c) in configs.iter().enumerate() {
+        let m = medians[k];
+        let size: String =
+            sizes[k].iter().map(|b| format!("{:.2}", *b as f64 / minutes / 1048576.0)).collect::<Vec<_>>().join(" + ");
+        let overhead = if k == 0 { String::new() } else { format!("{:+.1} %", (mp / m - 1.0) * 100.0) };
+        println!("{:<44} {:>12.0} {:>10.1} {:>7.1}x {:>10} {:>18}", c.label(), m, 1e6 / m, m * dt, overhead, size);
+    }
     if refs.is_empty() {
         println!("(no reference figures found at {})", a.reference.display());
     } else {

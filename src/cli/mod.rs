@@ -3,6 +3,7 @@
 mod bench_motion;
 mod bench_pddl;
 mod bench_sim;
+mod inspect;
 mod plan;
 mod run;
 mod sweep;
@@ -39,9 +40,12 @@ pub struct RunArgs {
     /// Scene file.
     #[arg(long, default_value = "scenes/kitchen/scene.toml")]
     pub scene: PathBuf,
-    /// Write a Rerun recording (.rrd) of the run.
+    /// Write a recording of the run: Rerun (.rrd), or MCAP if the name ends in .mcap.
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
+    /// Also (or only) write an MCAP recording (Foxglove schemas, protobuf).
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -74,6 +78,8 @@ pub enum Command {
     Plan(plan::PlanArgs),
     /// Check a plan against a PDDL domain and problem.
     Validate(plan::ValidateArgs),
+    /// Summarise recordings (.rrd, .mcap): contents, time range, plan, outcome, completeness.
+    Inspect(inspect::InspectArgs),
     /// Run the task many times with the boxes' start poses perturbed; successes and failures by cause.
     Sweep(sweep::SweepArgs),
     /// Benchmarks.
@@ -108,6 +114,7 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Plan(a)) => plan::plan(&a),
         Some(Command::Validate(a)) => plan::validate(&a),
         Some(Command::Sweep(a)) => sweep::run(&a),
+        Some(Command::Inspect(a)) => inspect::run(&a),
         Some(Command::Bench(BenchCommand::Sim(a))) => bench_sim::run(&a),
         Some(Command::Bench(BenchCommand::Pddl(a))) => bench_pddl::run(&a),
         Some(Command::Bench(BenchCommand::Motion(a))) => bench_motion::run(&a),

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::Context;
 
 use kitchen_sim::exec::{ExecOptions, Executor};
-use kitchen_sim::record::{Level, Outcome, Recorder, Sink, rerun_sink::RerunSink};
+use kitchen_sim::record::{Level, Outcome, Recorder, Sink, mcap_sink::McapSink, rerun_sink::RerunSink};
 use kitchen_sim::scene::Scene;
 use kitchen_sim::sim::Sim;
 
@@ -33,10 +33,14 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     }
     let sim = Sim::new(&scene).with_context(|| format!("building the simulation of {}", args.scene.display()))?;
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
-    if let Some(path) = &args.record {
-        sinks.push(Box::new(
-            RerunSink::create(path, args.seed).with_context(|| format!("creating {}", path.display()))?,
-        ));
+    let is_mcap = |p: &std::path::Path| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
+    for path in args.record.iter().chain(args.mcap.iter()) {
+        let sink: Box<dyn Sink> = if is_mcap(path) || args.mcap.as_ref() == Some(path) {
+            Box::new(McapSink::create(path).with_context(|| format!("creating {}", path.display()))?)
+        } else {
+            Box::new(RerunSink::create(path, args.seed).with_context(|| format!("creating {}", path.display()))?)
+        };
+        sinks.push(sink);
     }
     let mut rec = Recorder::for_sim(sinks, &scene, &sim, args.record_rate);
     let cancel = cancel_flag();

@@ -5,6 +5,7 @@
 
 pub mod geometry;
 pub mod inspect;
+pub mod mcap_sink;
 pub mod rerun_sink;
 
 use std::path::PathBuf;

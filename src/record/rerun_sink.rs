@@ -23,7 +23,7 @@ pub const APP_ID: &str = "kitchen_sim";
 
 /// Frames are buffered and sent as columns (one chunk per entity per batch): far cheaper than a log call per
 /// entity per frame.
-const BATCH_FRAMES: usize = 120;
+const BATCH_FRAMES: usize = 1200;
 
 #[derive(Default)]
 struct FrameBatch {
@@ -277,10 +277,6 @@ impl Sink for RerunSink {
 
     fn event(&mut self, step: u64, time: f64, event: &Event<'_>) -> Result<(), RecordError> {
         self.set_time(step, time)?;
-        if matches!(event, Event::Path { .. } | Event::Tree { .. }) {
-            // Geometry that refers to where the robot is: keep the frames before it in the file.
-            self.flush_frames()?;
-        }
         let e = |x| err(&self.path, x);
         match event {
             Event::Log { level, text } => self.text_log(*level, text)?,

@@ -1,0 +1,97 @@
+//! `kitchen-sim inspect FILE...`: what a recording holds, read back with the rerun crate (`.rrd`) or the mcap
+//! crate (`.mcap`): entities or channels, the time range, the plan and the outcome, and whether the file was
+//! finished. Exits 1 if a file is incomplete or inconsistent.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::Args;
+
+use kitchen_sim::record::inspect::{read_mcap, read_rrd};
+
+use super::EXIT_FAILED;
+
+#[derive(Args, Debug)]
+pub struct InspectArgs {
+    /// Recordings (.rrd or .mcap).
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+}
+
+fn print_text(title: &str, text: Option<&String>) {
+    if let Some(t) = text {
+        println!("  {title}:");
+        for l in t.lines().filter(|l| !l.trim().is_empty()) {
+            println!("    {l}");
+        }
+    }
+}
+
+pub fn run(a: &InspectArgs) -> anyhow::Result<ExitCode> {
+    let mut ok = true;
+    for f in &a.files {
+        let is_mcap = f.extension().is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
+        if is_mcap {
+            let s = read_mcap(f).with_context(|| format!("reading {}", f.display()))?;
+            println!("{} (MCAP, written by {:?})", f.display(), s.library);
+            match s.log_time {
+                Some((a, b)) => println!(
+                    "  {} messages in {} chunks, log time {:.3} .. {:.3} s",
+                    s.messages,
+                    s.chunks,
+                    a as f64 * 1e-9,
+                    b as f64 * 1e-9
+                ),
+                None => println!("  no messages"),
+            }
+            println!("  {:<22} {:>8} {:>10}  schema", "channel", "messages", "encoding");
+            for c in &s.channels {
+                let schema = c.schema.as_ref().map_or("(none)".to_string(), |(n, e)| format!("{n} ({e})"));
+                println!("  {:<22} {:>8} {:>10}  {schema}", c.topic, c.messages, c.message_encoding);
+            }
+            print_text("plan", s.task_text.get("/task/plan"));
+            print_text("outcome", s.task_text.get("/task/summary"));
+            let problems = s.problems();
+            if problems.is_empty() {
+                println!("  complete: summary section present, counts match it, log times monotonic");
+            } else {
+                ok = false;
+                for p in problems {
+                    println!("  PROBLEM: {p}");
+                }
+            }
+        } else {
+            let s = read_rrd(f).with_context(|| format!("reading {}", f.display()))?;
+            println!("{} (Rerun, application {:?})", f.display(), s.application_id.as_deref().unwrap_or("?"));
+            println!(
+                "  {} messages, {} chunks ({} static), {} rows, {} entities, timelines {:?}",
+                s.messages,
+                s.chunks,
+                s.static_chunks,
+                s.rows,
+                s.entities.len(),
+                s.timelines
+            );
+            if let Some((a, b)) = s.sim_time {
+                println!("  sim_time {a:.3} .. {b:.3} s");
+            }
+            let mut groups: std::collections::BTreeMap<String, usize> = Default::default();
+            for e in s.entities.keys() {
+                let parts: Vec<&str> = e.trim_start_matches('/').split('/').collect();
+                let g = parts.iter().take(2).copied().collect::<Vec<_>>().join("/");
+                *groups.entry(g).or_default() += 1;
+            }
+            println!("  entities: {}", groups.iter().map(|(g, n)| format!("{g} ({n})")).collect::<Vec<_>>().join(", "));
+            print_text("plan", s.task_text.get("task/plan"));
+            print_text("outcome", s.task_text.get("task/summary"));
+            if s.has_footer {
+                println!("  complete: the footer was written");
+            } else {
+                ok = false;
+                println!("  PROBLEM: no footer (the recording was not finished)");
+            }
+        }
+    }
+    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILED) })
+}

@@ -1,0 +1,511 @@
+//! The MCAP sink: Foxglove's well-known schemas, protobuf-encoded with the schemas embedded (the `foxglove`
+//! crate's message types and descriptors, written with the `mcap` crate), zstd-compressed chunks, and a summary
+//! section with statistics. Channels:
+//!
+//! - `/tf` (`foxglove.FrameTransforms`): `world` -> each drawer and box, `world` -> the robot's root link, and
+//!   every URDF joint's parent link -> child link, fixed joints included, per logged frame;
+//! - `/scene` (`foxglove.SceneUpdate`): the fixtures in `world`, and the drawers, boxes and robot links as
+//!   frame-locked entities in their own frames, once at the start;
+//! - `/joint_states` (`foxglove.JointStates`): arm, fingers, base and drawers;
+//! - `/log`, `/task/plan`, `/task/action`, `/task/state`, `/task/summary` (`foxglove.Log`);
+//! - `/motion/paths` (`foxglove.SceneUpdate`): planned and executed TCP paths, search trees;
+//! - `/robot_description` (`std_msgs/msg/String`, ros2msg schema, CDR message): the robot's URDF for viewers
+//!   that draw it (Rerun's MCAP importer, Foxglove's URDF layer), with capsules drawn as a cylinder and two
+//!   spheres (URDF viewers do not all know capsules).
+//!
+//! Log times are simulated time in nanoseconds. The outcome is written as a final log line and as metadata.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use foxglove::Encode;
+use foxglove::messages::{
+    Color, CubePrimitive, CylinderPrimitive, FrameTransform, FrameTransforms, JointState, JointStates, LinePrimitive,
+    Log, Point3, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3, line_primitive,
+    log::Level as FgLevel,
+};
+
+use super::geometry::{Geometry, SceneGeometry, Source};
+use super::{Event, Frame, Level, Outcome, PathKind, RecordError, Sink};
+use crate::math::{DVec3, Iso};
+use crate::scene::ShapeSpec;
+
+/// The channels, by role.
+#[derive(Clone, Copy, Debug, Default)]
+struct Channels {
+    tf: u16,
+    scene: u16,
+    joints: u16,
+    log: u16,
+    plan: u16,
+    action: u16,
+    state: u16,
+    summary: u16,
+    paths: u16,
+    robot: u16,
+}
+
+/// How to pose one URDF joint's child from its parent.
+#[derive(Clone, Debug)]
+struct TfJoint {
+    parent: String,
+    child: String,
+    /// The child's index in the frame's poses, if the simulation has a body for it.
+    child_body: Option<usize>,
+    /// The joint origin, for fixed joints whose child has no body of its own.
+    origin: Iso,
+    fixed: bool,
+}
+
+/// Writes an `.mcap` file.
+pub struct McapSink {
+    path: PathBuf,
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    ch: Channels,
+    sequence: u32,
+    /// Frame pose index -> (parent frame, child frame) for `world`-rooted bodies (drawers, boxes).
+    world_bodies: Vec<(usize, String)>,
+    tf_joints: Vec<TfJoint>,
+    /// The robot's root link and its pose index.
+    root: Option<(String, usize)>,
+    /// (joint name, index into the frame's scalars) for `/joint_states`.
+    joint_scalars: Vec<(String, usize)>,
+    last_time: u64,
+}
+
+fn err(path: &Path, e: impl std::fmt::Display) -> RecordError {
+    RecordError::Write { path: path.to_path_buf(), message: e.to_string() }
+}
+
+fn nanos(time: f64) -> u64 {
+    (time.max(0.0) * 1e9).round() as u64
+}
+
+fn stamp(ns: u64) -> Option<Timestamp> {
+    Some(Timestamp::new((ns / 1_000_000_000) as u32, (ns % 1_000_000_000) as u32))
+}
+
+fn pose(p: &Iso) -> Option<Pose> {
+    let q = p.rotation;
+    Some(Pose {
+        position: Some(Vector3 { x: p.translation.x, y: p.translation.y, z: p.translation.z }),
+        orientation: Some(Quaternion { x: q.x, y: q.y, z: q.z, w: q.w }),
+    })
+}
+
+fn color(c: [f64; 3]) -> Option<Color> {
+    Some(Color { r: c[0], g: c[1], b: c[2], a: 1.0 })
+}
+
+/// Adds one primitive to a scene entity (capsules as a cylinder and two spheres).
+fn add_primitive(e: &mut SceneEntity, g: &Geometry, at: &Iso) {
+    let p = *at * g.local;
+    match g.shape {
+        ShapeSpec::Box(s) => e.cubes.push(CubePrimitive {
+            pose: pose(&p),
+            size: Some(Vector3 { x: s[0], y: s[1], z: s[2] }),
+            color: color(g.color),
+        }),
+        ShapeSpec::Cylinder { radius, length } => e.cylinders.push(CylinderPrimitive {
+            pose: pose(&p),
+            size: Some(Vector3 { x: 2.0 * radius, y: 2.0 * radius, z: length }),
+            bottom_scale: 1.0,
+            top_scale: 1.0,
+            color: color(g.color),
+        }),
+        ShapeSpec::Sphere(r) => e.spheres.push(SpherePrimitive {
+            pose: pose(&p),
+            size: Some(Vector3 { x: 2.0 * r, y: 2.0 * r, z: 2.0 * r }),
+            color: color(g.color),
+        }),
+        ShapeSpec::Capsule { radius, length } => {
+            e.cylinders.push(CylinderPrimitive {
+                pose: pose(&p),
+                size: Some(Vector3 { x: 2.0 * radius, y: 2.0 * radius, z: length }),
+                bottom_scale: 1.0,
+                top_scale: 1.0,
+                color: color(g.color),
+            });
+            for s in [-0.5, 0.5] {
+                let c = p * Iso::from_translation(DVec3::new(0.0, 0.0, s * length));
+                e.spheres.push(SpherePrimitive {
+                    pose: pose(&c),
+                    size: Some(Vector3 { x: 2.0 * radius, y: 2.0 * radius, z: 2.0 * radius }),
+                    color: color(g.color),
+                });
+            }
+        }
+    }
+}
+
+/// The robot's URDF as viewers draw it: capsule visuals replaced by a cylinder and two spheres, collision
+/// geometry left out.
+pub fn viewer_urdf(urdf_xml: &str) -> Option<String> {
+    use urdf_rs::{Geometry as G, Pose as P, Vec3, Visual};
+    let mut robot = urdf_rs::read_from_string(urdf_xml).ok()?;
+    for link in &mut robot.links {
+        link.collision.clear();
+        let mut visuals = Vec::new();
+        for v in link.visual.drain(..) {
+            match v.geometry {
+                G::Capsule { radius, length } => {
+                    let o = Iso::from_xyz_rpy(v.origin.xyz.0, v.origin.rpy.0);
+                    visuals.push(Visual { geometry: G::Cylinder { radius, length }, ..v.clone() });
+                    for s in [-0.5, 0.5] {
+                        let c = o * Iso::from_translation(DVec3::new(0.0, 0.0, s * length));
+                        visuals.push(Visual {
+                            geometry: G::Sphere { radius },
+                            origin: P { xyz: Vec3(c.translation.to_array()), rpy: v.origin.rpy },
+                            ..v.clone()
+                        });
+                    }
+                }
+                _ => visuals.push(v),
+            }
+        }
+        link.visual = visuals;
+    }
+    urdf_rs::write_to_string(&robot).ok()
+}
+
+/// A `std_msgs/msg/String` in CDR (little endian): the encapsulation header, then the length with the
+/// terminating NUL, the bytes and the NUL.
+fn cdr_string(s: &str) -> Vec<u8> {
+    let mut out = vec![0x00, 0x01, 0x00, 0x00];
+    out.extend(((s.len() + 1) as u32).to_le_bytes());
+    out.extend(s.as_bytes());
+    out.push(0);
+    out
+}
+
+impl McapSink {
+    /// Creates the file (the header is written now, so a bad path fails before the run starts).
+    pub fn create(path: impl AsRef<Path>) -> Result<McapSink, RecordError> {
+        let path = path.as_ref().to_path_buf();
+        let file = File::create(&path).map_err(|e| err(&path, e))?;
+        let writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(1)
+            .library(format!("kitchen-sim {}", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(|e| err(&path, e))?;
+        Ok(McapSink {
+            path,
+            writer: Some(writer),
+            ch: Channels::default(),
+            sequence: 0,
+            world_bodies: Vec::new(),
+            tf_joints: Vec::new(),
+            root: None,
+            joint_scalars: Vec::new(),
+            last_time: 0,
+        })
+    }
+
+    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>, RecordError> {
+        let path = self.path.clone();
+        self.writer.as_mut().ok_or_else(|| err(&path, "the recording is already finished"))
+    }
+
+    fn channel<T: Encode>(&mut self, topic: &str) -> Result<u16, RecordError> {
+        let schema = T::get_schema().ok_or_else(|| err(&self.path, format!("no schema for {topic}")))?;
+        let encoding = T::get_message_encoding();
+        let path = self.path.clone();
+        let w = self.writer()?;
+        let sid = w.add_schema(&schema.name, &schema.encoding, &schema.data).map_err(|e| err(&path, e))?;
+        w.add_channel(sid, topic, &encoding, &BTreeMap::new()).map_err(|e| err(&path, e))
+    }
+
+    fn write_raw(&mut self, channel: u16, ns: u64, data: &[u8]) -> Result<(), RecordError> {
+        // Log times never go back (events can be stamped at the last frame's time).
+        let t = ns.max(self.last_time);
+        self.last_time = t;
+        self.sequence += 1;
+        let header =
+            mcap::records::MessageHeader { channel_id: channel, sequence: self.sequence, log_time: t, publish_time: t };
+        let path = self.path.clone();
+        self.writer()?.write_to_known_channel(&header, data).map_err(|e| err(&path, e))
+    }
+
+    fn write<T: Encode>(&mut self, channel: u16, ns: u64, msg: &T) -> Result<(), RecordError> {
+        let mut buf = Vec::with_capacity(msg.encoded_len().unwrap_or(256));
+        msg.encode(&mut buf).map_err(|e| err(&self.path, e))?;
+        self.write_raw(channel, ns, &buf)
+    }
+
+    fn log(&mut self, channel: u16, ns: u64, level: FgLevel, name: &str, text: &str) -> Result<(), RecordError> {
+        let msg = Log {
+            timestamp: stamp(ns),
+            level: level as i32,
+            message: text.to_string(),
+            name: name.to_string(),
+            file: String::new(),
+            line: 0,
+        };
+        self.write(channel, ns, &msg)
+    }
+
+    fn line_entity(id: String, ns: u64, points: &[DVec3], kind: line_primitive::Type, rgb: [f64; 3]) -> SceneEntity {
+        SceneEntity {
+            timestamp: stamp(ns),
+            frame_id: "world".into(),
+            id,
+            frame_locked: false,
+            lines: vec![LinePrimitive {
+                r#type: kind as i32,
+                pose: pose(&Iso::IDENTITY),
+                thickness: 0.004,
+                scale_invariant: false,
+                points: points.iter().map(|p| Point3 { x: p.x, y: p.y, z: p.z }).collect(),
+                color: color(rgb),
+                ..Default::default()
+            }],
+            ..Default::default()
+        }
+    }
+}
+
+impl Sink for McapSink {
+    fn name(&self) -> &'static str {
+        "mcap"
+    }
+
+    fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn begin(&mut self, scene: &SceneGeometry) -> Result<(), RecordError> {
+        self.ch = Channels {
+            tf: self.channel::<FrameTransforms>("/tf")?,
+            scene: self.channel::<SceneUpdate>("/scene")?,
+            joints: self.channel::<JointStates>("/joint_states")?,
+            log: self.channel::<Log>("/log")?,
+            plan: self.channel::<Log>("/task/plan")?,
+            action: self.channel::<Log>("/task/action")?,
+            state: self.channel::<Log>("/task/state")?,
+            summary: self.channel::<Log>("/task/summary")?,
+            paths: self.channel::<SceneUpdate>("/motion/paths")?,
+            robot: 0,
+        };
+        // The frames: which pose index is which body.
+        let index_of = |name: &str| {
+            scene
+                .moving
+                .iter()
+                .position(|&i| scene.bodies[i].name == name && matches!(scene.bodies[i].source, Source::RobotLink(_)))
+        };
+        for (k, &i) in scene.moving.iter().enumerate() {
+            if matches!(scene.bodies[i].source, Source::Drawer(_) | Source::Object(_)) {
+                self.world_bodies.push((k, scene.bodies[i].name.clone()));
+            }
+        }
+        if let Ok(robot) = urdf_rs::read_from_string(&scene.robot_urdf) {
+            let children: Vec<&str> = robot.joints.iter().map(|j| j.child.link.as_str()).collect();
+            if let Some(root) = robot.links.iter().find(|l| !children.contains(&l.name.as_str()))
+                && let Some(k) = index_of(&root.name)
+            {
+                self.root = Some((root.name.clone(), k));
+            }
+            for j in &robot.joints {
+                self.tf_joints.push(TfJoint {
+                    parent: j.parent.link.clone(),
+                    child: j.child.link.clone(),
+                    child_body: index_of(&j.child.link),
+                    origin: Iso::from_xyz_rpy(j.origin.xyz.0, j.origin.rpy.0),
+                    fixed: matches!(j.joint_type, urdf_rs::JointType::Fixed),
+                });
+            }
+            // Parents before children, so fixed-joint children without bodies can be posed from their parent.
+            let mut ordered = Vec::new();
+            let mut known: Vec<String> = self.root.iter().map(|r| r.0.clone()).collect();
+            let mut rest = std::mem::take(&mut self.tf_joints);
+            while !rest.is_empty() {
+                let before = rest.len();
+                let (ready, later): (Vec<_>, Vec<_>) = rest.into_iter().partition(|j| known.contains(&j.parent));
+                for j in ready {
+                    known.push(j.child.clone());
+                    ordered.push(j);
+                }
+                rest = later;
+                if rest.len() == before {
+                    break;
+                }
+            }
+            self.tf_joints = ordered;
+            if let Some(text) = viewer_urdf(&scene.robot_urdf) {
+                let path = self.path.clone();
+                let w = self.writer()?;
+                let sid = w.add_schema("std_msgs/msg/String", "ros2msg", b"string data").map_err(|e| err(&path, e))?;
+                self.ch.robot =
+                    w.add_channel(sid, "/robot_description", "cdr", &BTreeMap::new()).map_err(|e| err(&path, e))?;
+                let robot_ch = self.ch.robot;
+                self.write_raw(robot_ch, 0, &cdr_string(&text))?;
+            }
+        }
+        for (i, name) in scene.scalar_names.iter().enumerate() {
+            let joint = if let Some(j) = name.strip_prefix("joints/").and_then(|n| n.strip_suffix("/position")) {
+                Some(j.to_string())
+            } else if name == "gripper/left" {
+                Some(crate::robot::FINGER_JOINTS[0].to_string())
+            } else if name == "gripper/right" {
+                Some(crate::robot::FINGER_JOINTS[1].to_string())
+            } else if let Some(d) = name.strip_prefix("drawer/") {
+                Some(format!("{d}_slide"))
+            } else {
+                name.strip_prefix("base/").map(|b| format!("base_{b}"))
+            };
+            if let Some(j) = joint {
+                self.joint_scalars.push((j, i));
+            }
+        }
+        // The scene, once.
+        let mut update = SceneUpdate::default();
+        for b in &scene.bodies {
+            let (frame_id, at, locked) = match b.source {
+                Source::Static => ("world".to_string(), b.pose, false),
+                _ => (b.name.clone(), Iso::IDENTITY, true),
+            };
+            let mut e = SceneEntity {
+                timestamp: stamp(0),
+                frame_id,
+                id: b.path.clone(),
+                frame_locked: locked,
+                ..Default::default()
+            };
+            for g in &b.geometry {
+                add_primitive(&mut e, g, &at);
+            }
+            update.entities.push(e);
+        }
+        let ch = self.ch.scene;
+        self.write(ch, 0, &update)
+    }
+
+    fn frame(&mut self, _scene: &SceneGeometry, frame: &Frame) -> Result<(), RecordError> {
+        let ns = nanos(frame.time);
+        let tf = |parent: &str, child: &str, p: &Iso| FrameTransform {
+            timestamp: stamp(ns),
+            parent_frame_id: parent.to_string(),
+            child_frame_id: child.to_string(),
+            translation: Some(Vector3 { x: p.translation.x, y: p.translation.y, z: p.translation.z }),
+            rotation: Some(Quaternion { x: p.rotation.x, y: p.rotation.y, z: p.rotation.z, w: p.rotation.w }),
+        };
+        let mut msg = FrameTransforms::default();
+        for (k, name) in &self.world_bodies {
+            if let Some(p) = frame.poses.get(*k) {
+                msg.transforms.push(tf("world", name, p));
+            }
+        }
+        let mut world: BTreeMap<&str, Iso> = BTreeMap::new();
+        if let Some((root, k)) = &self.root
+            && let Some(p) = frame.poses.get(*k)
+        {
+            world.insert(root.as_str(), *p);
+            if root != "world" {
+                msg.transforms.push(tf("world", root, p));
+            }
+        }
+        for j in &self.tf_joints {
+            let Some(parent) = world.get(j.parent.as_str()).copied() else { continue };
+            let child = match j.child_body.and_then(|k| frame.poses.get(k)) {
+                Some(p) => *p,
+                None if j.fixed => parent * j.origin,
+                None => continue,
+            };
+            world.insert(j.child.as_str(), child);
+            msg.transforms.push(tf(&j.parent, &j.child, &(parent.inverse() * child)));
+        }
+        let ch = self.ch.tf;
+        self.write(ch, ns, &msg)?;
+        let joints = JointStates {
+            timestamp: stamp(ns),
+            joints: self
+                .joint_scalars
+                .iter()
+                .map(|(name, i)| JointState {
+                    name: name.clone(),
+                    position: frame.scalars.get(*i).copied(),
+                    ..Default::default()
+                })
+                .collect(),
+        };
+        let ch = self.ch.joints;
+        self.write(ch, ns, &joints)
+    }
+
+    fn event(&mut self, _step: u64, time: f64, event: &Event<'_>) -> Result<(), RecordError> {
+        let ns = nanos(time);
+        let ch = self.ch;
+        match event {
+            Event::Log { level, text } => {
+                let l = match level {
+                    Level::Info => FgLevel::Info,
+                    Level::Warn => FgLevel::Warning,
+                    Level::Error => FgLevel::Error,
+                    Level::Debug => FgLevel::Debug,
+                };
+                self.log(ch.log, ns, l, "kitchen-sim", text)
+            }
+            Event::Plan { actions } => {
+                let text: Vec<String> = actions.iter().enumerate().map(|(i, a)| format!("{}. {a}", i + 1)).collect();
+                self.log(ch.plan, ns, FgLevel::Info, "plan", &text.join("\n"))?;
+                self.log(ch.log, ns, FgLevel::Info, "kitchen-sim", &format!("plan: {} actions", actions.len()))
+            }
+            Event::ActionStart { index, action } => {
+                self.log(ch.action, ns, FgLevel::Info, "action", &format!("{}. {action} ...", index + 1))
+            }
+            Event::ActionEnd { index, action, ok, detail } => {
+                let text = format!("{}. {action} {}: {detail}", index + 1, if *ok { "ok" } else { "FAILED" });
+                let l = if *ok { FgLevel::Info } else { FgLevel::Warning };
+                self.log(ch.action, ns, l, "action", &text)?;
+                self.log(ch.log, ns, l, "kitchen-sim", &text)
+            }
+            Event::State { facts } => self.log(ch.state, ns, FgLevel::Info, "state", &facts.join(" ")),
+            Event::Path { name, kind, points } => {
+                let (id, rgb) = match kind {
+                    PathKind::Planned => (format!("{name}/planned"), [0.2, 0.6, 1.0]),
+                    PathKind::Executed => (format!("{name}/executed"), [1.0, 0.55, 0.1]),
+                };
+                let e = Self::line_entity(id, ns, points, line_primitive::Type::LineStrip, rgb);
+                self.write(ch.paths, ns, &SceneUpdate { deletions: vec![], entities: vec![e] })
+            }
+            Event::Tree { name, segments } => {
+                let points: Vec<DVec3> = segments.iter().flat_map(|s| [s[0], s[1]]).collect();
+                let e = Self::line_entity(
+                    format!("{name}/tree"),
+                    ns,
+                    &points,
+                    line_primitive::Type::LineList,
+                    [0.6, 0.6, 0.6],
+                );
+                self.write(ch.paths, ns, &SceneUpdate { deletions: vec![], entities: vec![e] })
+            }
+        }
+    }
+
+    fn finish(&mut self, _step: u64, time: f64, outcome: &Outcome) -> Result<(), RecordError> {
+        let ns = nanos(time);
+        let ch = self.ch;
+        let line = format!("{}: {}", if outcome.success { "SUCCESS" } else { "FAILURE" }, outcome.reason);
+        let level = if outcome.success { FgLevel::Info } else { FgLevel::Error };
+        let body = std::iter::once(line.clone()).chain(outcome.summary.iter().cloned()).collect::<Vec<_>>().join("\n");
+        let written = self
+            .log(ch.summary, ns, level, "summary", &body)
+            .and_then(|_| self.log(ch.log, ns, level, "kitchen-sim", &line));
+        let path = self.path.clone();
+        let Some(mut w) = self.writer.take() else { return Ok(()) };
+        let meta = mcap::records::Metadata {
+            name: "outcome".into(),
+            metadata: BTreeMap::from([
+                ("success".to_string(), outcome.success.to_string()),
+                ("reason".to_string(), outcome.reason.clone()),
+            ]),
+        };
+        // Finish the file even if a message could not be written: the summary section is what readers need.
+        let meta_result = w.write_metadata(&meta).map_err(|e| err(&path, e));
+        w.finish().map_err(|e| err(&path, e))?;
+        written.and(meta_result)
+    }
+}

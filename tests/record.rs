@@ -1,0 +1,154 @@
+//! Recordings: a full run's .rrd and .mcap read back completely with the rerun and mcap crates; a run stopped by
+//! SIGINT or SIGTERM still leaves both finished; `inspect` reports complete and truncated files.
+
+mod common;
+use common::{bin, tmp};
+
+use std::io::{BufRead, BufReader};
+use std::process::Stdio;
+
+use foxglove::Decode;
+use kitchen_sim::record::inspect::{read_mcap, read_rrd};
+
+const RRD_ENTITIES: &[&str] = &[
+    "world/fixtures/indigo_countertop",
+    "world/drawers/indigo_drawer",
+    "world/objects/sugar_box",
+    "world/objects/spam_box",
+    "world/robot/base_link",
+    "world/robot/panda_link4",
+    "world/robot/panda_hand",
+    "plots/joints/panda_joint1/position",
+    "plots/joints/panda_joint1/target",
+    "plots/tracking/panda_joint1",
+    "plots/drawer/indigo_drawer",
+    "logs",
+    "task/plan",
+    "task/state",
+    "task/summary",
+];
+
+const MCAP_TOPICS: &[&str] =
+    &["/tf", "/scene", "/joint_states", "/log", "/task/plan", "/task/action", "/task/summary", "/robot_description"];
+
+#[test]
+fn a_full_run_writes_an_rrd_and_an_mcap_that_read_back() {
+    let (rrd, mcap) = (tmp("record", "full.rrd"), tmp("record", "full.mcap"));
+    let st = bin().arg("--record").arg(&rrd).arg("--mcap").arg(&mcap).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stdout));
+
+    let r = read_rrd(&rrd).unwrap();
+    assert!(r.has_footer);
+    for e in RRD_ENTITIES {
+        assert!(r.has_entity(e), "{e} missing: {:?}", r.entities.keys().collect::<Vec<_>>());
+    }
+    assert!(!r.entities_under("world/paths").is_empty(), "planned and executed TCP paths are drawn");
+    assert!(r.timelines.contains("sim_time") && r.timelines.contains("step"));
+    assert!(r.task_text["task/plan"].contains("(close-drawer franka indigo_drawer indigo_drawer_handle)"));
+    assert!(r.task_text["task/summary"].contains("SUCCESS"), "{}", r.task_text["task/summary"]);
+    assert!(r.blueprint_messages > 0);
+
+    let m = read_mcap(&mcap).unwrap();
+    assert!(m.problems().is_empty(), "{:?}", m.problems());
+    assert!(m.has_summary && m.monotonic && m.chunks > 0);
+    for t in MCAP_TOPICS {
+        let c = m.channels.iter().find(|c| c.topic == *t).unwrap_or_else(|| panic!("{t} missing"));
+        assert!(c.messages > 0, "{t} is empty");
+        assert!(c.schema.is_some(), "{t} has a schema");
+    }
+    let tf = m.channels.iter().find(|c| c.topic == "/tf").unwrap();
+    assert_eq!(tf.schema.as_ref().unwrap(), &("foxglove.FrameTransforms".to_string(), "protobuf".to_string()));
+    let rd = m.channels.iter().find(|c| c.topic == "/robot_description").unwrap();
+    assert_eq!(rd.schema.as_ref().unwrap().0, "std_msgs/msg/String");
+    assert_eq!(m.metadata["outcome"]["success"], "true");
+    // The log times span the run, and the transforms tie every URDF link into one tree.
+    let (t0, t1) = m.log_time.unwrap();
+    assert!(t0 == 0 && t1 as f64 * 1e-9 > 30.0, "{t0}..{t1}");
+    let bytes = std::fs::read(&mcap).unwrap();
+    let mut children = std::collections::BTreeSet::new();
+    let mut urdf = String::new();
+    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+        let msg = msg.unwrap();
+        if msg.channel.topic == "/tf" && children.is_empty() {
+            let tf = foxglove::messages::FrameTransforms::decode(&msg.data[..]).unwrap();
+            for t in tf.transforms {
+                children.insert(t.child_frame_id);
+            }
+        }
+        if msg.channel.topic == "/robot_description" {
+            // CDR: 4-byte encapsulation header, u32 length (with the NUL), the text, NUL.
+            let n = u32::from_le_bytes(msg.data[4..8].try_into().unwrap()) as usize;
+            urdf = String::from_utf8(msg.data[8..8 + n - 1].to_vec()).unwrap();
+        }
+    }
+    for link in
+        ["base_link", "panda_link0", "panda_link7", "panda_hand", "panda_hand_tcp", "sugar_box", "indigo_drawer"]
+    {
+        assert!(children.contains(link), "/tf has no transform to {link}: {children:?}");
+    }
+    let robot = urdf_rs::read_from_string(&urdf).expect("the published URDF parses");
+    assert!(
+        robot.links.iter().all(|l| l.visual.iter().all(|v| !matches!(v.geometry, urdf_rs::Geometry::Capsule { .. })))
+    );
+
+    // `inspect` reads both and calls them complete.
+    let st = bin().arg("inspect").arg(&rrd).arg(&mcap).output().unwrap();
+    let out = String::from_utf8_lossy(&st.stdout);
+    assert!(st.status.success(), "{out}");
+    assert_eq!(out.matches("complete:").count(), 2, "{out}");
+}
+
+#[test]
+fn a_run_stopped_by_a_signal_leaves_both_recordings_finished() {
+    for (signal, name) in [(libc::SIGINT, "sigint"), (libc::SIGTERM, "sigterm")] {
+        let (rrd, mcap) = (tmp("record", &format!("{name}.rrd")), tmp("record", &format!("{name}.mcap")));
+        let mut child = bin()
+            .arg("--record")
+            .arg(&rrd)
+            .arg("--mcap")
+            .arg(&mcap)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        // Wait until the task is under way, then signal.
+        let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+        for line in lines.by_ref() {
+            if line.unwrap().contains("[2/12]") {
+                break;
+            }
+        }
+        unsafe {
+            libc::kill(child.id() as libc::pid_t, signal);
+        }
+        let rest: Vec<String> = lines.map_while(Result::ok).collect();
+        let status = child.wait().unwrap();
+        assert_eq!(status.code(), Some(1), "{name}: an interrupted run exits 1");
+        let text = rest.join("\n");
+        assert!(text.contains("interrupted at t ="), "{name}: the reason is printed: {text}");
+        let r = read_rrd(&rrd).unwrap();
+        assert!(r.has_footer, "{name}: the .rrd is finished");
+        assert!(r.task_text["task/summary"].contains("interrupted"), "{name}");
+        let m = read_mcap(&mcap).unwrap();
+        assert!(m.problems().is_empty(), "{name}: {:?}", m.problems());
+        assert_eq!(m.metadata["outcome"]["success"], "false");
+        assert!(m.metadata["outcome"]["reason"].contains("interrupted"));
+    }
+}
+
+#[test]
+fn record_picks_the_sink_by_extension_and_inspect_flags_a_truncated_file() {
+    let mcap = tmp("record", "by-ext.mcap");
+    let st = bin().args(["--sim-time-limit", "2"]).arg("--record").arg(&mcap).output().unwrap();
+    assert_eq!(st.status.code(), Some(1));
+    let m = read_mcap(&mcap).unwrap();
+    assert!(m.problems().is_empty(), "{:?}", m.problems());
+    // Cut the file in half: inspect says what is wrong and exits non-zero, without a panic.
+    let bytes = std::fs::read(&mcap).unwrap();
+    let cut = tmp("record", "cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let st = bin().arg("inspect").arg(&cut).output().unwrap();
+    let all = format!("{}{}", String::from_utf8_lossy(&st.stdout), String::from_utf8_lossy(&st.stderr));
+    assert!(!st.status.success(), "{all}");
+    assert!(all.contains("cut.mcap") && !all.contains("panicked"), "{all}");
+}
