@@ -5,6 +5,7 @@
 //! - [`pddl`]: PDDL -> grounded task -> plan (the activity planner);
 //! - [`robot`]: the robot model from its URDF (kinematic chain, limits, the mobile base);
 //! - [`collision`] and [`motion`]: the robot as spheres, obstacles, IK and sampling-based planners;
+//! - [`trajopt`]: trajectory optimization (the seed's QP and collision-aware SCP) with clarabel;
 //! - [`record`]: recordings (Rerun, MCAP) that listen to everything above;
 //! - [`exec`]: execution, which ties the plan to motion to simulation: skills, base, monitor, replanning.
 
@@ -17,3 +18,4 @@ pub mod record;
 pub mod robot;
 pub mod scene;
 pub mod sim;
+pub mod trajopt;

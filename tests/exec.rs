@@ -102,6 +102,23 @@ fn the_kitchen_task_succeeds_in_the_physics_and_is_deterministic() {
 }
 
 #[test]
+fn the_kitchen_task_succeeds_with_optimized_trajectories() {
+    let kitchen = scene("kitchen");
+    let opts = ExecOptions { motion: kitchen_sim::exec::MotionKind::Trajopt, ..Default::default() };
+    let (r, sim) = run(&kitchen, opts);
+    assert!(r.success, "{}\n{}", r.reason, r.summary().join("\n"));
+    let counter = kitchen.place("countertop").unwrap().region.unwrap();
+    assert_rests_on(&kitchen, &sim, "sugar_box", "indigo_countertop", (counter.min, counter.max));
+    assert_in_drawer(&kitchen, &sim, "spam_box", "indigo_drawer");
+    assert!(sim.drawer_closed("indigo_drawer").unwrap());
+    assert!(r.contacts.is_empty(), "robot contacts: {:?}", &r.contacts[..r.contacts.len().min(5)]);
+    // Every arm motion was the optimizer's, not the planner's fallback, and tracked within the limits.
+    assert!(r.arm_motions >= 6, "{} arm motions", r.arm_motions);
+    assert_eq!(r.optimized, r.arm_motions, "{}", r.summary().join("\n"));
+    assert!(r.max_tracking_error < 0.05, "joint tracking error {:.3} rad", r.max_tracking_error);
+}
+
+#[test]
 fn the_other_scenes_succeed() {
     for (name, sugar_on, sugar_region) in [
         ("drawer-open", "indigo_countertop", None),

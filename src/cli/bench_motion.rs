@@ -7,6 +7,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use super::stats::{groups, percentile, print_json_lines};
 use anyhow::Context;
 use clap::Args;
 use rand::SeedableRng;
@@ -57,15 +58,6 @@ struct Row {
     configuration_checks: u64,
     edges: u64,
     path_checked: bool,
-}
-
-fn percentile(v: &mut [f64], p: f64) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(|a, b| a.total_cmp(b));
-    let k = ((v.len() - 1) as f64 * p).round() as usize;
-    v[k]
 }
 
 pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
@@ -153,13 +145,9 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
     let refs = readme.and_then(|p| std::fs::read_to_string(p).ok()).unwrap_or_default();
     let vamp_median_us = refs.find("median 63 us").map(|_| 63.0);
     let ompl_median_us = refs.find("median about 4 ms").map(|_| 4000.0);
-    let mut scenes: Vec<String> = rows.iter().map(|r| r.scene.clone()).collect();
-    scenes.dedup();
-    scenes.push("overall".into());
+    let scenes = groups(rows.iter().map(|r| r.scene.as_str()));
     if a.json {
-        for r in &rows {
-            println!("{}", serde_json::to_string(r)?);
-        }
+        print_json_lines(&rows)?;
     } else {
         println!(
             "bench motion: planner {}, simplify {}, margin {} m, edge resolution {} rad, seed {}",
@@ -191,25 +179,25 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         let valid = sel.iter().filter(|r| r.valid).count();
         let solved: Vec<&&Row> = sel.iter().filter(|r| r.solved).collect();
         let checked = solved.iter().filter(|r| r.path_checked).count();
-        let mut t: Vec<f64> = solved.iter().map(|r| r.plan_us).collect();
-        let med = percentile(&mut t, 0.5);
-        let p95 = percentile(&mut t, 0.95);
-        let mut st: Vec<f64> = solved.iter().map(|r| r.simplify_us).collect();
-        let mut l: Vec<f64> = solved.iter().map(|r| r.length).collect();
-        let mut ls: Vec<f64> = solved.iter().map(|r| r.length_simplified).collect();
-        let mut c: Vec<f64> = solved.iter().map(|r| r.configuration_checks as f64).collect();
-        let mut e: Vec<f64> = solved.iter().map(|r| r.edges as f64).collect();
+        let t: Vec<f64> = solved.iter().map(|r| r.plan_us).collect();
+        let med = percentile(t.iter().copied(), 0.5);
+        let p95 = percentile(t.iter().copied(), 0.95);
+        let st: Vec<f64> = solved.iter().map(|r| r.simplify_us).collect();
+        let l: Vec<f64> = solved.iter().map(|r| r.length).collect();
+        let ls: Vec<f64> = solved.iter().map(|r| r.length_simplified).collect();
+        let c: Vec<f64> = solved.iter().map(|r| r.configuration_checks as f64).collect();
+        let e: Vec<f64> = solved.iter().map(|r| r.edges as f64).collect();
         if sc == "overall" {
             overall_median = med;
         }
-        let cost = percentile(&mut check_cost_ns.clone(), 0.5);
+        let cost = percentile(check_cost_ns.iter().copied(), 0.5);
         if a.json {
             println!(
                 "{}",
                 serde_json::json!({"scene": sc, "valid": valid, "solved": solved.len(), "paths_checked": checked,
-                "median_plan_us": med, "p95_plan_us": p95, "median_simplify_us": percentile(&mut st, 0.5),
-                "median_length": percentile(&mut l, 0.5), "median_simplified_length": percentile(&mut ls, 0.5),
-                "median_checks": percentile(&mut c, 0.5), "median_edges": percentile(&mut e, 0.5), "configuration_check_ns": cost})
+                "median_plan_us": med, "p95_plan_us": p95, "median_simplify_us": percentile(st.iter().copied(), 0.5),
+                "median_length": percentile(l.iter().copied(), 0.5), "median_simplified_length": percentile(ls.iter().copied(), 0.5),
+                "median_checks": percentile(c.iter().copied(), 0.5), "median_edges": percentile(e.iter().copied(), 0.5), "configuration_check_ns": cost})
             );
         } else {
             println!(
@@ -220,12 +208,12 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
                 checked,
                 med,
                 p95,
-                percentile(&mut st, 0.5),
-                percentile(&mut l, 0.5),
-                percentile(&mut ls, 0.5),
-                percentile(&mut c, 0.5),
+                percentile(st.iter().copied(), 0.5),
+                percentile(l.iter().copied(), 0.5),
+                percentile(ls.iter().copied(), 0.5),
+                percentile(c.iter().copied(), 0.5),
                 cost,
-                percentile(&mut e, 0.5)
+                percentile(e.iter().copied(), 0.5)
             );
         }
     }

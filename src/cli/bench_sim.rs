@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
+use super::stats::median;
 use anyhow::Context;
 use clap::Args;
 
@@ -92,12 +93,6 @@ fn one_run(scene: &Scene, steps: usize, which: Sinks, dir: &std::path::Path) -> 
     sim.check_stable()?;
     let sizes = paths.iter().map(|p| std::fs::metadata(p).map(|m| m.len()).unwrap_or(0)).collect();
     Ok((steps as f64 / secs, sizes))
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
 }
 
 /// Reference rows: (engine, scene, steps/s).

@@ -3,9 +3,11 @@
 mod bench_motion;
 mod bench_pddl;
 mod bench_sim;
+mod bench_trajopt;
 mod inspect;
 mod plan;
 mod run;
+mod stats;
 mod sweep;
 
 use std::path::PathBuf;
@@ -95,6 +97,8 @@ pub enum BenchCommand {
     Pddl(bench_pddl::BenchPddlArgs),
     /// The motion planners on MotionBenchMaker problems, beside VAMP and OMPL.
     Motion(bench_motion::BenchMotionArgs),
+    /// Trajectory optimization on MotionBenchMaker problems and the kitchen's queries, beside RRT-Connect.
+    Trajopt(bench_trajopt::BenchTrajoptArgs),
 }
 
 pub fn init_tracing(verbose: u8) {
@@ -118,5 +122,6 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Bench(BenchCommand::Sim(a))) => bench_sim::run(&a),
         Some(Command::Bench(BenchCommand::Pddl(a))) => bench_pddl::run(&a),
         Some(Command::Bench(BenchCommand::Motion(a))) => bench_motion::run(&a),
+        Some(Command::Bench(BenchCommand::Trajopt(a))) => bench_trajopt::run(&a),
     }
 }

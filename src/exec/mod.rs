@@ -12,7 +12,7 @@ pub mod base;
 pub mod grasp;
 pub mod planning;
 mod skills;
-pub mod trajectory;
+pub use crate::motion::trajectory;
 pub mod world;
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -96,6 +96,18 @@ pub struct ExecOptions {
     pub record_trees: bool,
     /// Give up after this much simulated time (s).
     pub sim_time_limit: f64,
+    /// Keep every joint-space planning query (for benchmarks: `Executor::queries`).
+    pub collect_queries: bool,
+}
+
+/// A joint-space planning query as the executor posed it: the collision model without margin (the carried box
+/// attached), the start and the goal.
+#[derive(Clone, Debug)]
+pub struct MotionQuery {
+    pub name: String,
+    pub checker: crate::collision::CollisionChecker,
+    pub start: Vec<f64>,
+    pub goal: Vec<f64>,
 }
 
 impl Default for ExecOptions {
@@ -108,6 +120,7 @@ impl Default for ExecOptions {
             speed: 0.5,
             record_trees: false,
             sim_time_limit: 600.0,
+            collect_queries: false,
         }
     }
 }
@@ -154,6 +167,9 @@ pub struct ExecReport {
     /// Where each box ended up: (name, position, place it rests in).
     pub boxes: Vec<(String, [f64; 3], Option<String>)>,
     pub state_hash: u64,
+    /// Arm motions planned in joint space, and how many of them trajectory optimization replaced.
+    pub arm_motions: usize,
+    pub optimized: usize,
 }
 
 impl ExecReport {
@@ -200,6 +216,10 @@ impl ExecReport {
                 place.as_deref().map_or("in no place".to_string(), |p| format!("in {p}"))
             ));
         }
+        v.push(format!(
+            "arm motions planned in joint space: {}, replaced by optimized trajectories: {}",
+            self.arm_motions, self.optimized
+        ));
         v.push(format!("robot contacts with fixtures or other bodies: {}", self.contacts.len()));
         for c in self.contacts.iter().take(5) {
             v.push(format!(
@@ -252,6 +272,11 @@ pub struct Executor<'a> {
     geometry: crate::collision::RobotGeometry,
     /// Why the last placement search found nothing, when there is more to say than "no spot".
     placement_note: Option<String>,
+    /// The planning queries posed so far (with `collect_queries`).
+    queries: Vec<MotionQuery>,
+    /// Joint-space arm motions planned, and how many trajectory optimization replaced.
+    arm_motions: usize,
+    optimized: usize,
 }
 
 impl<'a> Executor<'a> {
@@ -309,12 +334,20 @@ impl<'a> Executor<'a> {
             fatal: None,
             geometry: planning::PlanningScene::robot_geometry(scene, &model_for_geometry),
             placement_note: None,
+            queries: Vec::new(),
+            arm_motions: 0,
+            optimized: 0,
         })
     }
 
     /// The simulation (for inspection after the run).
     pub fn sim(&self) -> &Sim {
         &self.sim
+    }
+
+    /// The planning queries posed during the run (empty unless `collect_queries`).
+    pub fn queries(&self) -> &[MotionQuery] {
+        &self.queries
     }
 
     /// Ends the run, handing back the simulation as it is.
@@ -409,6 +442,25 @@ impl<'a> Executor<'a> {
             return Ok(false);
         }
         let traj: Trajectory = time_parameterize(path, &self.limits(scale), 0.15, self.sim.dt());
+        self.follow_trajectory(name, path, traj, stop)
+    }
+
+    /// Follows a dense, smooth path (an optimizer's) timed as one spline motion.
+    fn follow_smooth(&mut self, name: &str, path: &[Vec<f64>], scale: f64) -> Result<bool, ExecError> {
+        if path.len() < 2 {
+            return Ok(false);
+        }
+        let traj = crate::motion::trajectory::time_parameterize_smooth(path, &self.limits(scale), self.sim.dt());
+        self.follow_trajectory(name, path, traj, None)
+    }
+
+    fn follow_trajectory(
+        &mut self,
+        name: &str,
+        path: &[Vec<f64>],
+        traj: Trajectory,
+        stop: Option<&dyn Fn(&Sim) -> bool>,
+    ) -> Result<bool, ExecError> {
         let root = self.sim.arm_root_pose();
         let planned: Vec<DVec3> =
             traj.q.iter().step_by(12).map(|q| (root * self.model.chain.tip_pose(q)).translation).collect();
@@ -710,6 +762,8 @@ impl<'a> Executor<'a> {
                 })
                 .collect(),
             state_hash: self.sim.state_hash(),
+            arm_motions: self.arm_motions,
+            optimized: self.optimized,
         }
     }
 

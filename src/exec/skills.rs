@@ -148,15 +148,22 @@ impl Executor<'_> {
         let mut rng = self.rng.clone();
         let planned = ps.plan(self.opts.motion.planner(), &start, goal, &mut rng, self.opts.record_trees);
         self.rng = rng;
-        let (mut path, tree) = match planned {
+        if self.opts.collect_queries {
+            self.queries.push(super::MotionQuery {
+                name: name.to_string(),
+                checker: ps.tight.clone(),
+                start: ps.space.clamp(&start),
+                goal: goal.to_vec(),
+            });
+        }
+        let (path, tree) = match planned {
             Ok(p) => p,
             Err(e) => return failed(format!("no path for {name}: {e}")),
         };
-        if self.opts.motion == super::MotionKind::Trajopt
-            && let Some(p) = self.optimize(&ps, &path)
-        {
-            path = p;
-        }
+        let optimized =
+            if self.opts.motion == super::MotionKind::Trajopt { self.optimize(&ps, &path, name) } else { None };
+        self.arm_motions += 1;
+        self.optimized += usize::from(optimized.is_some());
         if !tree.is_empty() {
             let root = ps.arm_root;
             let segs: Vec<[DVec3; 2]> = tree
@@ -172,7 +179,10 @@ impl Executor<'_> {
             self.rec.event(crate::record::Event::Tree { name, segments: &segs });
         }
         let speed = self.opts.speed;
-        self.follow(name, &path, speed, None)?;
+        match optimized {
+            Some(p) => self.follow_smooth(name, &p, speed)?,
+            None => self.follow(name, &path, speed, None)?,
+        };
         Ok(())
     }
 
@@ -1041,7 +1051,46 @@ impl Executor<'_> {
     }
 
     /// Trajectory optimization of a planned path (when `--motion trajopt`); `None` keeps the path.
-    fn optimize(&mut self, _ps: &PlanningScene, _path: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
-        None
+    fn optimize(&mut self, ps: &PlanningScene, path: &[Vec<f64>], name: &str) -> Option<Vec<Vec<f64>>> {
+        // Seeded by the planner's simplified path; kept only if the independent check finds it free.
+        let opts = crate::trajopt::TrajoptOptions {
+            waypoints: 30,
+            safety: f64::from(super::planning::PLANNING_MARGIN) + 0.01,
+            ..Default::default()
+        };
+        match crate::trajopt::optimize(&ps.tight, &self.model.chain, path, &opts) {
+            Ok(r) if r.collision_free && !r.kept_initial => {
+                tracing::debug!(
+                    "{name}: trajopt {} iterations, length {:.3} rad (planner {:.3}), min distance {:.3} m, {:.1} ms",
+                    r.iterations,
+                    r.length,
+                    crate::motion::JointSpace::path_length(path),
+                    r.min_distance,
+                    r.seconds * 1e3
+                );
+                Some(r.path)
+            }
+            Ok(r) if r.kept_initial => {
+                self.log(
+                    Level::Warn,
+                    &format!("{name}: trajectory optimization found no better free path; keeping the planner's"),
+                );
+                None
+            }
+            Ok(r) => {
+                self.log(
+                    Level::Warn,
+                    &format!("{name}: the optimized path is not collision-free (min distance {:.3} m); keeping the planner's", r.min_distance),
+                );
+                None
+            }
+            Err(e) => {
+                self.log(
+                    Level::Warn,
+                    &format!("{name}: trajectory optimization failed ({e}); keeping the planner's path"),
+                );
+                None
+            }
+        }
     }
 }

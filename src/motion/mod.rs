@@ -10,6 +10,7 @@ mod rrt;
 mod rrt_connect;
 mod rrt_star;
 pub mod simplify;
+pub mod trajectory;
 
 use std::cell::Cell;
 use std::time::Duration;

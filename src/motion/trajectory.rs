@@ -5,7 +5,7 @@
 //! caps that keep every joint within its limits everywhere along the run, and comes to rest at its end. Dense,
 //! nearly straight paths (Cartesian moves) are one run; sparse planner paths stop briefly at their corners.
 
-use crate::motion::JointSpace;
+use super::JointSpace;
 
 /// A timed trajectory: position and velocity as functions of time.
 #[derive(Clone, Debug, Default)]
@@ -180,9 +180,155 @@ pub fn time_parameterize(path: &[Vec<f64>], lim: &Limits, corner: f64, dt: f64) 
     out
 }
 
+/// One joint's clamped cubic spline (zero velocity at both ends) through `y` at knot times `t`.
+struct Spline {
+    t: Vec<f64>,
+    y: Vec<f64>,
+    /// Second derivatives at the knots.
+    m: Vec<f64>,
+}
+
+impl Spline {
+    fn new(t: &[f64], y: &[f64]) -> Spline {
+        let n = t.len() - 1;
+        let h: Vec<f64> = (0..n).map(|i| t[i + 1] - t[i]).collect();
+        // The tridiagonal system for the second derivatives, clamped ends (y' = 0), by the Thomas algorithm.
+        let (mut a, mut b, mut c, mut r) = (vec![0.0; n + 1], vec![0.0; n + 1], vec![0.0; n + 1], vec![0.0; n + 1]);
+        b[0] = 2.0 * h[0];
+        c[0] = h[0];
+        r[0] = 6.0 * ((y[1] - y[0]) / h[0]);
+        for i in 1..n {
+            a[i] = h[i - 1];
+            b[i] = 2.0 * (h[i - 1] + h[i]);
+            c[i] = h[i];
+            r[i] = 6.0 * ((y[i + 1] - y[i]) / h[i] - (y[i] - y[i - 1]) / h[i - 1]);
+        }
+        a[n] = h[n - 1];
+        b[n] = 2.0 * h[n - 1];
+        r[n] = -6.0 * ((y[n] - y[n - 1]) / h[n - 1]);
+        for i in 1..=n {
+            let w = a[i] / b[i - 1];
+            b[i] -= w * c[i - 1];
+            r[i] -= w * r[i - 1];
+        }
+        let mut m = vec![0.0; n + 1];
+        m[n] = r[n] / b[n];
+        for i in (0..n).rev() {
+            m[i] = (r[i] - c[i] * m[i + 1]) / b[i];
+        }
+        Spline { t: t.to_vec(), y: y.to_vec(), m }
+    }
+
+    /// Value, first and second derivative at `x` (clamped to the knot range).
+    fn eval(&self, x: f64) -> (f64, f64, f64) {
+        let n = self.t.len() - 1;
+        let x = x.clamp(self.t[0], self.t[n]);
+        let i = self.t.partition_point(|v| *v <= x).clamp(1, n) - 1;
+        let (t0, t1) = (self.t[i], self.t[i + 1]);
+        let h = t1 - t0;
+        let (a, b) = (t1 - x, x - t0);
+        let (m0, m1) = (self.m[i], self.m[i + 1]);
+        let (c0, c1) = (self.y[i] / h - m0 * h / 6.0, self.y[i + 1] / h - m1 * h / 6.0);
+        let v = m0 * a * a * a / (6.0 * h) + m1 * b * b * b / (6.0 * h) + c0 * a + c1 * b;
+        let d = -m0 * a * a / (2.0 * h) + m1 * b * b / (2.0 * h) - c0 + c1;
+        let dd = m0 * a / h + m1 * b / h;
+        (v, d, dd)
+    }
+
+    /// The largest |first derivative| and |second derivative| over the whole spline (exact: the second
+    /// derivative is linear on each piece, the first has its extremum where the second vanishes).
+    fn extremes(&self) -> (f64, f64) {
+        let (mut v, mut a) = (0.0f64, 0.0f64);
+        for i in 0..self.t.len() - 1 {
+            let (t0, t1) = (self.t[i], self.t[i + 1]);
+            a = a.max(self.m[i].abs()).max(self.m[i + 1].abs());
+            let mut xs = vec![t0, t1];
+            let (m0, m1) = (self.m[i], self.m[i + 1]);
+            if (m0 > 0.0) != (m1 > 0.0) && (m0 - m1).abs() > 1e-300 {
+                xs.push(t0 + (t1 - t0) * m0 / (m0 - m1));
+            }
+            for x in xs {
+                v = v.max(self.eval(x).1.abs());
+            }
+        }
+        (v, a)
+    }
+}
+
+/// Times a dense, smooth path (an optimizer's) as one motion: a clamped cubic spline per joint through every
+/// waypoint (knots spaced by the time each segment takes at full speed), starting and ending at rest, scaled
+/// uniformly in time until every joint's velocity and acceleration stay within `lim` everywhere on the
+/// spline (the extremes are computed exactly, not sampled). Sampled every `dt`.
+pub fn time_parameterize_smooth(path: &[Vec<f64>], lim: &Limits, dt: f64) -> Trajectory {
+    let mut pts: Vec<Vec<f64>> = Vec::with_capacity(path.len());
+    for p in path {
+        if pts.last().is_none_or(|l| JointSpace::distance(l, p) > 1e-9) {
+            pts.push(p.clone());
+        }
+    }
+    if pts.len() < 2 {
+        return time_parameterize(&pts, lim, 0.0, dt);
+    }
+    let dof = pts[0].len();
+    let mut knots = vec![0.0];
+    for w in pts.windows(2) {
+        let step = (0..dof).map(|j| (w[1][j] - w[0][j]).abs() / lim.velocity[j]).fold(0.0, f64::max).max(1e-6);
+        knots.push(knots.last().expect("non-empty") + step);
+    }
+    let splines: Vec<Spline> =
+        (0..dof).map(|j| Spline::new(&knots, &pts.iter().map(|p| p[j]).collect::<Vec<_>>())).collect();
+    let mut k = 1.0f64;
+    for (j, s) in splines.iter().enumerate() {
+        let (v, a) = s.extremes();
+        k = k.max(v / lim.velocity[j]).max((a / lim.acceleration[j]).sqrt());
+    }
+    let total = knots.last().expect("non-empty") * k;
+    let steps = (total / dt).ceil().max(1.0) as usize;
+    let mut out = Trajectory::default();
+    for i in 0..=steps {
+        let t = (i as f64 * dt).min(total);
+        let mut q = Vec::with_capacity(dof);
+        let mut qd = Vec::with_capacity(dof);
+        for s in &splines {
+            let (v, d, _) = s.eval(t / k);
+            q.push(v);
+            qd.push(d / k);
+        }
+        if i == steps {
+            q = pts.last().expect("non-empty").clone();
+            qd = vec![0.0; dof];
+        }
+        out.t.push(t);
+        out.q.push(q);
+        out.qd.push(qd);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_smooth_timing_passes_every_waypoint_within_the_limits() {
+        let path: Vec<Vec<f64>> = (0..30)
+            .map(|i| {
+                let s = i as f64 / 29.0;
+                vec![s, (s * 6.0).sin() * 0.5, s * s]
+            })
+            .collect();
+        let lim = Limits { velocity: vec![1.0, 0.8, 0.5], acceleration: vec![2.0, 1.5, 1.0] };
+        let tr = time_parameterize_smooth(&path, &lim, 0.001);
+        let (rv, ra) = tr.limit_ratios(&lim.velocity, &lim.acceleration);
+        assert!(rv <= 1.0 + 1e-6 && ra <= 1.0 + 0.01, "{rv} {ra}");
+        assert_eq!(tr.q.last().unwrap(), path.last().unwrap());
+        assert!(tr.qd[0].iter().chain(tr.qd.last().unwrap()).all(|v| v.abs() < 1e-9), "at rest at both ends");
+        // Every waypoint is on the trajectory (the spline interpolates them).
+        for w in &path {
+            let best = tr.q.iter().map(|q| JointSpace::distance(q, w)).fold(f64::INFINITY, f64::min);
+            assert!(best < 2e-3, "waypoint {w:?} is {best} away");
+        }
+    }
 
     #[test]
     fn respects_limits_and_ends_at_rest() {
