@@ -7,7 +7,8 @@
 //! - [`collision`] and [`motion`]: the robot as spheres, obstacles, IK and sampling-based planners;
 //! - [`trajopt`]: trajectory optimization (the seed's QP and collision-aware SCP) with clarabel;
 //! - [`record`]: recordings (Rerun, MCAP) that listen to everything above;
-//! - [`exec`]: execution, which ties the plan to motion to simulation: skills, base, monitor, replanning.
+//! - [`exec`]: execution, which ties the plan to motion to simulation: skills, base, monitor, replanning;
+//! - [`regress`]: regression scenarios run through all of it and compared with stored expectations.
 
 pub mod collision;
 pub mod exec;
@@ -15,6 +16,7 @@ pub mod math;
 pub mod motion;
 pub mod pddl;
 pub mod record;
+pub mod regress;
 pub mod robot;
 pub mod scene;
 pub mod sim;

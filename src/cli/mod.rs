@@ -6,6 +6,7 @@ mod bench_sim;
 mod bench_trajopt;
 mod inspect;
 mod plan;
+mod regress;
 mod run;
 mod stats;
 mod sweep;
@@ -84,6 +85,8 @@ pub enum Command {
     Inspect(inspect::InspectArgs),
     /// Run the task many times with the boxes' start poses perturbed; successes and failures by cause.
     Sweep(sweep::SweepArgs),
+    /// Regression scenarios: run, compare with their expectations, report what differed.
+    Regress(regress::RegressArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -119,6 +122,7 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Validate(a)) => plan::validate(&a),
         Some(Command::Sweep(a)) => sweep::run(&a),
         Some(Command::Inspect(a)) => inspect::run(&a),
+        Some(Command::Regress(a)) => regress::run(&a),
         Some(Command::Bench(BenchCommand::Sim(a))) => bench_sim::run(&a),
         Some(Command::Bench(BenchCommand::Pddl(a))) => bench_pddl::run(&a),
         Some(Command::Bench(BenchCommand::Motion(a))) => bench_motion::run(&a),

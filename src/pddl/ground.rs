@@ -79,7 +79,14 @@ struct Grounder<'a> {
     actions: Vec<(usize, Vec<u32>)>,
     seen_actions: HashSet<(usize, Vec<u32>)>,
     queue: VecDeque<Vec<u32>>,
+    /// Binding steps taken; grounding stops when it passes [`MAX_GROUNDING_WORK`].
+    work: std::cell::Cell<u64>,
 }
+
+/// Most binding steps (partial and complete bindings visited) grounding may take, and most ground actions it
+/// may build: far above every IPC task we meet, far below what would exhaust memory or never end.
+pub const MAX_GROUNDING_WORK: u64 = 50_000_000;
+pub const MAX_GROUND_ACTIONS: usize = 1_000_000;
 
 fn lit_err(file: &str, a: &Atom, msg: String) -> PddlError {
     PddlError::at(file, a.pos, msg)
@@ -197,6 +204,7 @@ impl<'a> Grounder<'a> {
             actions: Vec::new(),
             seen_actions: HashSet::new(),
             queue: VecDeque::new(),
+            work: std::cell::Cell::new(0),
         })
     }
 
@@ -252,7 +260,21 @@ impl<'a> Grounder<'a> {
     }
 
     /// Joins the positive preconditions `rest` of schema `si`, then enumerates unbound parameters.
+    /// Counts a binding step; false once the budget is spent.
+    fn step(&self) -> bool {
+        let w = self.work.get() + 1;
+        self.work.set(w);
+        w <= MAX_GROUNDING_WORK
+    }
+
+    fn exhausted(&self) -> bool {
+        self.work.get() > MAX_GROUNDING_WORK || self.actions.len() > MAX_GROUND_ACTIONS
+    }
+
     fn join(&self, si: usize, rest: &[usize], binding: &mut Vec<Option<u32>>, found: &mut Vec<Vec<u32>>) {
+        if !self.step() {
+            return;
+        }
         let s = &self.schemas[si];
         let Some((&first, tail)) = rest.split_first() else {
             self.enumerate_free(si, 0, binding, found);
@@ -295,6 +317,9 @@ impl<'a> Grounder<'a> {
     }
 
     fn enumerate_free(&self, si: usize, from: usize, binding: &mut Vec<Option<u32>>, found: &mut Vec<Vec<u32>>) {
+        if !self.step() {
+            return;
+        }
         let s = &self.schemas[si];
         if let Some(v) = (from..s.n_params).find(|&v| binding[v].is_none()) {
             for &o in &s.members[v] {
@@ -321,6 +346,11 @@ impl<'a> Grounder<'a> {
                     return;
                 }
             }
+        }
+        if found.len() + self.actions.len() >= MAX_GROUND_ACTIONS {
+            // Too many: stop here (reported by `ground`).
+            self.work.set(MAX_GROUNDING_WORK + 1);
+            return;
         }
         found.push(b);
     }
@@ -365,6 +395,9 @@ impl<'a> Grounder<'a> {
             }
         }
         while let Some(key) = self.queue.pop_front() {
+            if self.exhausted() {
+                return;
+            }
             let p = key[0] as usize;
             for si in 0..self.schemas.len() {
                 for pi in 0..self.schemas[si].pos.len() {
@@ -440,6 +473,29 @@ fn goal_key(lit: &Literal, g: &Grounder) -> Vec<u32> {
 pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, PddlError> {
     let mut g = Grounder::new(domain, problem)?;
     g.explore();
+    if g.exhausted() {
+        let widest = g.schemas.iter().max_by_key(|s| s.members.iter().map(|m| m.len() as f64).product::<f64>() as u64);
+        let hint = widest
+            .map(|s| {
+                let sizes: Vec<String> = s.members.iter().map(|m| m.len().to_string()).collect();
+                format!(
+                    "; the action `{}` alone has {} parameters over [{}] objects",
+                    s.name,
+                    s.n_params,
+                    sizes.join(" x ")
+                )
+            })
+            .unwrap_or_default();
+        return Err(PddlError::at(
+            &problem.file,
+            super::Pos::default(),
+            format!(
+                "the task is too large to ground: grounding stopped after {} binding steps and {} ground actions (limits {MAX_GROUNDING_WORK} and {MAX_GROUND_ACTIONS}){hint}",
+                g.work.get().min(MAX_GROUNDING_WORK),
+                g.actions.len()
+            ),
+        ));
+    }
     let _ = g.domain;
     let mut table = FactTable { names: Vec::new(), ids: HashMap::new() };
     let mut negated_needed: Vec<Vec<u32>> = Vec::new();

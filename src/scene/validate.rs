@@ -91,7 +91,22 @@ fn name(field: &str, n: &str, seen: &mut BTreeSet<String>) -> Check {
     Ok(())
 }
 
+/// Most entities of each kind a scene may hold: far more than a kitchen needs, few enough that building and
+/// planning stay bounded.
+const MAX_FIXTURES: usize = 2000;
+const MAX_OBJECTS: usize = 200;
+const MAX_DRAWERS: usize = 50;
+
 pub(super) fn validate(s: &SceneSpec) -> Check {
+    for (field, n, max) in [
+        ("fixture", s.fixtures.len(), MAX_FIXTURES),
+        ("object", s.objects.len(), MAX_OBJECTS),
+        ("drawer", s.drawers.len(), MAX_DRAWERS),
+    ] {
+        if n > max {
+            return fail(format!("[[{field}]]"), format!("{n} entries; a scene may have at most {max}"));
+        }
+    }
     let sim = &s.sim;
     positive("sim.dt", &[sim.dt])?;
     if sim.dt > 0.02 {

@@ -1,0 +1,187 @@
+//! Simulation regression testing: scenario files ([`scenario`]) are run ([`run_scenario`]), their outcomes
+//! ([`Observed`]) compared with the stored expectations within tolerances ([`check`]), and expectations
+//! rewritten from current results on request ([`bless`]).
+//!
+//! The determinism guard compares the final state hash only for the build it was recorded with: the
+//! [`build_id`] names what changes floating-point results (target, profile, cargo features, float-relevant
+//! target features), so a different build is reported as such rather than as a regression.
+
+pub mod bless;
+pub mod check;
+pub mod scenario;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+pub use check::{Finding, check};
+pub use scenario::{Scenario, ScenarioSpec};
+
+use crate::exec::{ExecOptions, Executor};
+use crate::record::{Outcome, Recorder, Sink, rerun_sink::RerunSink};
+use crate::scene::Scene;
+use crate::sim::Sim;
+
+/// Why a scenario could not be loaded or run.
+#[derive(Debug, thiserror::Error)]
+pub enum RegressError {
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("{path}: field `{field}`: {reason}")]
+    Invalid { path: PathBuf, field: String, reason: String },
+    #[error("{path}: {message}")]
+    Run { path: PathBuf, message: String },
+}
+
+/// What changes the bits of a run: the target, the profile, this crate's cargo features and the
+/// floating-point-relevant target features.
+pub fn build_id() -> String {
+    let mut features: Vec<&str> = Vec::new();
+    if cfg!(feature = "enhanced-determinism") {
+        features.push("enhanced-determinism");
+    }
+    let mut target: Vec<&str> = Vec::new();
+    for (on, name) in [
+        (cfg!(target_feature = "fma"), "fma"),
+        (cfg!(target_feature = "avx"), "avx"),
+        (cfg!(target_feature = "avx2"), "avx2"),
+        (cfg!(target_feature = "avx512f"), "avx512f"),
+        (cfg!(target_feature = "neon"), "neon"),
+    ] {
+        if on {
+            target.push(name);
+        }
+    }
+    format!(
+        "{}-{} {} features=[{}] target-features=[{}]",
+        std::env::consts::ARCH,
+        std::env::consts::OS,
+        if cfg!(debug_assertions) { "debug" } else { "release" },
+        features.join(","),
+        target.join(",")
+    )
+}
+
+/// The measured outcome of one scenario run.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Observed {
+    pub success: bool,
+    pub reason: String,
+    pub plan: Vec<String>,
+    /// Whether the plan is valid for the scene's problem (checked by the PDDL validator; `None` when the run
+    /// replanned from a perceived state).
+    pub plan_valid: Option<bool>,
+    pub replans: usize,
+    pub sim_time: f64,
+    pub wall_time: f64,
+    pub contacts: usize,
+    pub max_tracking_error: f64,
+    /// Box -> (position, the place it is in).
+    pub bodies: BTreeMap<String, ([f64; 3], Option<String>)>,
+    /// Drawer -> (position along its joint, closed).
+    pub drawers: BTreeMap<String, (f64, bool)>,
+    pub state_hash: u64,
+    pub build: String,
+    /// The summary lines of the run.
+    pub summary: Vec<String>,
+}
+
+/// The scenario's scene, with its problem override and perturbation applied.
+pub fn scene_of(s: &Scenario) -> Result<Scene, RegressError> {
+    let path = s.resolve(&s.spec.scene);
+    let mut scene =
+        Scene::load(&path).map_err(|e| RegressError::Run { path: s.path.clone(), message: format!("scene: {e}") })?;
+    if let Some(p) = &s.spec.problem {
+        let problem = s.resolve(p);
+        if !problem.is_file() {
+            return Err(RegressError::Invalid {
+                path: s.path.clone(),
+                field: "problem".into(),
+                reason: format!("{} is not a file", problem.display()),
+            });
+        }
+        let pddl = scene.spec.pddl.as_mut().ok_or_else(|| RegressError::Invalid {
+            path: s.path.clone(),
+            field: "problem".into(),
+            reason: format!("the scene {} has no [pddl] section to give a problem to", path.display()),
+        })?;
+        pddl.problem = std::fs::canonicalize(&problem).unwrap_or(problem);
+    }
+    if s.spec.shift > 0.0 || s.spec.turn > 0.0 {
+        scene = scene.perturbed(s.spec.seed, s.spec.shift, s.spec.turn.to_radians());
+    }
+    Ok(scene)
+}
+
+/// Runs a scenario, recording it to `recording` (a .rrd) if given.
+pub fn run_scenario(s: &Scenario, recording: Option<&Path>, cancel: &AtomicBool) -> Result<Observed, RegressError> {
+    let run_err = |message: String| RegressError::Run { path: s.path.clone(), message };
+    let scene = scene_of(s)?;
+    let sim = Sim::new(&scene).map_err(|e| run_err(format!("building the simulation: {e}")))?;
+    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+    if let Some(p) = recording {
+        sinks.push(Box::new(RerunSink::create(p, s.spec.seed).map_err(|e| run_err(format!("recording: {e}")))?));
+    }
+    let mut rec = Recorder::for_sim(sinks, &scene, &sim, 60.0);
+    let opts = ExecOptions {
+        seed: s.spec.seed,
+        motion: s.motion,
+        inject: s.inject,
+        sim_time_limit: s.spec.sim_time_limit,
+        ..Default::default()
+    };
+    let (report, sim) = match Executor::new(&scene, sim, &mut rec, opts, cancel, |_| {}) {
+        Ok(mut ex) => {
+            let report = ex.run();
+            (Ok(report), Some(ex.into_sim()))
+        }
+        Err(e) => (Err(e), None),
+    };
+    let report = match report {
+        Ok(r) => r,
+        Err(e) => {
+            drop(rec.finish(&Outcome { success: false, reason: e.to_string(), summary: vec![] }));
+            return Err(run_err(format!("preparing the task: {e}")));
+        }
+    };
+    let sim = sim.expect("a run leaves its simulation");
+    let outcome = Executor::outcome(&report);
+    rec.finish(&outcome).map_err(|e| run_err(format!("finishing the recording: {e}")))?;
+    let plan_valid = if report.replans == 0 { plan_validity(&scene, &report.plan) } else { None };
+    let mut drawers = BTreeMap::new();
+    for d in sim.drawer_names() {
+        let p = sim.drawer_position(&d).map_err(|e| run_err(e.to_string()))?;
+        let c = sim.drawer_closed(&d).map_err(|e| run_err(e.to_string()))?;
+        drawers.insert(d, (p, c));
+    }
+    Ok(Observed {
+        success: report.success,
+        reason: report.reason.clone(),
+        plan: report.plan.clone(),
+        plan_valid,
+        replans: report.replans,
+        sim_time: report.sim_time,
+        wall_time: report.wall_time,
+        contacts: report.contacts.len(),
+        max_tracking_error: report.max_tracking_error,
+        bodies: report.boxes.iter().map(|(n, p, place)| (n.clone(), (*p, place.clone()))).collect(),
+        drawers,
+        state_hash: report.state_hash,
+        build: build_id(),
+        summary: report.summary(),
+    })
+}
+
+/// Whether a plan is valid for the scene's domain and problem (`None` if they cannot be read).
+fn plan_validity(scene: &Scene, plan: &[String]) -> Option<bool> {
+    let spec = scene.spec.pddl.as_ref()?;
+    let (domain, problem) = crate::pddl::load(&scene.resolve(&spec.domain), &scene.resolve(&spec.problem)).ok()?;
+    let steps = crate::pddl::plan::parse_plan(&plan.join("\n"), "the executed plan").ok()?;
+    Some(crate::pddl::validate::validate(&domain, &problem, &steps).is_ok())
+}
