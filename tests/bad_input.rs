@@ -161,6 +161,7 @@ fn bad_scene_files_are_a_clear_error() {
             scene.replacen("../../assets/franka_panda/panda.urdf", "../../assets/nothing.urdf", 1),
             vec!["nothing.urdf"],
         ),
+        ("tiny-step", scene.replacen("dt = 0.004166666666666667", "dt = 1e-12", 1), vec!["sim.dt"]),
         ("not-toml", "\u{0}\u{1}garbage [[[".to_string(), vec![]),
     ];
     for (label, text, fragments) in &cases {

@@ -112,6 +112,12 @@ pub(super) fn validate(s: &SceneSpec) -> Check {
     if sim.dt > 0.02 {
         return fail("sim.dt", format!("a time step above 0.02 s is too coarse for the arm's motors, got {}", sim.dt));
     }
+    if sim.dt < 1e-4 {
+        return fail(
+            "sim.dt",
+            format!("a time step below 0.1 ms would take hours per simulated minute, got {}", sim.dt),
+        );
+    }
     if sim.substeps == 0 || sim.substeps > 64 {
         return fail("sim.substeps", format!("must be between 1 and 64, got {}", sim.substeps));
     }
