@@ -65,7 +65,7 @@ impl Default for TrajoptOptions {
         TrajoptOptions {
             waypoints: 50,
             safety: 0.02,
-            check_distance: 0.05,
+            check_distance: 0.03,
             trust_region: 0.3,
             penalty: 10.0,
             max_penalty: 1e4,

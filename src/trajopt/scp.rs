@@ -97,7 +97,8 @@ impl Scp<'_> {
             }
         }
         let slacks = rows.len();
-        let mut qp = Qp::new(n * d + slacks).with_tolerance(1e-7);
+        // Each QP is only a step of the outer iteration: 1e-5 is ample (and about a fifth faster than 1e-7).
+        let mut qp = Qp::new(n * d + slacks).with_tolerance(1e-5);
         for i in 0..n - 1 {
             for j in 0..d {
                 qp.add_square_difference(var(i, j), var(i + 1, j), 1.0);
