@@ -2,8 +2,6 @@
 //! `a'x <= b` (nonnegative cone), assembled as sparse triplets and handed to clarabel in CSC form (P upper
 //! triangular, A with the equality rows first).
 
-use std::collections::BTreeMap;
-
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT};
 
@@ -11,8 +9,8 @@ use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, Nonnegat
 #[derive(Clone, Debug, Default)]
 pub struct Qp {
     n: usize,
-    /// Upper-triangle entries of P: (row, col) -> value, row <= col.
-    p: BTreeMap<(usize, usize), f64>,
+    /// Upper-triangle entries of P as (row, col, value) triplets, row <= col; repeats add up.
+    p: Vec<(usize, usize, f64)>,
     q: Vec<f64>,
     eq: Vec<(Vec<(usize, f64)>, f64)>,
     le: Vec<(Vec<(usize, f64)>, f64)>,
@@ -55,7 +53,7 @@ impl Qp {
     /// Adds `v` to P[i][j] and P[j][i] (the term `v * x_i * x_j` for i != j, `v/2 * x_i^2` for i == j).
     pub fn add_p(&mut self, i: usize, j: usize, v: f64) {
         let key = if i <= j { (i, j) } else { (j, i) };
-        *self.p.entry(key).or_insert(0.0) += v;
+        self.p.push((key.0, key.1, v));
     }
 
     /// Adds `w * (x_i - x_j)^2` to the objective.
@@ -105,28 +103,23 @@ impl Qp {
     pub fn solve(&self) -> Result<QpSolution, QpError> {
         let n = self.n;
         let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-        for (&(i, j), &v) in &self.p {
-            if v != 0.0 {
-                pi.push(i);
-                pj.push(j);
-                pv.push(v);
-            }
+        for &(i, j, v) in &self.p {
+            pi.push(i);
+            pj.push(j);
+            pv.push(v);
         }
+        // Clarabel's triplet constructor sorts and sums repeated entries.
         let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
         let m = self.rows();
-        let mut entries: BTreeMap<(usize, usize), f64> = BTreeMap::new();
         let mut b = Vec::with_capacity(m);
+        let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
         for (r, (row, rhs)) in self.eq.iter().chain(self.le.iter()).enumerate() {
             for &(c, v) in row {
-                *entries.entry((c, r)).or_insert(0.0) += v;
+                ai.push(r);
+                aj.push(c);
+                av.push(v);
             }
             b.push(*rhs);
-        }
-        let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
-        for (&(c, r), &v) in &entries {
-            ai.push(r);
-            aj.push(c);
-            av.push(v);
         }
         let a = CscMatrix::new_from_triplets(m, n, ai, aj, av);
         let mut cones = Vec::new();
