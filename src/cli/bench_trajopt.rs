@@ -1,7 +1,7 @@
 //! `kitchen-sim bench trajopt [FILES...]`: trajectory optimization on MotionBenchMaker problem sets and on the
 //! joint-space queries the kitchen run poses. Per problem: the seed's QP (N = 50) time; RRT-Connect +
-//! simplification (time, length, smoothness); collision-aware SCP from the straight line and, where that does
-//! not come back free, from RRT-Connect's simplified path (time including the planner's). Every returned path
+//! simplification (time, length, smoothness); collision-aware SCP from the straight line (12 QPs at most)
+//! and, where that does not come back free, from RRT-Connect's simplified path (time including both). Every returned path
 //! is re-checked here at fine resolution without margin. Smoothness is the sum of squared second differences
 //! of the path resampled by arc length to 50 waypoints (lower is smoother), the same measure for both.
 
@@ -53,6 +53,8 @@ pub struct BenchTrajoptArgs {
 
 /// Resolution of every independent re-check (rad).
 const FINE: f64 = 0.005;
+/// QPs allowed when starting from the straight line (the default budget from RRT-Connect's path).
+const LINE_ITERATIONS: usize = 12;
 /// Waypoints paths are resampled to for the smoothness measure.
 const SMOOTHNESS_N: usize = 50;
 
@@ -174,8 +176,11 @@ fn bench_one(p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs) -> Row {
 
     let opts = TrajoptOptions { waypoints: a.waypoints, safety: a.safety, ..Default::default() };
     let line = vec![p.start.clone(), p.goal.clone()];
+    // The straight line gets a smaller budget: where it runs through obstacles it rarely comes free late,
+    // and RRT-Connect's path is the better start there.
+    let line_opts = TrajoptOptions { max_iterations: LINE_ITERATIONS, refinements: 1, ..opts.clone() };
     let t = Instant::now();
-    let from_line = trajopt::optimize(&p.checker, &model.chain, &line, &opts);
+    let from_line = trajopt::optimize(&p.checker, &model.chain, &line, &line_opts);
     row.line_us = t.elapsed().as_secs_f64() * 1e6;
     let mut result = None;
     let describe = |r: &Result<trajopt::TrajoptResult, trajopt::TrajoptError>| match r {

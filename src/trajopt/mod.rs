@@ -56,6 +56,8 @@ pub struct TrajoptOptions {
     pub acceleration_weight: f64,
     /// Largest change of a joint between neighbouring waypoints (rad); `None`: unbounded.
     pub max_step: Option<f64>,
+    /// Rounds of samples added inside segments that the independent check finds in collision.
+    pub refinements: usize,
     /// Resolution of the final independent check (rad).
     pub check_resolution: f64,
 }
@@ -70,10 +72,11 @@ impl Default for TrajoptOptions {
             penalty: 10.0,
             max_penalty: 1e4,
             max_iterations: 40,
-            tolerance: 1e-3,
+            tolerance: 1e-2,
             violation_tolerance: 1e-4,
             acceleration_weight: 1.0,
             max_step: None,
+            refinements: 3,
             check_resolution: 0.01,
         }
     }

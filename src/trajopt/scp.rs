@@ -167,7 +167,7 @@ fn first_contact(motion: &MotionValidator<'_>, a: &[f64], b: &[f64]) -> Option<f
 ///
 /// The distances are constrained at the waypoints; when the independent check then
 /// still finds a segment in collision, samples are added where it first touches and the optimization goes on
-/// (up to [`REFINEMENTS`] times). If no collision-free trajectory comes out but the initial path was free,
+/// (up to `opts.refinements` times). If no collision-free trajectory comes out but the initial path was free,
 /// the initial path is returned (`kept_initial`).
 pub fn optimize(
     checker: &CollisionChecker,
@@ -250,7 +250,7 @@ pub fn optimize(
         if touching.is_empty() {
             break true;
         }
-        if refinements >= REFINEMENTS {
+        if refinements >= opts.refinements {
             break false;
         }
         refinements += 1;
@@ -282,6 +282,3 @@ pub fn optimize(
         seconds: t0.elapsed().as_secs_f64(),
     })
 }
-
-/// Rounds of added samples after a failed independent check.
-pub const REFINEMENTS: usize = 3;
