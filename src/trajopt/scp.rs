@@ -8,7 +8,7 @@
 //! conservative-advancement motion validator; where a segment touches, distance samples are added inside it
 //! (where it first touches and either side) and the optimization resumes.
 
-use super::distance::DistanceModel;
+use super::distance::{Distance, DistanceModel};
 use super::qp::{Qp, QpError};
 use super::{TrajoptError, TrajoptOptions, TrajoptResult};
 use crate::collision::CollisionChecker;
@@ -41,18 +41,27 @@ struct Scp<'a> {
     within: f64,
 }
 
+/// The linearized distances at one trajectory, per sample, with their total hinge violation and minimum:
+/// computed once per iterate and used both for its merit and for the QP linearized around it.
+struct Eval {
+    /// (sample index, distance).
+    distances: Vec<(usize, Distance)>,
+    violation: f64,
+    min_distance: f64,
+}
+
 impl Scp<'_> {
-    /// Total hinge violation and the smallest distance over the samples.
-    fn violation(&self, x: &[Vec<f64>]) -> (f64, f64) {
-        let mut total = 0.0;
-        let mut min = self.within;
-        for s in &self.samples {
+    fn evaluate(&self, x: &[Vec<f64>]) -> Eval {
+        let mut distances = Vec::new();
+        let (mut violation, mut min_distance) = (0.0, self.within);
+        for (k, s) in self.samples.iter().enumerate() {
             for d in self.model.distances(self.checker, self.chain, &at(x, s), self.within) {
-                total += (self.opts.safety - d.dist).max(0.0);
-                min = min.min(d.dist);
+                violation += (self.opts.safety - d.dist).max(0.0);
+                min_distance = min_distance.min(d.dist);
+                distances.push((k, d));
             }
         }
-        (total, min)
+        Eval { distances, violation, min_distance }
     }
 
     /// The objective: squared first differences and weighted squared second differences.
@@ -68,33 +77,33 @@ impl Scp<'_> {
         smoothness(x) + w * acc
     }
 
-    fn merit(&self, x: &[Vec<f64>], mu: f64) -> f64 {
-        self.objective(x) + mu * self.violation(x).0
+    fn merit(&self, x: &[Vec<f64>], e: &Eval, mu: f64) -> f64 {
+        self.objective(x) + mu * e.violation
     }
 
-    /// The convexified problem around `xb`: returns the new waypoints and the model's merit.
-    fn step(&self, xb: &[Vec<f64>], mu: f64, trust: f64) -> Result<(Vec<Vec<f64>>, f64), QpError> {
+    /// The convexified problem around `xb` (its distances `eb`): returns the new waypoints and the model's
+    /// merit.
+    fn step(&self, xb: &[Vec<f64>], eb: &Eval, mu: f64, trust: f64) -> Result<(Vec<Vec<f64>>, f64), QpError> {
         let n = xb.len();
         let d = xb[0].len();
         let var = |i: usize, j: usize| i * d + j;
-        let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
-        for s in &self.samples {
-            for dist in self.model.distances(self.checker, self.chain, &at(xb, s), self.within) {
-                // dist + g . (q - qb) >= safety - t   <=>   -g . q - t <= dist - g . qb - safety
-                let mut row = Vec::with_capacity(2 * d + 1);
-                let mut rhs = dist.dist - self.opts.safety;
-                for (w, i) in [(s.1, s.0), (s.3, s.2)] {
-                    if w == 0.0 {
-                        continue;
-                    }
-                    for j in 0..d {
-                        let g = w * dist.grad[j];
-                        row.push((var(i, j), -g));
-                        rhs -= g * xb[i][j];
-                    }
+        let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::with_capacity(eb.distances.len());
+        for (k, dist) in &eb.distances {
+            let s = &self.samples[*k];
+            // dist + g . (q - qb) >= safety - t   <=>   -g . q - t <= dist - g . qb - safety
+            let mut row = Vec::with_capacity(2 * d + 1);
+            let mut rhs = dist.dist - self.opts.safety;
+            for (w, i) in [(s.1, s.0), (s.3, s.2)] {
+                if w == 0.0 {
+                    continue;
                 }
-                rows.push((row, rhs));
+                for j in 0..d {
+                    let g = w * dist.grad[j];
+                    row.push((var(i, j), -g));
+                    rhs -= g * xb[i][j];
+                }
             }
+            rows.push((row, rhs));
         }
         let slacks = rows.len();
         // Each QP is only a step of the outer iteration: 1e-5 is ample (and about a fifth faster than 1e-7).
@@ -194,8 +203,9 @@ pub fn optimize(
     let (mut iterations, mut qp_solves) = (0usize, 0usize);
     let mut budget = opts.max_iterations;
     let mut refinements = 0;
+    let mut ex = scp.evaluate(&x);
     let collision_free = loop {
-        let mut merit = scp.merit(&x, mu);
+        let mut merit = scp.merit(&x, &ex, mu);
         'outer: loop {
             // Inner loop: improve the merit at this penalty.
             loop {
@@ -203,7 +213,7 @@ pub fn optimize(
                     break 'outer;
                 }
                 iterations += 1;
-                let (cand, model) = match scp.step(&x, mu, trust) {
+                let (cand, model) = match scp.step(&x, &ex, mu, trust) {
                     Ok(r) => r,
                     Err(QpError::Infeasible) => {
                         return Err(TrajoptError::Infeasible("the convexified problem has no solution".into()));
@@ -211,12 +221,14 @@ pub fn optimize(
                     Err(QpError::Solver(m)) => return Err(TrajoptError::Solver(m)),
                 };
                 qp_solves += 1;
-                let new_merit = scp.merit(&cand, mu);
+                let ec = scp.evaluate(&cand);
+                let new_merit = scp.merit(&cand, &ec, mu);
                 let predicted = merit - model;
                 let actual = merit - new_merit;
                 let ratio = if predicted.abs() < 1e-12 { 0.0 } else { actual / predicted };
                 if actual > 0.0 && ratio > 0.1 {
                     x = cand;
+                    ex = ec;
                     let converged = actual < opts.tolerance * merit.max(1e-9) + 1e-9;
                     merit = new_merit;
                     if ratio > 0.75 {
@@ -234,13 +246,12 @@ pub fn optimize(
                     }
                 }
             }
-            let (violation, _) = scp.violation(&x);
-            if violation <= opts.violation_tolerance || mu >= opts.max_penalty {
+            if ex.violation <= opts.violation_tolerance || mu >= opts.max_penalty {
                 break;
             }
             mu *= 10.0;
             trust = trust.max(opts.trust_region * 0.5);
-            merit = scp.merit(&x, mu);
+            merit = scp.merit(&x, &ex, mu);
         }
         // Independently: the whole trajectory, between the waypoints too, against the collision checker.
         let touching: Vec<(usize, f64)> = (0..n - 1)
@@ -262,12 +273,14 @@ pub fn optimize(
         }
         budget = iterations + opts.max_iterations / 2;
         trust = trust.max(opts.trust_region * 0.5);
+        ex = scp.evaluate(&x);
     };
     let kept_initial = !collision_free && motion.path_valid(&init);
     if kept_initial {
         x = init;
+        ex = scp.evaluate(&x);
     }
-    let (violation, min_distance) = scp.violation(&x);
+    let (violation, min_distance) = (ex.violation, ex.min_distance);
     Ok(TrajoptResult {
         smoothness: smoothness(&x),
         length: JointSpace::path_length(&x),
