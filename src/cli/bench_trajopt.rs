@@ -128,7 +128,8 @@ fn kitchen_queries(path: &str, seed: u64) -> anyhow::Result<Vec<Problem>> {
         .collect())
 }
 
-fn bench_one(p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs) -> Row {
+/// Benchmarks problem number `index` (which also picks its random stream).
+fn bench_one(index: usize, p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs) -> Row {
     let space = JointSpace::new(&p.checker.robot.limits);
     let mut row = Row { scene: p.scene.clone(), id: p.id.clone(), ..Default::default() };
     let reason = if !space.contains(&p.start) {
@@ -158,7 +159,7 @@ fn bench_one(p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs) -> Row {
 
     // RRT-Connect + simplification, the sampling-based baseline (and the fallback initialization).
     let motion = MotionValidator::new(&p.checker, 0.03);
-    let mut rng = ChaCha8Rng::seed_from_u64(a.seed ^ fxhash(&p.id));
+    let mut rng = ChaCha8Rng::seed_from_u64(a.seed ^ (index as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
     let goals = vec![p.goal.clone()];
     let query = Query { start: &p.start, goals: &goals, budget: Budget::default(), record_tree: false };
     let mut planner = PlannerKind::RrtConnect.build(&space);
@@ -229,11 +230,6 @@ fn bench_one(p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs) -> Row {
     row
 }
 
-/// A stable hash of a problem id, so each problem's random stream is its own.
-fn fxhash(s: &str) -> u64 {
-    s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
-}
-
 pub fn run(a: &BenchTrajoptArgs) -> anyhow::Result<std::process::ExitCode> {
     let model = RobotModel::load(&a.urdf).with_context(|| format!("loading {}", a.urdf.display()))?;
     if a.waypoints < 3 {
@@ -274,8 +270,9 @@ pub fn run(a: &BenchTrajoptArgs) -> anyhow::Result<std::process::ExitCode> {
         if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(problems.len() as u64) };
     let rows: Vec<Row> = problems
         .iter()
-        .map(|p| {
-            let r = bench_one(p, &model, a);
+        .enumerate()
+        .map(|(i, p)| {
+            let r = bench_one(i, p, &model, a);
             bar.inc(1);
             r
         })

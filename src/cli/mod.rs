@@ -5,6 +5,7 @@ mod bench_pddl;
 mod bench_sim;
 mod bench_trajopt;
 mod inspect;
+mod parallel;
 mod plan;
 mod regress;
 mod run;

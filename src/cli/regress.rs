@@ -5,7 +5,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -86,7 +85,12 @@ fn run_one(s: &Scenario, out: &Path, cancel: &std::sync::atomic::AtomicBool) -> 
     let recording = out.join(format!("{}.rrd", s.name));
     let observed = regress::run_scenario(s, Some(&recording), cancel).map_err(|e| e.to_string());
     let findings = observed.as_ref().map(|o| regress::check(s, o)).unwrap_or_default();
-    Outcome { observed, findings, recording }
+    let o = Outcome { observed, findings, recording };
+    // Only failing runs keep their recording.
+    if o.passed() {
+        let _ = std::fs::remove_file(&o.recording);
+    }
+    o
 }
 
 pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
@@ -102,36 +106,18 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
     println!("regress: {} scenarios on {jobs} workers, build {}", scenarios.len(), regress::build_id());
     let cancel = super::run::cancel_flag();
     let t0 = Instant::now();
-    let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Outcome>>> = Mutex::new((0..scenarios.len()).map(|_| None).collect());
-    std::thread::scope(|sc| {
-        for _ in 0..jobs {
-            sc.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    if i >= scenarios.len() || cancel.load(Ordering::Relaxed) {
-                        break;
-                    }
-                    let s = &scenarios[i];
-                    let o = run_one(s, &args.out, &cancel);
-                    let k = done.fetch_add(1, Ordering::SeqCst) + 1;
-                    let what = match &o.observed {
-                        Ok(obs) => format!("sim {:.1} s, wall {:.2} s", obs.sim_time, obs.wall_time),
-                        Err(e) => format!("error: {e}"),
-                    };
-                    println!(
-                        "  [{k}/{}] {:<24} {} ({what})",
-                        scenarios.len(),
-                        s.name,
-                        if o.passed() { "pass" } else { "FAIL" }
-                    );
-                    results.lock().expect("no panics while holding the lock")[i] = Some(o);
-                }
-            });
-        }
+    let results = super::parallel::run_indexed(scenarios.len(), jobs, &cancel, |i| {
+        let s = &scenarios[i];
+        let o = run_one(s, &args.out, &cancel);
+        let k = done.fetch_add(1, Ordering::SeqCst) + 1;
+        let what = match &o.observed {
+            Ok(obs) => format!("sim {:.1} s, wall {:.2} s", obs.sim_time, obs.wall_time),
+            Err(e) => format!("error: {e}"),
+        };
+        println!("  [{k}/{}] {:<24} {} ({what})", scenarios.len(), s.name, if o.passed() { "pass" } else { "FAIL" });
+        o
     });
-    let results: Vec<Option<Outcome>> = results.into_inner().expect("workers joined");
     let interrupted = results.iter().any(Option::is_none);
 
     println!();
@@ -166,11 +152,8 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
     // Details: every differing expectation, notes, and where the recording is.
     for (s, o) in scenarios.iter().zip(&results) {
         let Some(o) = o else { continue };
-        let notes: Vec<&Finding> = o.findings.iter().filter(|f| f.ok && f.note.starts_with("not compared")).collect();
+        let notes: Vec<&Finding> = o.findings.iter().filter(|f| !f.compared).collect();
         if o.passed() && notes.is_empty() {
-            if !args.bless {
-                let _ = std::fs::remove_file(&o.recording);
-            }
             continue;
         }
         println!("\n{} ({}):", s.name, s.path.display());
@@ -186,11 +169,7 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         for f in notes {
             println!("  note: {}: {}", f.field, f.note);
         }
-        if o.passed() {
-            if !args.bless {
-                let _ = std::fs::remove_file(&o.recording);
-            }
-        } else {
+        if !o.passed() {
             if let Err(e) = &o.observed {
                 println!("  could not run: {e}");
             }

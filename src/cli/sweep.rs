@@ -5,7 +5,6 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -130,16 +129,12 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     }
     let scene = Scene::load(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
     let cancel = cancel_flag();
-    let jobs =
-        args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).clamp(1, args.runs);
+    let jobs = super::parallel::workers(args.jobs, args.runs);
     let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(args.runs as u64) };
     bar.set_style(
         ProgressStyle::with_template("  {bar:40} {pos}/{len} runs, {msg} [{elapsed_precise}]").expect("valid template"),
     );
-    let next = AtomicUsize::new(0);
     let failures = AtomicUsize::new(0);
-    let results: Mutex<Vec<RunResult>> = Mutex::new(Vec::new());
-    let first_error: Mutex<Option<anyhow::Error>> = Mutex::new(None);
     let wall = Instant::now();
     if !args.json {
         println!(
@@ -152,56 +147,40 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
             jobs
         );
     }
-    std::thread::scope(|s| {
-        for _ in 0..jobs {
-            s.spawn(|| {
-                loop {
-                    if cancel.load(Ordering::Relaxed) {
-                        break;
+    let outcomes = super::parallel::run_indexed(args.runs, jobs, &cancel, |i| {
+        let r = one_run(&scene, args, i, &cancel);
+        match &r {
+            Ok(r) if !r.success => {
+                failures.fetch_add(1, Ordering::SeqCst);
+                let line = format!(
+                    "  run {i} failed: {}\n    to replay it: kitchen-sim --scene {} --seed {} --shift {} --turn {} --record run.rrd",
+                    r.reason,
+                    args.scene.display(),
+                    r.seed,
+                    args.shift,
+                    args.turn
+                );
+                if bar.is_hidden() {
+                    if !args.json {
+                        println!("{line}");
                     }
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    if i >= args.runs {
-                        break;
-                    }
-                    match one_run(&scene, args, i, &cancel) {
-                        Ok(r) => {
-                            if !r.success {
-                                failures.fetch_add(1, Ordering::SeqCst);
-                                let line = format!(
-                                    "  run {i} failed: {}\n    to replay it: kitchen-sim --scene {} --seed {} --shift {} --turn {} --record run.rrd",
-                                    r.reason,
-                                    args.scene.display(),
-                                    r.seed,
-                                    args.shift,
-                                    args.turn
-                                );
-                                if bar.is_hidden() {
-                                    if !args.json {
-                                        println!("{line}");
-                                    }
-                                } else {
-                                    bar.println(line);
-                                }
-                            }
-                            results.lock().expect("no panics while holding the lock").push(r);
-                        }
-                        Err(e) => {
-                            first_error.lock().expect("no panics while holding the lock").get_or_insert(e);
-                            cancel.store(true, Ordering::SeqCst);
-                        }
-                    }
-                    bar.set_message(format!("{} failed", failures.load(Ordering::SeqCst)));
-                    bar.inc(1);
+                } else {
+                    bar.println(line);
                 }
-            });
+            }
+            Ok(_) => {}
+            // An error (not a failed run) stops the sweep.
+            Err(_) => cancel.store(true, Ordering::SeqCst),
         }
+        bar.set_message(format!("{} failed", failures.load(Ordering::SeqCst)));
+        bar.inc(1);
+        r
     });
     bar.finish_and_clear();
-    if let Some(e) = first_error.into_inner().expect("workers joined") {
-        return Err(e);
+    let mut results = Vec::with_capacity(args.runs);
+    for r in outcomes.into_iter().flatten() {
+        results.push(r?);
     }
-    let mut results = results.into_inner().expect("workers joined");
-    results.sort_by_key(|r| r.run);
     let total_wall = wall.elapsed().as_secs_f64();
     let ok = results.iter().filter(|r| r.success).count();
     let mut causes: BTreeMap<String, usize> = BTreeMap::new();

@@ -13,10 +13,12 @@ pub struct Finding {
     pub ok: bool,
     /// How far off, or a remark (e.g. a hash recorded for another build).
     pub note: String,
+    /// False when the expectation could not be compared on this build (then `ok`, and `note` says why).
+    pub compared: bool,
 }
 
 fn finding(field: impl Into<String>, expected: String, actual: String, ok: bool, note: String) -> Finding {
-    Finding { field: field.into(), expected, actual, ok, note }
+    Finding { field: field.into(), expected, actual, ok, note, compared: true }
 }
 
 fn xyz(p: &[f64; 3]) -> String {
@@ -170,7 +172,9 @@ pub fn check(s: &Scenario, o: &Observed) -> Vec<Finding> {
     if let Some(det) = &e.determinism {
         let actual = format!("{:016x}", o.state_hash);
         if det.build != o.build {
-            out.push(finding(
+            out.push(Finding {
+                compared: false,
+                ..finding(
                 "expect.determinism",
                 det.state_hash.clone(),
                 actual,
@@ -179,7 +183,8 @@ pub fn check(s: &Scenario, o: &Observed) -> Vec<Finding> {
                     "not compared: the hash was recorded for build `{}`, this is build `{}` (a feature change, not a regression; `--bless` records it for this build)",
                     det.build, o.build
                 ),
-            ));
+                )
+            });
         } else {
             let ok = det.state_hash.eq_ignore_ascii_case(&actual);
             let note = if ok {

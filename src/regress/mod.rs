@@ -88,8 +88,6 @@ pub struct Observed {
     pub drawers: BTreeMap<String, (f64, bool)>,
     pub state_hash: u64,
     pub build: String,
-    /// The summary lines of the run.
-    pub summary: Vec<String>,
 }
 
 /// The scenario's scene, with its problem override and perturbation applied.
@@ -174,7 +172,6 @@ pub fn run_scenario(s: &Scenario, recording: Option<&Path>, cancel: &AtomicBool)
         drawers,
         state_hash: report.state_hash,
         build: build_id(),
-        summary: report.summary(),
     })
 }
 

@@ -217,8 +217,14 @@ impl Scenario {
         }
         for (name, d) in &e.drawers {
             finite_nonneg(&format!("expect.drawers.{name}.tolerance"), d.tolerance)?;
-            if let Some(p) = d.position {
-                finite_nonneg(&format!("expect.drawers.{name}.position"), p.abs())?;
+            if let Some(p) = d.position
+                && !p.is_finite()
+            {
+                return Err(invalid(
+                    &path,
+                    &format!("expect.drawers.{name}.position"),
+                    format!("must be finite, got {p}"),
+                ));
             }
         }
         if let Some(d) = &e.determinism
