@@ -392,27 +392,23 @@ impl<'a> Executor<'a> {
     fn watch_contacts(&mut self) {
         let grasped = self.sim.grasped().map(|s| s.to_string());
         for c in self.sim.contacts() {
-            let (link, other, kind) = if c.a_kind == BodyKind::Robot {
-                (&c.b, &c.a, c.b_kind)
+            let (robot_link, other) = if c.a_kind == BodyKind::Robot {
+                (&c.a, &c.b)
             } else if c.b_kind == BodyKind::Robot {
-                (&c.a, &c.b, c.a_kind)
+                (&c.b, &c.a)
             } else {
                 continue;
             };
-            let (robot_link, other_name) = (other.clone(), link.clone());
-            let _ = kind;
             // A contact counts from touching on (rapier also lists pairs that are only near each other).
-            if c.gap > CONTACT_GAP
-                || self.allowed.bodies.contains(&other_name)
-                || grasped.as_deref() == Some(other_name.as_str())
+            if c.gap > CONTACT_GAP || self.allowed.bodies.contains(other) || grasped.as_deref() == Some(other.as_str())
             {
                 continue;
             }
             if self.contacts.len() < 1000 {
                 self.contacts.push(ContactEvent {
                     time: self.sim.time(),
-                    robot_link,
-                    other: other_name,
+                    robot_link: robot_link.clone(),
+                    other: other.clone(),
                     depth: c.depth,
                     force: c.force,
                 });
