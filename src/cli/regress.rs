@@ -181,7 +181,7 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
                 if s.spec.problem.is_none() {
                     println!(
                         "      or: kitchen-sim --scene {} --seed {} --motion {}{}{} --record run.rrd",
-                        regress::scene_of(s).map(|sc| sc.path.display().to_string()).unwrap_or_default(),
+                        s.resolve(&s.spec.scene).display(),
                         s.spec.seed,
                         s.spec.motion,
                         s.spec.inject.as_deref().map(|f| format!(" --inject {f}")).unwrap_or_default(),

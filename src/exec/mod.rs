@@ -345,6 +345,11 @@ impl<'a> Executor<'a> {
         &self.sim
     }
 
+    /// The task's domain and problem as parsed from the scene's PDDL files.
+    pub fn pddl(&self) -> (&Domain, &Problem) {
+        (&self.domain, &self.problem)
+    }
+
     /// The planning queries posed during the run (empty unless `collect_queries`).
     pub fn queries(&self) -> &[MotionQuery] {
         &self.queries

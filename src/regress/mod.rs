@@ -91,7 +91,7 @@ pub struct Observed {
 }
 
 /// The scenario's scene, with its problem override and perturbation applied.
-pub fn scene_of(s: &Scenario) -> Result<Scene, RegressError> {
+fn scene_of(s: &Scenario) -> Result<Scene, RegressError> {
     let path = s.resolve(&s.spec.scene);
     let mut scene =
         Scene::load(&path).map_err(|e| RegressError::Run { path: s.path.clone(), message: format!("scene: {e}") })?;
@@ -134,24 +134,25 @@ pub fn run_scenario(s: &Scenario, recording: Option<&Path>, cancel: &AtomicBool)
         sim_time_limit: s.spec.sim_time_limit,
         ..Default::default()
     };
-    let (report, sim) = match Executor::new(&scene, sim, &mut rec, opts, cancel, |_| {}) {
+    // The executor borrows the recorder: the result leaves that borrow before the recorder is finished.
+    let ran = match Executor::new(&scene, sim, &mut rec, opts, cancel, |_| {}) {
         Ok(mut ex) => {
             let report = ex.run();
-            (Ok(report), Some(ex.into_sim()))
+            let (domain, problem) = ex.pddl();
+            let plan_valid = (report.replans == 0).then(|| plan_is_valid(domain, problem, &report.plan));
+            Ok((report, plan_valid, ex.into_sim()))
         }
-        Err(e) => (Err(e), None),
+        Err(e) => Err(e),
     };
-    let report = match report {
+    let (report, plan_valid, sim) = match ran {
         Ok(r) => r,
         Err(e) => {
             drop(rec.finish(&Outcome { success: false, reason: e.to_string(), summary: vec![] }));
             return Err(run_err(format!("preparing the task: {e}")));
         }
     };
-    let sim = sim.expect("a run leaves its simulation");
     let outcome = Executor::outcome(&report);
     rec.finish(&outcome).map_err(|e| run_err(format!("finishing the recording: {e}")))?;
-    let plan_valid = if report.replans == 0 { plan_validity(&scene, &report.plan) } else { None };
     let mut drawers = BTreeMap::new();
     for d in sim.drawer_names() {
         let p = sim.drawer_position(&d).map_err(|e| run_err(e.to_string()))?;
@@ -175,10 +176,8 @@ pub fn run_scenario(s: &Scenario, recording: Option<&Path>, cancel: &AtomicBool)
     })
 }
 
-/// Whether a plan is valid for the scene's domain and problem (`None` if they cannot be read).
-fn plan_validity(scene: &Scene, plan: &[String]) -> Option<bool> {
-    let spec = scene.spec.pddl.as_ref()?;
-    let (domain, problem) = crate::pddl::load(&scene.resolve(&spec.domain), &scene.resolve(&spec.problem)).ok()?;
-    let steps = crate::pddl::plan::parse_plan(&plan.join("\n"), "the executed plan").ok()?;
-    Some(crate::pddl::validate::validate(&domain, &problem, &steps).is_ok())
+/// Whether a plan (IPC text, one action per entry) is valid for the domain and problem.
+fn plan_is_valid(domain: &crate::pddl::Domain, problem: &crate::pddl::Problem, plan: &[String]) -> bool {
+    crate::pddl::plan::parse_plan(&plan.join("\n"), "the executed plan")
+        .is_ok_and(|steps| crate::pddl::validate::validate(domain, problem, &steps).is_ok())
 }
