@@ -368,11 +368,12 @@ impl PlannerKind {
 }
 
 /// Checks the query's endpoints; shared by the planners.
-pub(crate) fn check_endpoints(
+/// Checks the start and goals; returns the goals that are collision-free (at least one).
+pub(crate) fn check_endpoints<'q>(
     space: &JointSpace,
     motion: &MotionValidator<'_>,
-    q: &Query<'_>,
-) -> Result<(), PlanError> {
+    q: &Query<'q>,
+) -> Result<Vec<&'q Vec<f64>>, PlanError> {
     if !space.contains(q.start) {
         return Err(PlanError::InvalidStart("outside the joint limits".into()));
     }
@@ -382,15 +383,14 @@ pub(crate) fn check_endpoints(
     if q.goals.is_empty() {
         return Err(PlanError::InvalidGoal("no goal given".into()));
     }
-    for g in q.goals {
-        if !space.contains(g) {
-            return Err(PlanError::InvalidGoal("outside the joint limits".into()));
-        }
+    if q.goals.iter().any(|g| !space.contains(g)) {
+        return Err(PlanError::InvalidGoal("outside the joint limits".into()));
     }
-    if !q.goals.iter().any(|g| motion.is_valid(g)) {
+    let free: Vec<&Vec<f64>> = q.goals.iter().filter(|g| motion.is_valid(g)).collect();
+    if free.is_empty() {
         return Err(PlanError::InvalidGoal("in collision".into()));
     }
-    Ok(())
+    Ok(free)
 }
 
 /// A flat nearest-neighbour set (linear scan: fastest for the few hundred nodes these trees hold).

@@ -33,8 +33,7 @@ impl Planner for Rrt {
         rng: &mut ChaCha8Rng,
     ) -> Result<(Path, PlanStats), PlanError> {
         let t0 = Instant::now();
-        check_endpoints(space, motion, q)?;
-        let goals: Vec<&Vec<f64>> = q.goals.iter().filter(|g| motion.is_valid(g)).collect();
+        let goals = check_endpoints(space, motion, q)?;
         let dof = space.dof();
         let mut tree = Nodes::new(dof);
         tree.push(q.start, u32::MAX);

@@ -47,15 +47,13 @@ impl Planner for RrtConnect {
         rng: &mut ChaCha8Rng,
     ) -> Result<(Path, PlanStats), PlanError> {
         let t0 = Instant::now();
-        check_endpoints(space, motion, q)?;
+        let goals = check_endpoints(space, motion, q)?;
         let dof = space.dof();
         let mut a = Nodes::new(dof);
         let mut b = Nodes::new(dof);
         a.push(q.start, u32::MAX);
-        for g in q.goals {
-            if motion.is_valid(g) {
-                b.push(g, u32::MAX);
-            }
+        for g in goals {
+            b.push(g, u32::MAX);
         }
         let mut stats = PlanStats::default();
         // The straight line first: often free, and then no tree is needed.

@@ -35,8 +35,7 @@ impl Planner for RrtStar {
         rng: &mut ChaCha8Rng,
     ) -> Result<(Path, PlanStats), PlanError> {
         let t0 = Instant::now();
-        check_endpoints(space, motion, q)?;
-        let goals: Vec<&Vec<f64>> = q.goals.iter().filter(|g| motion.is_valid(g)).collect();
+        let goals = check_endpoints(space, motion, q)?;
         let dof = space.dof();
         let mut tree = Nodes::new(dof);
         let mut cost: Vec<f64> = Vec::new();
