@@ -183,6 +183,61 @@ fn generated_families_have_valid_plans_and_optimal_lengths_where_promised() {
     }
 }
 
+/// Plan neighborhood graph search: from the raw plan of greedy best-first search (no post-processing), a budget
+/// big enough to hold the whole state space finds the optimum; small budgets give valid plans no longer than the
+/// input, and never longer as the budget grows past the whole space.
+#[test]
+fn plan_neighborhood_search_shortens_plans_and_finds_the_optimum_when_the_graph_is_everything() {
+    for (d, p, optimum, name) in [
+        (GRIPPER, gripper_problem(4), 11, "gripper-4"),
+        (BLOCKS, reverse_tower(5), 10, "tower-5"),
+        (LOGISTICS, LOGISTICS_PROBLEM.to_string(), 10, "logistics"),
+    ] {
+        let dom = parse::parse_domain(d, "domain.pddl").unwrap();
+        let prob = parse::parse_problem(&p, "problem.pddl", &dom).unwrap();
+        let task = pddl::ground::ground(&dom, &prob).unwrap();
+        let succ = pddl::task::SuccessorGenerator::new(&task);
+        // A raw plan with detours: greedy best-first search on h_add, nothing removed.
+        let mut h = pddl::heuristic::Relaxed::new(&task, pddl::heuristic::RelaxedKind::Add);
+        let mut stats = pddl::search::SearchStats::default();
+        let pddl::search::SearchOutcome::Solved(raw) = pddl::search::SearchEngine::search(
+            &mut pddl::search::GreedyBestFirst { preferred: false },
+            &task,
+            &mut h,
+            &pddl::search::Limits::default(),
+            &mut stats,
+        ) else {
+            panic!("{name}: greedy search failed")
+        };
+        assert!(task.is_plan(&raw));
+        let mut padded = raw.clone();
+        // And a detour in front: a step from the initial state and the step that undoes it.
+        let mut ops = Vec::new();
+        succ.applicable(&task, &task.init, &mut ops);
+        'pad: for &a in &ops {
+            let s1 = task.apply(&task.init, a);
+            let mut back = Vec::new();
+            succ.applicable(&task, &s1, &mut back);
+            for &b in &back {
+                if task.apply(&s1, b) == task.init {
+                    padded.splice(0..0, [a, b]);
+                    break 'pad;
+                }
+            }
+        }
+        assert!(task.is_plan(&padded));
+        let best =
+            pddl::search::shortest_in_neighborhood(&task, &succ, &padded, 10_000_000).unwrap_or_else(|| padded.clone());
+        assert!(task.is_plan(&best), "{name}: invalid plan from the neighborhood graph");
+        assert_eq!(best.len(), optimum, "{name}: the whole state space holds an optimal plan");
+        for budget in [10, 100, 1000] {
+            let p = pddl::search::shortest_in_neighborhood(&task, &succ, &padded, budget).unwrap_or(padded.clone());
+            assert!(task.is_plan(&p), "{name}: budget {budget}: invalid");
+            assert!(p.len() <= padded.len() && p.len() >= optimum, "{name}: budget {budget}: {} steps", p.len());
+        }
+    }
+}
+
 #[test]
 fn grounding_prunes_unreachable_actions_and_eliminates_static_predicates() {
     let d = parse::parse_domain(LOGISTICS, "d").unwrap();

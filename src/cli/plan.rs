@@ -39,6 +39,9 @@ pub struct PlanArgs {
     /// took; 0: off). A count, not a time, so plans do not depend on the machine.
     #[arg(long, default_value_t = 5000)]
     pub improve: u64,
+    /// Transitions in the plan neighborhood graph searched for a shorter plan during post-processing (0: off).
+    #[arg(long, default_value_t = 100_000)]
+    pub neighborhood: usize,
     /// Print the statistics as one JSON object instead of comment lines.
     #[arg(long)]
     pub json: bool,
@@ -72,6 +75,7 @@ pub fn plan(a: &PlanArgs) -> anyhow::Result<ExitCode> {
         timeout,
         postprocess: !a.no_postprocess,
         improve_evaluations: if a.no_postprocess { 0 } else { a.improve },
+        neighborhood_transitions: if a.no_postprocess { 0 } else { a.neighborhood },
     };
     let r = pddl::solve(&domain, &problem, &opts)?;
     let total = t0.elapsed();

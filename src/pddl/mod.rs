@@ -138,6 +138,8 @@ pub struct PlanOptions {
     /// 2, 1 bounded by the best length so far), at least this many and at least as many as the first plan took.
     /// 0 turns improvement off. Counted, not timed, so results do not depend on the machine.
     pub improve_evaluations: u64,
+    /// Transitions in the plan neighborhood graph searched for shorter plans during post-processing (0: none).
+    pub neighborhood_transitions: usize,
 }
 
 impl Default for PlanOptions {
@@ -148,6 +150,7 @@ impl Default for PlanOptions {
             timeout: None,
             postprocess: true,
             improve_evaluations: 5000,
+            neighborhood_transitions: 100_000,
         }
     }
 }
@@ -217,7 +220,7 @@ pub fn solve_task(task: &task::Task, opts: &PlanOptions, ground_time: Duration) 
             SearchOutcome::Solved(mut plan) => {
                 raw_length = Some(plan.len());
                 if opts.postprocess && !opts.search.optimal(hk) {
-                    plan = search::improve_plan(task, &plan);
+                    plan = search::improve_plan(task, &plan, opts.neighborhood_transitions);
                 }
                 if opts.improve_evaluations > 0 && !opts.search.optimal(hk) {
                     let budget = opts.improve_evaluations;
@@ -230,7 +233,11 @@ pub fn solve_task(task: &task::Task, opts: &PlanOptions, ground_time: Duration) 
                         match pass.search(task, h.as_mut(), &improve_limits, &mut stats) {
                             SearchOutcome::Solved(p) if p.len() < plan.len() => {
                                 stats.improvements += 1;
-                                plan = if opts.postprocess { search::improve_plan(task, &p) } else { p };
+                                plan = if opts.postprocess {
+                                    search::improve_plan(task, &p, opts.neighborhood_transitions)
+                                } else {
+                                    p
+                                };
                             }
                             SearchOutcome::Limit(_) => break,
                             _ => {}

@@ -24,7 +24,7 @@ pub struct EnforcedHillClimbing {
 
 impl Default for EnforcedHillClimbing {
     fn default() -> Self {
-        EnforcedHillClimbing { plateau_budget: 5000, fallback: true, greedy_budget: 5_000 }
+        EnforcedHillClimbing { plateau_budget: 1_000, fallback: true, greedy_budget: 2_000 }
     }
 }
 

@@ -9,6 +9,7 @@ mod bfs;
 mod bfws;
 mod ehc;
 mod gbfs;
+mod neighborhood;
 
 use std::time::Instant;
 
@@ -19,6 +20,7 @@ pub use bfs::BreadthFirst;
 pub use bfws::Bfws;
 pub use ehc::EnforcedHillClimbing;
 pub use gbfs::GreedyBestFirst;
+pub use neighborhood::shortest_in_neighborhood;
 
 use super::heuristic::Heuristic;
 use super::task::{OpId, State, Task};
@@ -110,7 +112,8 @@ pub trait SearchEngine {
 pub(crate) struct Registry {
     stride: usize,
     words: Vec<u64>,
-    table: hashbrown::HashTable<u32>,
+    /// `(hash, id)`: the hash is kept so that growing the table does not hash every state again.
+    table: hashbrown::HashTable<(u64, u32)>,
     parent: Vec<(u32, OpId)>,
 }
 
@@ -143,13 +146,16 @@ impl Registry {
     pub fn insert(&mut self, s: &State, parent: u32, op: OpId) -> (u32, bool) {
         let h = hash_bits(&s.bits);
         let (words, stride) = (&self.words, self.stride);
-        if let Some(&id) = self.table.find(h, |&id| Self::slice(words, stride, id) == &s.bits[..]) {
+        // A word loop, not a slice `==`: states are a few words long and memcmp's call costs more.
+        let same = |&(hh, id): &(u64, u32)| {
+            hh == h && Self::slice(words, stride, id).iter().zip(s.bits.iter()).all(|(a, b)| a == b)
+        };
+        if let Some(&(_, id)) = self.table.find(h, same) {
             return (id, false);
         }
         let id = self.parent.len() as u32;
         self.words.extend_from_slice(&s.bits);
-        let (words, stride) = (&self.words, self.stride);
-        self.table.insert_unique(h, id, |&i| hash_bits(Self::slice(words, stride, i)));
+        self.table.insert_unique(h, (h, id), |&(hh, _)| hh);
         self.parent.push((parent, op));
         (id, true)
     }
@@ -205,55 +211,82 @@ pub fn eliminate_redundant_actions(task: &Task, plan: &[OpId]) -> Vec<OpId> {
     plan
 }
 
+/// Most transitions of the plan neighborhood graph per plan step. Measured on the 47 IPC problems of the
+/// benchmark: 1681 steps in all without the graph search, 1579 at 1000 per step (for 0.24 s in all), 1574 at
+/// 2000, 1573 unlimited (up to 100k per graph, +0.5 s).
+pub const NEIGHBORHOOD_PER_STEP: usize = 1000;
+
 /// Shortens a plan by state-space shortcuts along it: if a state repeats, the loop between is cut; if one
 /// operator applied in state `s_i` reaches the state `s_j` of a later step (`j > i + 1`), the steps between are
-/// replaced by that operator (the farthest such `j` wins). Then redundant actions are eliminated; both repeat
-/// until the plan stops shrinking. Deterministic; the result is a valid plan no longer than the input.
-pub fn improve_plan(task: &Task, plan: &[OpId]) -> Vec<OpId> {
+/// replaced by that operator (the farthest such `j` wins). Then redundant actions are eliminated, and the
+/// shortest plan in the plan's neighborhood graph of about `neighborhood_transitions` transitions (at most
+/// [`NEIGHBORHOOD_PER_STEP`] per plan step, so short plans stay cheap) replaces it if shorter;
+/// all of it repeats until the plan stops shrinking. Deterministic; the result is a valid plan no longer than
+/// the input.
+pub fn improve_plan(task: &Task, plan: &[OpId], neighborhood_transitions: usize) -> Vec<OpId> {
     let succ = crate::pddl::task::SuccessorGenerator::new(task);
     let mut plan = plan.to_vec();
-    let mut ops = Vec::new();
     loop {
-        let before = plan.len();
-        'restart: loop {
-            let mut states = Vec::with_capacity(plan.len() + 1);
-            states.push(task.init.clone());
-            for &op in &plan {
-                let s = task.apply(states.last().expect("non-empty"), op);
-                states.push(s);
+        loop {
+            let before = plan.len();
+            plan = shortcut_along(task, &succ, plan);
+            plan = eliminate_redundant_actions(task, &plan);
+            if plan.len() >= before {
+                break;
             }
-            let mut last: FxHashMap<&State, usize> = FxHashMap::default();
-            for (j, s) in states.iter().enumerate() {
-                last.insert(s, j);
-            }
-            for i in 0..plan.len() {
-                if let Some(&j) = last.get(&states[i])
-                    && j > i
-                {
-                    plan.drain(i..j);
-                    continue 'restart;
-                }
-                succ.applicable(task, &states[i], &mut ops);
-                let mut best: Option<(usize, OpId)> = None;
-                for &op in &ops {
-                    let t = task.apply(&states[i], op);
-                    if let Some(&j) = last.get(&t)
-                        && j > i + 1
-                        && best.is_none_or(|(bj, _)| j > bj)
-                    {
-                        best = Some((j, op));
-                    }
-                }
-                if let Some((j, op)) = best {
-                    plan.splice(i..j, [op]);
-                    continue 'restart;
-                }
-            }
-            break;
         }
-        plan = eliminate_redundant_actions(task, &plan);
-        if plan.len() >= before {
+        if neighborhood_transitions == 0 {
             return plan;
         }
+        match shortest_in_neighborhood(
+            task,
+            &succ,
+            &plan,
+            neighborhood_transitions.min(NEIGHBORHOOD_PER_STEP * plan.len()),
+        ) {
+            Some(p) => plan = p,
+            None => return plan,
+        }
+    }
+}
+
+/// Cuts loops and replaces runs of steps by one operator where the states allow it (see [`improve_plan`]).
+fn shortcut_along(task: &Task, succ: &crate::pddl::task::SuccessorGenerator, mut plan: Vec<OpId>) -> Vec<OpId> {
+    let mut ops = Vec::new();
+    'restart: loop {
+        let mut states = Vec::with_capacity(plan.len() + 1);
+        states.push(task.init.clone());
+        for &op in &plan {
+            let s = task.apply(states.last().expect("non-empty"), op);
+            states.push(s);
+        }
+        let mut last: FxHashMap<&State, usize> = FxHashMap::default();
+        for (j, s) in states.iter().enumerate() {
+            last.insert(s, j);
+        }
+        for i in 0..plan.len() {
+            if let Some(&j) = last.get(&states[i])
+                && j > i
+            {
+                plan.drain(i..j);
+                continue 'restart;
+            }
+            succ.applicable(task, &states[i], &mut ops);
+            let mut best: Option<(usize, OpId)> = None;
+            for &op in &ops {
+                let t = task.apply(&states[i], op);
+                if let Some(&j) = last.get(&t)
+                    && j > i + 1
+                    && best.is_none_or(|(bj, _)| j > bj)
+                {
+                    best = Some((j, op));
+                }
+            }
+            if let Some((j, op)) = best {
+                plan.splice(i..j, [op]);
+                continue 'restart;
+            }
+        }
+        return plan;
     }
 }

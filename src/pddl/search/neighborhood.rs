@@ -1,0 +1,111 @@
+//! Plan neighborhood graph search (Nakhost & Müller, ICAPS 2010, the "PNGS" half of Aras): the states of a
+//! plan and every state within a few steps of them, grown breadth-first in layers around the whole plan at
+//! once up to a budget of transitions, form a graph; the shortest path from the initial state to a goal state in that
+//! graph is a plan no longer than the input, often much shorter (blocksworld plans that loop through
+//! unstack/stack detours). No heuristic is evaluated: the cost is successor generation and hashing.
+
+use std::collections::VecDeque;
+
+use super::{NO_PARENT, Registry};
+use crate::pddl::task::{OpId, State, SuccessorGenerator, Task};
+
+/// The shortest plan in the neighborhood graph of `plan`, grown until it has about `max_transitions` edges
+/// (the cost of growing it is proportional to them), if it is shorter than `plan`. `plan` must be a valid plan of `task`.
+pub fn shortest_in_neighborhood(
+    task: &Task,
+    succ: &SuccessorGenerator,
+    plan: &[OpId],
+    max_transitions: usize,
+) -> Option<Vec<OpId>> {
+    let mut reg = Registry::new(task);
+    let mut goal: Vec<bool> = Vec::new();
+    let register = |reg: &mut Registry, goal: &mut Vec<bool>, s: &State| {
+        let (id, new) = reg.insert(s, NO_PARENT, 0);
+        if new {
+            goal.push(task.is_goal(s));
+        }
+        (id, new)
+    };
+    // Layer 0: the plan's states.
+    let mut layer: Vec<u32> = Vec::with_capacity(plan.len() + 1);
+    let mut s = task.init.clone();
+    layer.push(register(&mut reg, &mut goal, &s).0);
+    for &op in plan {
+        s = task.apply(&s, op);
+        let (id, new) = register(&mut reg, &mut goal, &s);
+        if new {
+            layer.push(id);
+        }
+    }
+    // Grow the graph layer by layer; edges of expanded nodes only, node `id`'s at
+    // `edges[span[id].0..span[id].1]` `span[id]`, empty if never expanded.
+    let mut edges: Vec<(u32, OpId)> = Vec::new();
+    let mut span: Vec<(u32, u32)> = Vec::new();
+    let mut ops = Vec::new();
+    let (mut cur, mut t) = (task.init.clone(), task.init.clone());
+    let mut depth = 0;
+    'grow: while !layer.is_empty() {
+        let mut next = Vec::new();
+        for &id in &layer {
+            // The plan's own states are always expanded (their edges include the plan's).
+            if depth > 0 && edges.len() >= max_transitions {
+                break 'grow;
+            }
+            reg.load(id, &mut cur);
+            succ.applicable(task, &cur, &mut ops);
+            let start = edges.len() as u32;
+            for &op in &ops {
+                task.apply_into(&cur, op, &mut t);
+                let (to, new) = register(&mut reg, &mut goal, &t);
+                if new {
+                    next.push(to);
+                }
+                edges.push((to, op));
+            }
+            if span.len() <= id as usize {
+                span.resize(id as usize + 1, (0, 0));
+            }
+            span[id as usize] = (start, edges.len() as u32);
+        }
+        layer = next;
+        depth += 1;
+    }
+    // Breadth-first search from the initial state (id 0) to the nearest goal state.
+    let mut parent: Vec<(u32, OpId)> = vec![(NO_PARENT, 0); reg.len()];
+    let mut seen = vec![false; reg.len()];
+    let mut queue = VecDeque::from([0u32]);
+    seen[0] = true;
+    let mut reached = if goal[0] { Some(0) } else { None };
+    'bfs: while let Some(id) = queue.pop_front() {
+        if reached.is_some() {
+            break;
+        }
+        let (a, b) = span.get(id as usize).copied().unwrap_or((0, 0));
+        for &(to, op) in &edges[a as usize..b as usize] {
+            if !seen[to as usize] {
+                seen[to as usize] = true;
+                parent[to as usize] = (id, op);
+                if goal[to as usize] {
+                    reached = Some(to);
+                    break 'bfs;
+                }
+                queue.push_back(to);
+            }
+        }
+    }
+    let mut id = reached?;
+    let mut path = Vec::new();
+    while parent[id as usize].0 != NO_PARENT {
+        path.push(parent[id as usize].1);
+        id = parent[id as usize].0;
+    }
+    path.reverse();
+    tracing::debug!(
+        "plan neighborhood graph: {} states, {} transitions, plan of {} steps -> {}",
+        reg.len(),
+        edges.len(),
+        plan.len(),
+        path.len()
+    );
+    (path.len() < plan.len()).then_some(path)
+}
