@@ -243,6 +243,18 @@ fn fmt_run(r: &Run) -> String {
     }
 }
 
+/// Processes timed for a kitchen problem.
+const KITCHEN_RUNS: usize = 11;
+
+/// The median whole-process time of `KITCHEN_RUNS` runs of our planner (`first` is the one already made).
+fn kitchen_median_ms(args: &BenchPddlArgs, domain: &Path, problem: &Path, first: f64) -> anyhow::Result<f64> {
+    let mut ms = vec![first];
+    for _ in 1..KITCHEN_RUNS {
+        ms.push(ours(args, domain, problem)?.process_ms);
+    }
+    Ok(super::stats::median(ms))
+}
+
 pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
     let list = problems(&args.dirs)?;
     if list.is_empty() {
@@ -331,7 +343,10 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
                 common.4 += 1;
             }
         } else {
-            kitchen.push((pname.clone(), r.clone(), fdr.clone()));
+            // One process is a few milliseconds, so the kitchen's time is the median of several.
+            let mut k = r.clone();
+            k.process_ms = kitchen_median_ms(args, domain, problem, r.process_ms)?;
+            kitchen.push((format!("{dname}/{pname}"), k, fdr.clone()));
         }
         if args.json {
             let j = serde_json::json!({"domain": dname, "problem": pname, "kitchen_sim": r,
@@ -413,7 +428,7 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
     }
     for (p, r, fdr) in kitchen {
         print!(
-            "\nkitchen ({p}): kitchen-sim {} steps in {:.1} ms per process",
+            "\nkitchen ({p}): kitchen-sim {} steps in {:.1} ms per process (median of {KITCHEN_RUNS})",
             r.length.map_or("-".into(), |l| l.to_string()),
             r.process_ms
         );
