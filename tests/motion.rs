@@ -15,7 +15,7 @@ use kitchen_sim::collision::{
 use kitchen_sim::math::{DMat3, DQuat, DVec3, Iso, angle_between};
 use kitchen_sim::motion::ik::{CartesianOptions, IkOptions, cartesian_path, solve_ik};
 use kitchen_sim::motion::problems::ProblemSet;
-use kitchen_sim::motion::{Budget, JointSpace, MotionValidator, PlannerKind, Query, simplify};
+use kitchen_sim::motion::{Budget, JointSpace, MotionValidator, PlannerKind, Query, SampledOnly, simplify};
 use kitchen_sim::robot::{FLANGE_LINK, RobotModel};
 use kitchen_sim::scene::Scene;
 
@@ -285,7 +285,10 @@ fn check_path(
     assert_eq!(path.last().unwrap().as_slice(), goal);
     assert!(path.iter().all(|q| space.contains(q)), "joint limits");
     let strict = CollisionChecker::new(checker.robot.clone(), checker.env.clone(), 0.0);
-    let fine = MotionValidator::new(&strict, resolution / 5.0);
+    // Sampled at 5x the resolution (and 5 mm of Cartesian motion), not advanced by clearances: independent of
+    // the validator the planners used.
+    let sampled = SampledOnly(&strict);
+    let fine = MotionValidator::new(&sampled, resolution / 5.0);
     assert!(fine.path_valid(path), "collision-free at 5x finer resolution");
 }
 

@@ -8,7 +8,7 @@ use common::root;
 use kitchen_sim::collision::{CollisionChecker, Environment, Obstacle, RobotGeometry, Shape, Vec3A, Xf};
 use kitchen_sim::math::{DVec3, Iso};
 use kitchen_sim::motion::trajectory::{Limits, time_parameterize_smooth};
-use kitchen_sim::motion::{JointSpace, MotionValidator};
+use kitchen_sim::motion::{JointSpace, MotionValidator, SampledOnly};
 use kitchen_sim::robot::RobotModel;
 use kitchen_sim::trajopt::{TrajoptError, TrajoptOptions, optimize, seed_program};
 
@@ -90,7 +90,9 @@ fn a_straight_line_through_an_obstacle_comes_back_collision_free() {
     let (m, checker, start, goal) = blocked_query();
     assert!(checker.is_free(&start) && checker.is_free(&goal), "the ends are free");
     let line = vec![start.clone(), goal.clone()];
-    let fine = MotionValidator::new(&checker, 0.005);
+    // Sampled at 0.005 rad and 5 mm, not advanced: independent of the validator inside the optimizer.
+    let sampled = SampledOnly(&checker);
+    let fine = MotionValidator::new(&sampled, 0.005);
     assert!(!fine.path_valid(&line), "the straight line passes through the block");
     let r = optimize(&checker, &m.chain, &line, &TrajoptOptions::default()).unwrap();
     assert_eq!(r.path.first(), Some(&start), "the start is kept");

@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 
 use kitchen_sim::collision::{CollisionChecker, RobotGeometry};
 use kitchen_sim::motion::problems::ProblemSet;
-use kitchen_sim::motion::{Budget, JointSpace, MotionValidator, PlannerKind, Query, simplify};
+use kitchen_sim::motion::{Budget, JointSpace, MotionValidator, PlannerKind, Query, SampledOnly, simplify};
 use kitchen_sim::robot::RobotModel;
 
 #[derive(Args, Debug)]
@@ -116,7 +116,9 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
                 path
             };
             row.waypoints = path.len();
-            let fine = MotionValidator::new(&strict, a.resolution / 5.0);
+            // Sampled, not advanced: independent of the validator the planner used.
+            let sampled = SampledOnly(&strict);
+            let fine = MotionValidator::new(&sampled, a.resolution / 5.0);
             row.path_checked = path.first() == Some(&p.start)
                 && path.last() == Some(&p.goal)
                 && path.iter().all(|q| space.contains(q))

@@ -18,7 +18,7 @@ use rand_chacha::ChaCha8Rng;
 use kitchen_sim::collision::{CollisionChecker, RobotGeometry};
 use kitchen_sim::exec::{ExecOptions, Executor};
 use kitchen_sim::motion::problems::ProblemSet;
-use kitchen_sim::motion::{Budget, JointSpace, MotionValidator, PlannerKind, Query, simplify};
+use kitchen_sim::motion::{Budget, JointSpace, MotionValidator, PlannerKind, Query, SampledOnly, simplify};
 use kitchen_sim::record::Recorder;
 use kitchen_sim::robot::RobotModel;
 use kitchen_sim::scene::Scene;
@@ -146,7 +146,9 @@ fn bench_one(index: usize, p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs
         return row;
     }
     row.valid = true;
-    let fine = MotionValidator::new(&p.checker, FINE);
+    // Sampled, not advanced by clearances: independent of the validator inside the optimizer.
+    let sampled = SampledOnly(&p.checker);
+    let fine = MotionValidator::new(&sampled, FINE);
     let keeps_ends = |path: &[Vec<f64>]| path.first() == Some(&p.start) && path.last() == Some(&p.goal);
     let checked =
         |path: &[Vec<f64>]| keeps_ends(path) && path.iter().all(|q| space.contains(q)) && fine.path_valid(path);

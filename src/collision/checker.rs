@@ -53,6 +53,31 @@ pub struct CollisionChecker {
     tests: Cell<u64>,
 }
 
+/// Clearances at one configuration, written by [`CollisionChecker::link_clearances`].
+#[derive(Clone, Debug)]
+pub struct Clearances {
+    /// Links described (the first `links` entries of the arrays).
+    pub links: usize,
+    pub clear: [f32; MAX_LINKS],
+    pub lever: [[f32; MAX_DOF]; MAX_LINKS],
+    /// Link `k` is moved by joints `0..moved_by[k]`.
+    pub moved_by: [u8; MAX_LINKS],
+    /// Self-collision pairs `(a, b, gap)` that could close within the step.
+    pub pairs: Vec<(u16, u16, f32)>,
+}
+
+impl Default for Clearances {
+    fn default() -> Self {
+        Clearances {
+            links: 0,
+            clear: [0.0; MAX_LINKS],
+            lever: [[0.0; MAX_DOF]; MAX_LINKS],
+            moved_by: [0; MAX_LINKS],
+            pairs: Vec::new(),
+        }
+    }
+}
+
 /// Why a configuration is in collision (for messages).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Contact {
@@ -73,6 +98,8 @@ impl std::fmt::Display for Contact {
 pub const MAX_DOF: usize = 16;
 /// Most links (arm, base, attached objects) the checker handles.
 pub const MAX_LINKS: usize = 32;
+/// Spheres of one link kept transformed during a self-collision pair's clearance (more are transformed again).
+const MAX_PAIR_SPHERES: usize = 64;
 
 impl CollisionChecker {
     pub fn new(robot: RobotGeometry, env: Environment, margin: f32) -> Self {
@@ -126,12 +153,16 @@ impl CollisionChecker {
             let br = l.bound_r + m;
             for (oi, o) in self.env.obstacles.iter().enumerate() {
                 tests += 1;
-                if !o.overlaps_sphere(bc, br) {
+                // Bounding spheres first (no transform), then the exact primitive.
+                let reach = br + o.bound;
+                if (bc - o.center).length_squared() > reach * reach || !o.overlaps_sphere(bc, br) {
                     continue;
                 }
                 for s in &r.spheres[l.first..l.first + l.count] {
                     tests += 1;
-                    if o.overlaps_sphere(lf[k].apply(s.c), s.r + m) {
+                    let (c, sr) = (lf[k].apply(s.c), s.r + m);
+                    let reach = sr + o.bound;
+                    if (c - o.center).length_squared() <= reach * reach && o.overlaps_sphere(c, sr) {
                         self.tests.set(self.tests.get() + tests);
                         return Some(if fast {
                             Contact::Obstacle { link: String::new(), obstacle: String::new() }
@@ -179,19 +210,15 @@ impl CollisionChecker {
         None
     }
 
-    /// Per-link clearance lower bounds at `q`, for conservative advancement: `clear[k]` is a distance link `k`
-    /// may move without touching an obstacle or (taking half of each gap) another checked link, capped at
-    /// `cap`; `lever[k][i]` bounds the distance from joint `i`'s origin to any point of link `k` (0 if joint
-    /// `i` does not move it), so link `k` moves at most `sum_i |dq_i| * lever[k][i]` for a joint change `dq`.
-    /// Returns the number of links and whether every clearance is positive (`false`: a possible contact; the
-    /// clearances are then incomplete, the lever arms complete).
-    pub fn link_clearances(
-        &self,
-        q: &[f64],
-        cap: f32,
-        clear: &mut [f32; MAX_LINKS],
-        lever: &mut [[f32; MAX_DOF]; MAX_LINKS],
-    ) -> (usize, bool) {
+    /// Clearance lower bounds at `q`, for conservative advancement, into `out`: `clear[k]` is a distance link
+    /// `k` may move without touching an obstacle, capped at `cap`; `pairs` holds the self-collision pairs
+    /// closer than the sum of their links' clearances with a lower bound on their gap (pairs farther apart
+    /// cannot close while each link moves less than its clearance); `lever[k][i]` bounds the distance from joint `i`'s origin to any
+    /// point of link `k` (0 if joint `i` does not move it), so link `k` moves at most
+    /// `sum_i |dq_i| * lever[k][i]` for a joint change `dq`, and the joints `moved_by[k]..moved_by[l]` alone
+    /// change the gap of a pair `(k, l)` with `moved_by[k] <= moved_by[l]`. Returns whether every clearance is
+    /// positive (`false`: a possible contact; the clearances are then incomplete, the lever arms complete).
+    pub fn link_clearances(&self, q: &[f64], cap: f32, out: &mut Clearances) -> bool {
         self.configurations.set(self.configurations.get() + 1);
         let r = &self.robot;
         let mut qf = [0f32; MAX_DOF];
@@ -203,6 +230,9 @@ impl CollisionChecker {
         r.joint_frames(&qf[..n], &mut frames[..n]);
         let m = self.margin;
         let nl = r.links.len().min(MAX_LINKS);
+        out.links = nl;
+        out.pairs.clear();
+        let (clear, lever) = (&mut out.clear, &mut out.lever);
         let mut lf = [Xf::IDENTITY; MAX_LINKS];
         let mut centers = [Vec3A::ZERO; MAX_LINKS];
         for k in 0..nl {
@@ -210,6 +240,7 @@ impl CollisionChecker {
             centers[k] = lf[k].apply(r.links[k].bound_c);
             clear[k] = cap;
             let moved_by = r.links[k].joint.map_or(0, |j| j + 1);
+            out.moved_by[k] = moved_by.min(n) as u8;
             for i in 0..n {
                 lever[k][i] =
                     if i < moved_by { (centers[k] - frames[i].t).length() + r.links[k].bound_r + m } else { 0.0 };
@@ -256,21 +287,39 @@ impl CollisionChecker {
                 let (a, b) = (a as usize, b as usize);
                 let (la, lb) = (&r.links[a], &r.links[b]);
                 tests += 1;
-                let best = clear[a].min(clear[b]);
-                let d = 0.5 * ((centers[a] - centers[b]).length() - la.bound_r - lb.bound_r - 2.0 * m);
-                if d >= best {
+                // While each link moves less than its clearance, a gap of at least their sum cannot close.
+                let far = clear[a] + clear[b];
+                let gap = (centers[a] - centers[b]).length() - la.bound_r - lb.bound_r - 2.0 * m;
+                if gap >= far {
                     continue;
                 }
-                let mut dmin = d;
-                if d <= refine {
-                    dmin = best;
+                let mut best = gap;
+                if gap <= 2.0 * refine {
+                    best = far;
+                    // b's spheres in the root frame once per pair, then only spheres of a whose distance to b's
+                    // bound could beat the best so far, compared squared before any square root.
+                    let nb = lb.count.min(MAX_PAIR_SPHERES);
+                    let mut pb = [Vec3A::ZERO; MAX_PAIR_SPHERES];
+                    for (p, sb) in pb.iter_mut().zip(&r.spheres[lb.first..lb.first + nb]) {
+                        *p = lf[b].apply(sb.c);
+                    }
                     for sa in &r.spheres[la.first..la.first + la.count] {
                         let pa = lf[a].apply(sa.c);
-                        for sb in &r.spheres[lb.first..lb.first + lb.count] {
+                        if (pa - centers[b]).length() - sa.r - lb.bound_r - 2.0 * m >= best {
+                            continue;
+                        }
+                        for (j, sb) in r.spheres[lb.first..lb.first + lb.count].iter().enumerate() {
                             tests += 1;
-                            let ds = 0.5 * ((pa - lf[b].apply(sb.c)).length() - sa.r - sb.r - 2.0 * m);
-                            if ds < dmin {
-                                dmin = ds;
+                            let p = if j < nb { pb[j] } else { lf[b].apply(sb.c) };
+                            // ds < best  <=>  |pa - p| < best + sa.r + sb.r + 2m
+                            let reach = best + sa.r + sb.r + 2.0 * m;
+                            let d2 = (pa - p).length_squared();
+                            if reach > 0.0 && d2 >= reach * reach {
+                                continue;
+                            }
+                            let ds = d2.sqrt() - sa.r - sb.r - 2.0 * m;
+                            if ds < best {
+                                best = ds;
                                 if ds <= 0.0 {
                                     free = false;
                                     break 'pairs;
@@ -279,12 +328,13 @@ impl CollisionChecker {
                         }
                     }
                 }
-                clear[a] = clear[a].min(dmin);
-                clear[b] = clear[b].min(dmin);
+                if best < far {
+                    out.pairs.push((a as u16, b as u16, best));
+                }
             }
         }
         self.tests.set(self.tests.get() + tests);
-        (nl, free)
+        free
     }
 
     /// World (root-frame) positions of every sphere at `q`, with radii, in link order: for drawing and tests.

@@ -5,7 +5,7 @@
 
 use rand_chacha::ChaCha8Rng;
 
-use crate::collision::checker::{MAX_DOF, MAX_LINKS};
+use crate::collision::checker::Clearances;
 use crate::collision::{CollisionChecker, RobotGeometry, environment_from};
 use crate::math::{DVec3, Iso};
 use crate::motion::ik::{CartesianOptions, IkOptions, cartesian_path, solve_ik};
@@ -52,14 +52,8 @@ impl ValidityChecker for EndpointsRelaxed<'_> {
         true
     }
 
-    fn link_clearances(
-        &self,
-        q: &[f64],
-        cap: f32,
-        clear: &mut [f32; MAX_LINKS],
-        lever: &mut [[f32; MAX_DOF]; MAX_LINKS],
-    ) -> (usize, bool) {
-        self.pick(q).link_clearances(q, cap, clear, lever)
+    fn link_clearances(&self, q: &[f64], cap: f32, out: &mut Clearances) -> bool {
+        self.pick(q).link_clearances(q, cap, out)
     }
 }
 

@@ -23,7 +23,7 @@ pub use rrt_connect::RrtConnect;
 pub use rrt_star::RrtStar;
 
 use crate::collision::CollisionChecker;
-use crate::collision::checker::{MAX_DOF, MAX_LINKS};
+use crate::collision::checker::{Clearances, MAX_DOF};
 
 /// A joint-space path: waypoints joined by straight segments.
 pub type Path = Vec<Vec<f64>>;
@@ -41,15 +41,9 @@ pub trait ValidityChecker {
     fn has_clearance(&self) -> bool {
         false
     }
-    /// Per-link clearance lower bounds and lever arms at `q` (see [`CollisionChecker::link_clearances`]).
-    fn link_clearances(
-        &self,
-        _q: &[f64],
-        _cap: f32,
-        _clear: &mut [f32; MAX_LINKS],
-        _lever: &mut [[f32; MAX_DOF]; MAX_LINKS],
-    ) -> (usize, bool) {
-        (0, false)
+    /// Clearance lower bounds and lever arms at `q` (see [`CollisionChecker::link_clearances`]).
+    fn link_clearances(&self, _q: &[f64], _cap: f32, _out: &mut Clearances) -> bool {
+        false
     }
 }
 
@@ -66,14 +60,23 @@ impl ValidityChecker for CollisionChecker {
         true
     }
 
-    fn link_clearances(
-        &self,
-        q: &[f64],
-        cap: f32,
-        clear: &mut [f32; MAX_LINKS],
-        lever: &mut [[f32; MAX_DOF]; MAX_LINKS],
-    ) -> (usize, bool) {
-        CollisionChecker::link_clearances(self, q, cap, clear, lever)
+    fn link_clearances(&self, q: &[f64], cap: f32, out: &mut Clearances) -> bool {
+        CollisionChecker::link_clearances(self, q, cap, out)
+    }
+}
+
+/// A checker seen through its configuration test alone: the motion validator then samples edges at fixed
+/// spacing (joint-space resolution and Cartesian step) instead of advancing by clearances. An independent
+/// re-check for paths the advancing validator accepted.
+pub struct SampledOnly<'a>(pub &'a dyn ValidityChecker);
+
+impl ValidityChecker for SampledOnly<'_> {
+    fn is_valid(&self, q: &[f64]) -> bool {
+        self.0.is_valid(q)
+    }
+
+    fn lever_arms(&self) -> Option<&[f64]> {
+        self.0.lever_arms()
     }
 }
 
@@ -232,33 +235,41 @@ impl<'a> MotionValidator<'a> {
                 return false;
             }
         }
-        let mut clear = [0f32; MAX_LINKS];
-        let mut lever = [[0f32; MAX_DOF]; MAX_LINKS];
+        let mut c = Clearances::default();
         let dq: Vec<f64> = (0..dof).map(|i| (b[i] - a[i]).abs()).collect();
         q.copy_from_slice(a);
         let mut t = 0.0f64;
         loop {
             self.checks.set(self.checks.get() + 1);
-            let (nl, free) = self.validity.link_clearances(&q, 0.5, &mut clear, &mut lever);
+            let free = self.validity.link_clearances(&q, 0.2, &mut c);
             if !free {
                 if t > 0.0 {
                     return false;
                 }
                 // The start itself touches (a contact goal): creep away.
-                t += MIN_ADVANCE / self.total_rate(&dq, &lever, nl);
+                t += MIN_ADVANCE / total_rate(&dq, &c);
                 if t >= 1.0 {
                     return true;
                 }
                 JointSpace::interpolate(a, b, t, &mut q);
                 continue;
             }
-            // Each link may move its own clearance: the step is the tightest link's clearance over its rate of
-            // motion (10 % slack for lever arms growing along the step).
+            // Each link may move its own clearance, and each close self-collision pair its gap, at the rate
+            // the joints between the two links change it: the step is the tightest over its rate (10 % slack
+            // for lever arms growing along the step).
             let mut step = f64::INFINITY;
-            for k in 0..nl {
-                let rate: f64 = (0..dof).map(|i| dq[i] * lever[k][i] as f64).sum::<f64>() * 1.1;
+            for k in 0..c.links {
+                let rate = rate(&dq, &c.lever[k], 0, c.moved_by[k] as usize);
                 if rate > 1e-12 {
-                    step = step.min((clear[k] as f64).max(MIN_ADVANCE) / rate);
+                    step = step.min((c.clear[k] as f64).max(MIN_ADVANCE) / rate);
+                }
+            }
+            for &(x, y, gap) in &c.pairs {
+                let (x, y) = (x as usize, y as usize);
+                let (near, far) = if c.moved_by[x] <= c.moved_by[y] { (x, y) } else { (y, x) };
+                let rate = rate(&dq, &c.lever[far], c.moved_by[near] as usize, c.moved_by[far] as usize);
+                if rate > 1e-12 {
+                    step = step.min((gap as f64).max(MIN_ADVANCE) / rate);
                 }
             }
             t += step;
@@ -267,11 +278,6 @@ impl<'a> MotionValidator<'a> {
             }
             JointSpace::interpolate(a, b, t, &mut q);
         }
-    }
-
-    fn total_rate(&self, dq: &[f64], lever: &[[f32; MAX_DOF]; MAX_LINKS], nl: usize) -> f64 {
-        (0..nl).map(|k| dq.iter().enumerate().map(|(i, d)| d * lever[k][i] as f64).sum::<f64>()).fold(1e-9, f64::max)
-            * 1.1
     }
 
     /// Whether every segment of a path is valid, its waypoints included.
@@ -283,6 +289,17 @@ impl<'a> MotionValidator<'a> {
     pub fn counts(&self) -> (u64, u64) {
         (self.edges.get(), self.checks.get())
     }
+}
+
+/// How fast joints `from..to` moving at `dq` move a link with lever arms `lever` (m per unit of the edge
+/// parameter), with 10 % slack for lever arms growing along a step.
+fn rate(dq: &[f64], lever: &[f32; MAX_DOF], from: usize, to: usize) -> f64 {
+    (from..to.min(dq.len())).map(|i| dq[i] * lever[i] as f64).sum::<f64>() * 1.1
+}
+
+/// The fastest any link moves at `dq` (for creeping away from a contact).
+fn total_rate(dq: &[f64], c: &Clearances) -> f64 {
+    (0..c.links).map(|k| rate(dq, &c.lever[k], 0, c.moved_by[k] as usize)).fold(1e-9, f64::max)
 }
 
 /// Budget of a planning query: iterations are deterministic; the time limit is a safety net.
