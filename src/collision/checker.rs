@@ -213,9 +213,10 @@ impl CollisionChecker {
     /// Clearance lower bounds at `q`, for conservative advancement, into `out`: `clear[k]` is a distance link
     /// `k` may move without touching an obstacle, capped at `cap`; `pairs` holds the self-collision pairs
     /// closer than the sum of their links' clearances with a lower bound on their gap (pairs farther apart
-    /// cannot close while each link moves less than its clearance); `lever[k][i]` bounds the distance from joint `i`'s origin to any
-    /// point of link `k` (0 if joint `i` does not move it), so link `k` moves at most
-    /// `sum_i |dq_i| * lever[k][i]` for a joint change `dq`, and the joints `moved_by[k]..moved_by[l]` alone
+    /// cannot close while each link moves less than its clearance); `lever[k][i]` bounds the distance from joint `i`'s axis to any
+    /// point of link `k` at `q` (0 if joint `i` does not move it), so link `k` starts moving at most at
+    /// `sum_i |dq_i| * lever[k][i]` for a joint change `dq` (the distances grow by at most the link's own
+    /// motion, which the caller accounts for), and the joints `moved_by[k]..moved_by[l]` alone
     /// change the gap of a pair `(k, l)` with `moved_by[k] <= moved_by[l]`. Returns whether every clearance is
     /// positive (`false`: a possible contact; the clearances are then incomplete, the lever arms complete).
     pub fn link_clearances(&self, q: &[f64], cap: f32, out: &mut Clearances) -> bool {
@@ -242,8 +243,14 @@ impl CollisionChecker {
             let moved_by = r.links[k].joint.map_or(0, |j| j + 1);
             out.moved_by[k] = moved_by.min(n) as u8;
             for i in 0..n {
-                lever[k][i] =
-                    if i < moved_by { (centers[k] - frames[i].t).length() + r.links[k].bound_r + m } else { 0.0 };
+                // Distance from the bound's centre to joint i's axis (z of its frame), plus the bound.
+                lever[k][i] = if i < moved_by {
+                    let v = centers[k] - frames[i].t;
+                    let z = frames[i].r.z_axis;
+                    (v - z * v.dot(z)).length() + r.links[k].bound_r + m
+                } else {
+                    0.0
+                };
             }
         }
         let mut tests = 0u64;

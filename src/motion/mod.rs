@@ -188,8 +188,10 @@ impl<'a> MotionValidator<'a> {
     /// Whether the straight edge a -> b is valid (the endpoints are assumed checked).
     ///
     /// With a checker that gives clearances, this is conservative advancement: from a sample with clearance c,
-    /// the next sample is as far along the edge as keeps every robot point's motion (bounded by the joint
-    /// changes times the lever arms) below c, so the whole edge is proved free, not just its samples. Where the
+    /// the next sample is as far along the edge as keeps every link's motion (bounded by the joint changes
+    /// times each point's distance to the joint axes, grown by the motion itself) below its clearance and every
+    /// close self-collision pair's relative motion below its gap, so the whole edge is proved free, not just its
+    /// samples. Where the
     /// clearance is under [`MIN_ADVANCE`] (touching a contact), steps of that length are taken, each sample
     /// checked.
     pub fn edge_valid(&self, a: &[f64], b: &[f64]) -> bool {
@@ -255,21 +257,22 @@ impl<'a> MotionValidator<'a> {
                 continue;
             }
             // Each link may move its own clearance, and each close self-collision pair its gap, at the rate
-            // the joints between the two links change it: the step is the tightest over its rate (10 % slack
-            // for lever arms growing along the step).
+            // the joints between the two links change it: the step is the tightest over its rate.
             let mut step = f64::INFINITY;
             for k in 0..c.links {
-                let rate = rate(&dq, &c.lever[k], 0, c.moved_by[k] as usize);
+                let allowed = (c.clear[k] as f64).max(MIN_ADVANCE);
+                let rate = rate(&dq, &c.lever[k], 0, c.moved_by[k] as usize, allowed);
                 if rate > 1e-12 {
-                    step = step.min((c.clear[k] as f64).max(MIN_ADVANCE) / rate);
+                    step = step.min(allowed / rate);
                 }
             }
             for &(x, y, gap) in &c.pairs {
                 let (x, y) = (x as usize, y as usize);
                 let (near, far) = if c.moved_by[x] <= c.moved_by[y] { (x, y) } else { (y, x) };
-                let rate = rate(&dq, &c.lever[far], c.moved_by[near] as usize, c.moved_by[far] as usize);
+                let allowed = (gap as f64).max(MIN_ADVANCE);
+                let rate = rate(&dq, &c.lever[far], c.moved_by[near] as usize, c.moved_by[far] as usize, allowed);
                 if rate > 1e-12 {
-                    step = step.min((gap as f64).max(MIN_ADVANCE) / rate);
+                    step = step.min(allowed / rate);
                 }
             }
             t += step;
@@ -292,14 +295,15 @@ impl<'a> MotionValidator<'a> {
 }
 
 /// How fast joints `from..to` moving at `dq` move a link with lever arms `lever` (m per unit of the edge
-/// parameter), with 10 % slack for lever arms growing along a step.
-fn rate(dq: &[f64], lever: &[f32; MAX_DOF], from: usize, to: usize) -> f64 {
-    (from..to.min(dq.len())).map(|i| dq[i] * lever[i] as f64).sum::<f64>() * 1.1
+/// parameter) while it moves at most `allowed`: a point's distance to a joint's axis changes only through the
+/// later joints, so by at most the link's own motion, and each lever arm grows by at most `allowed`.
+fn rate(dq: &[f64], lever: &[f32; MAX_DOF], from: usize, to: usize, allowed: f64) -> f64 {
+    (from..to.min(dq.len())).map(|i| dq[i] * (lever[i] as f64 + allowed)).sum::<f64>()
 }
 
-/// The fastest any link moves at `dq` (for creeping away from a contact).
+/// The fastest any link moves at `dq` within [`MIN_ADVANCE`] (for creeping away from a contact).
 fn total_rate(dq: &[f64], c: &Clearances) -> f64 {
-    (0..c.links).map(|k| rate(dq, &c.lever[k], 0, c.moved_by[k] as usize)).fold(1e-9, f64::max)
+    (0..c.links).map(|k| rate(dq, &c.lever[k], 0, c.moved_by[k] as usize, MIN_ADVANCE)).fold(1e-9, f64::max)
 }
 
 /// Budget of a planning query: iterations are deterministic; the time limit is a safety net.
