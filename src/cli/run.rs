@@ -7,8 +7,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 
-use kitchen_sim::exec::{ExecOptions, Executor};
-use kitchen_sim::record::{Level, Outcome, Recorder, Sink, mcap_sink::McapSink, rerun_sink::RerunSink};
+use kitchen_sim::exec::{ExecOptions, Recorded, run_recorded};
+use kitchen_sim::record::{Recorder, Sink, mcap_sink::McapSink, rerun_sink::RerunSink};
 use kitchen_sim::scene::Scene;
 use kitchen_sim::sim::Sim;
 
@@ -65,21 +65,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         sim_time_limit: args.sim_time_limit,
         ..Default::default()
     };
-    let report = match Executor::new(&scene, sim, &mut rec, opts, &cancel, |line| println!("  {line}")) {
-        Ok(mut ex) => Ok(ex.run()),
-        Err(e) => Err(e),
-    };
-    let report = match report {
-        Ok(r) => r,
-        Err(e) => {
-            let msg = format!("{e}");
-            rec.log(Level::Error, &msg);
-            let _ = rec.finish(&Outcome { success: false, reason: msg.clone(), summary: vec![] });
-            return Err(anyhow::anyhow!(e)).with_context(|| format!("preparing the task of {}", args.scene.display()));
-        }
-    };
-    let outcome = Executor::outcome(&report);
-    let rec_result = rec.finish(&outcome);
+    let Recorded { report, recording: rec_result, .. } =
+        run_recorded(&scene, sim, &mut rec, opts, &cancel, |line| println!("  {line}"), |_, _| ())
+            .with_context(|| format!("preparing the task of {}", args.scene.display()))?;
     println!("summary: {} ({})", if report.success { "SUCCESS" } else { "FAILURE" }, report.reason);
     for l in report.summary() {
         println!("  {l}");

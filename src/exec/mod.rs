@@ -794,3 +794,46 @@ impl<'a> Executor<'a> {
         self.sim.tcp_pose()
     }
 }
+
+/// A run carried out by [`run_recorded`].
+pub struct Recorded<T> {
+    pub report: ExecReport,
+    /// What the caller's `after` took from the executor.
+    pub after: T,
+    /// How finishing the recording went.
+    pub recording: Result<(), crate::record::RecordError>,
+}
+
+/// Prepares and runs the task on `sim` with `rec` listening, and finishes the recording however the run ends:
+/// with the run's outcome, or, when the task cannot be prepared, with the error as the reason (logged first),
+/// so no run leaves an unfinished recording. `after` sees the executor once it has run (to read its PDDL task
+/// or take the simulation back).
+pub fn run_recorded<T>(
+    scene: &Scene,
+    sim: Sim,
+    rec: &mut Recorder,
+    opts: ExecOptions,
+    cancel: &AtomicBool,
+    progress: impl FnMut(&str),
+    after: impl FnOnce(Executor<'_>, &ExecReport) -> T,
+) -> Result<Recorded<T>, ExecError> {
+    // The executor borrows the recorder: the result leaves that borrow before the recorder is finished.
+    let ran = Executor::new(scene, sim, rec, opts, cancel, progress).map(|mut ex| {
+        let report = ex.run();
+        let t = after(ex, &report);
+        (report, t)
+    });
+    match ran {
+        Ok((report, after)) => {
+            let recording = rec.finish(&Executor::outcome(&report));
+            Ok(Recorded { report, after, recording })
+        }
+        Err(e) => {
+            let msg = e.to_string();
+            rec.log(Level::Error, &msg);
+            // The preparation error is what the caller reports; a failure to finish comes second.
+            let _ = rec.finish(&Outcome { success: false, reason: msg, summary: vec![] });
+            Err(e)
+        }
+    }
+}

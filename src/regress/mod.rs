@@ -17,8 +17,8 @@ use std::sync::atomic::AtomicBool;
 pub use check::{Finding, check};
 pub use scenario::{Scenario, ScenarioSpec};
 
-use crate::exec::{ExecOptions, Executor};
-use crate::record::{Outcome, Recorder, Sink, rerun_sink::RerunSink};
+use crate::exec::{ExecOptions, Recorded, run_recorded};
+use crate::record::{Recorder, Sink, rerun_sink::RerunSink};
 use crate::scene::Scene;
 use crate::sim::Sim;
 
@@ -134,25 +134,21 @@ pub fn run_scenario(s: &Scenario, recording: Option<&Path>, cancel: &AtomicBool)
         sim_time_limit: s.spec.sim_time_limit,
         ..Default::default()
     };
-    // The executor borrows the recorder: the result leaves that borrow before the recorder is finished.
-    let ran = match Executor::new(&scene, sim, &mut rec, opts, cancel, |_| {}) {
-        Ok(mut ex) => {
-            let report = ex.run();
+    let Recorded { report, after: (plan_valid, sim), recording } = run_recorded(
+        &scene,
+        sim,
+        &mut rec,
+        opts,
+        cancel,
+        |_| {},
+        |ex, report| {
             let (domain, problem) = ex.pddl();
             let plan_valid = (report.replans == 0).then(|| plan_is_valid(domain, problem, &report.plan));
-            Ok((report, plan_valid, ex.into_sim()))
-        }
-        Err(e) => Err(e),
-    };
-    let (report, plan_valid, sim) = match ran {
-        Ok(r) => r,
-        Err(e) => {
-            drop(rec.finish(&Outcome { success: false, reason: e.to_string(), summary: vec![] }));
-            return Err(run_err(format!("preparing the task: {e}")));
-        }
-    };
-    let outcome = Executor::outcome(&report);
-    rec.finish(&outcome).map_err(|e| run_err(format!("finishing the recording: {e}")))?;
+            (plan_valid, ex.into_sim())
+        },
+    )
+    .map_err(|e| run_err(format!("preparing the task: {e}")))?;
+    recording.map_err(|e| run_err(format!("finishing the recording: {e}")))?;
     let mut drawers = BTreeMap::new();
     for d in sim.drawer_names() {
         let p = sim.drawer_position(&d).map_err(|e| run_err(e.to_string()))?;
