@@ -53,6 +53,21 @@ pub struct CollisionChecker {
     tests: Cell<u64>,
 }
 
+/// The smallest gap between link `k`'s spheres (frame `f`) and a ball of radius `r` at `c`; the first spheres'
+/// root-frame centres go to `keep`.
+fn spheres_to_bound(robot: &RobotGeometry, k: usize, f: &Xf, c: Vec3A, r: f32, keep: &mut [Vec3A]) -> f32 {
+    let l = &robot.links[k];
+    let mut gap = f32::INFINITY;
+    for (i, s) in robot.spheres[l.first..l.first + l.count].iter().enumerate() {
+        let p = f.apply(s.c);
+        if let Some(slot) = keep.get_mut(i) {
+            *slot = p;
+        }
+        gap = gap.min((p - c).length() - s.r - r);
+    }
+    gap
+}
+
 /// Clearances at one configuration, written by [`CollisionChecker::link_clearances`].
 #[derive(Clone, Debug)]
 pub struct Clearances {
@@ -302,37 +317,45 @@ impl CollisionChecker {
                 }
                 let mut best = gap;
                 if gap <= 2.0 * refine {
-                    best = far;
-                    // b's spheres in the root frame once per pair, then only spheres of a whose distance to b's
-                    // bound could beat the best so far, compared squared before any square root.
-                    let nb = lb.count.min(MAX_PAIR_SPHERES);
-                    let mut pb = [Vec3A::ZERO; MAX_PAIR_SPHERES];
-                    for (p, sb) in pb.iter_mut().zip(&r.spheres[lb.first..lb.first + nb]) {
-                        *p = lf[b].apply(sb.c);
-                    }
-                    for sa in &r.spheres[la.first..la.first + la.count] {
-                        let pa = lf[a].apply(sa.c);
-                        if (pa - centers[b]).length() - sa.r - lb.bound_r - 2.0 * m >= best {
-                            continue;
-                        }
-                        for (j, sb) in r.spheres[lb.first..lb.first + lb.count].iter().enumerate() {
-                            tests += 1;
-                            let p = if j < nb { pb[j] } else { lf[b].apply(sb.c) };
-                            // ds < best  <=>  |pa - p| < best + sa.r + sb.r + 2m
-                            let reach = best + sa.r + sb.r + 2.0 * m;
-                            let d2 = (pa - p).length_squared();
-                            if reach > 0.0 && d2 >= reach * reach {
-                                continue;
-                            }
-                            let ds = d2.sqrt() - sa.r - sb.r - 2.0 * m;
-                            if ds < best {
-                                best = ds;
-                                if ds <= 0.0 {
-                                    free = false;
-                                    break 'pairs;
+                    // Each link's spheres against the other's bound: both are lower bounds on the gap, so the
+                    // larger is too, at a few square roots instead of every sphere pair.
+                    let (pa, pb) = (&mut [Vec3A::ZERO; MAX_PAIR_SPHERES], &mut [Vec3A::ZERO; MAX_PAIR_SPHERES]);
+                    let (na, nb) = (la.count.min(MAX_PAIR_SPHERES), lb.count.min(MAX_PAIR_SPHERES));
+                    let ga = spheres_to_bound(r, a, &lf[a], centers[b], lb.bound_r + 2.0 * m, &mut pa[..na]);
+                    let gb = spheres_to_bound(r, b, &lf[b], centers[a], la.bound_r + 2.0 * m, &mut pb[..nb]);
+                    best = best.max(ga.max(gb));
+                    if na == la.count && nb == lb.count && best <= refine {
+                        // Close: every sphere pair, squared before any square root.
+                        best = far;
+                        for (i, sa) in r.spheres[la.first..la.first + na].iter().enumerate() {
+                            for (j, sb) in r.spheres[lb.first..lb.first + nb].iter().enumerate() {
+                                tests += 1;
+                                // ds < best  <=>  |pa - pb| < best + sa.r + sb.r + 2m
+                                let reach = best + sa.r + sb.r + 2.0 * m;
+                                let d2 = (pa[i] - pb[j]).length_squared();
+                                if reach > 0.0 && d2 >= reach * reach {
+                                    continue;
+                                }
+                                let ds = d2.sqrt() - sa.r - sb.r - 2.0 * m;
+                                if ds < best {
+                                    best = ds;
                                 }
                             }
                         }
+                    } else if best <= refine {
+                        // More spheres than kept: every pair, transformed as it goes.
+                        best = far;
+                        for sa in &r.spheres[la.first..la.first + la.count] {
+                            let p = lf[a].apply(sa.c);
+                            for sb in &r.spheres[lb.first..lb.first + lb.count] {
+                                tests += 1;
+                                best = best.min((p - lf[b].apply(sb.c)).length() - sa.r - sb.r - 2.0 * m);
+                            }
+                        }
+                    }
+                    if best <= 0.0 {
+                        free = false;
+                        break 'pairs;
                     }
                 }
                 if best < far {
