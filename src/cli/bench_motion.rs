@@ -1,12 +1,14 @@
-//! `kitchen-sim bench motion FILES...`: the sampling-based planners on MotionBenchMaker problem sets. Per
+//! `kitchen-sim bench motion FILES...`: the sampling-based planners on MotionBenchMaker problem sets and on the
+//! kitchen run's own queries (home to each action's pose; their own row, outside the overall figures). Per
 //! problem: validity (start and goal within the current joint limits and collision-free), planning time of the
 //! whole call, simplification time, path length before and after, configuration checks; every path is re-checked
-//! at 5x finer resolution without the planning margin. Per scene and overall: medians and 95th percentiles,
+//! by sampling at 5x finer resolution without the planning margin. Per scene and overall: medians and 95th percentiles,
 //! beside the VAMP and OMPL figures of the benchmark's README.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use super::bench_problems::{kitchen_queries, mbm_problems};
 use super::stats::{groups, percentile, print_json_lines};
 use anyhow::Context;
 use clap::Args;
@@ -14,7 +16,6 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use kitchen_sim::collision::{CollisionChecker, RobotGeometry};
-use kitchen_sim::motion::problems::ProblemSet;
 use kitchen_sim::motion::{Budget, JointSpace, MotionValidator, PlannerKind, Query, SampledOnly, simplify};
 use kitchen_sim::robot::RobotModel;
 
@@ -28,6 +29,10 @@ pub struct BenchMotionArgs {
     /// Simplify every path (vertex reduction and shortcutting).
     #[arg(long)]
     simplify: bool,
+    /// The scene whose run's queries are benchmarked too ("none" to skip); they get their own row and stay out of
+    /// the overall figures, which compare with the references' MotionBenchMaker problems.
+    #[arg(long, default_value = "scenes/kitchen/scene.toml")]
+    kitchen: String,
     #[arg(long, default_value = "assets/franka_panda/panda.urdf")]
     urdf: PathBuf,
     #[arg(long, default_value_t = 0)]
@@ -46,7 +51,7 @@ pub struct BenchMotionArgs {
 #[derive(Clone, Debug, Default, serde::Serialize)]
 struct Row {
     scene: String,
-    id: u64,
+    id: String,
     valid: bool,
     invalid_reason: Option<String>,
     solved: bool,
@@ -63,84 +68,84 @@ struct Row {
 pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
     let model = RobotModel::load(&a.urdf).with_context(|| format!("loading {}", a.urdf.display()))?;
     let geometry = RobotGeometry::new(&model, 0.04, None)?;
-    let space = JointSpace::new(&geometry.limits);
+    let mut problems = mbm_problems(&a.files, &geometry, a.margin, None)?;
+    if a.kitchen != "none" {
+        problems.extend(kitchen_queries(Path::new(&a.kitchen), a.seed)?);
+    }
     let mut rows: Vec<Row> = Vec::new();
     let mut check_cost_ns: Vec<f64> = Vec::new();
-    for f in &a.files {
-        let set = ProblemSet::load(f, model.dof())?;
-        for p in &set.problems {
-            let env = p.environment();
-            let checker = CollisionChecker::new(geometry.clone(), env.clone(), a.margin);
-            let strict = CollisionChecker::new(geometry.clone(), env, 0.0);
-            let mut row = Row { scene: set.scene.clone(), id: p.id, ..Default::default() };
-            let reason = if !space.contains(&p.start) {
-                Some("start outside the current joint limits".to_string())
-            } else if !space.contains(&p.goal) {
-                Some("goal outside the current joint limits".to_string())
-            } else if let Some(c) = checker.contact(&p.start) {
-                Some(format!("start in collision: {c}"))
-            } else {
-                checker.contact(&p.goal).map(|c| format!("goal in collision: {c}"))
-            };
-            if let Some(r) = reason {
-                row.invalid_reason = Some(r);
-                rows.push(row);
-                continue;
-            }
-            row.valid = true;
-            let motion = MotionValidator::new(&checker, a.resolution);
-            let mut rng = ChaCha8Rng::seed_from_u64(a.seed ^ p.id.wrapping_mul(0x9e37_79b9_7f4a_7c15));
-            let goals = vec![p.goal.clone()];
-            let query = Query { start: &p.start, goals: &goals, budget: Budget::default(), record_tree: false };
-            let mut planner = a.planner.build(&space);
-            checker.reset_counts();
-            let t0 = Instant::now();
-            let result = planner.solve(&space, &motion, &query, &mut rng);
-            row.plan_us = t0.elapsed().as_secs_f64() * 1e6;
-            row.configuration_checks = checker.counts().configurations;
-            row.edges = motion.counts().0;
-            let Ok((path, stats)) = result else {
-                rows.push(row);
-                continue;
-            };
-            row.solved = true;
-            row.length = stats.path_length;
-            let path = if a.simplify {
-                let t1 = Instant::now();
-                let (sp, s) = simplify::simplify(&path, &motion, &mut rng, None);
-                row.simplify_us = t1.elapsed().as_secs_f64() * 1e6;
-                row.length_simplified = s.length_after;
-                sp
-            } else {
-                row.length_simplified = row.length;
-                path
-            };
-            row.waypoints = path.len();
-            // Sampled, not advanced: independent of the validator the planner used.
-            let sampled = SampledOnly(&strict);
-            let fine = MotionValidator::new(&sampled, a.resolution / 5.0);
-            row.path_checked = path.first() == Some(&p.start)
-                && path.last() == Some(&p.goal)
-                && path.iter().all(|q| space.contains(q))
-                && fine.path_valid(&path);
-            // Cost of one configuration check in this scene: a fixed seeded set of random configurations.
-            let mut q = vec![0.0; space.dof()];
-            let mut crng = ChaCha8Rng::seed_from_u64(p.id);
-            let samples: Vec<Vec<f64>> = (0..2000)
-                .map(|_| {
-                    space.sample(&mut crng, &mut q);
-                    q.clone()
-                })
-                .collect();
-            let t2 = Instant::now();
-            let mut free = 0usize;
-            for s in &samples {
-                free += checker.is_free(s) as usize;
-            }
-            check_cost_ns.push(t2.elapsed().as_secs_f64() * 1e9 / samples.len() as f64);
-            std::hint::black_box(free);
+    for (index, p) in problems.iter().enumerate() {
+        let checker = &p.checker;
+        let space = JointSpace::new(&checker.robot.limits);
+        let strict = CollisionChecker::new(checker.robot.clone(), checker.env.clone(), 0.0);
+        let mut row = Row { scene: p.scene.clone(), id: p.id.clone(), ..Default::default() };
+        let reason = if !space.contains(&p.start) {
+            Some("start outside the current joint limits".to_string())
+        } else if !space.contains(&p.goal) {
+            Some("goal outside the current joint limits".to_string())
+        } else if let Some(c) = checker.contact(&p.start) {
+            Some(format!("start in collision: {c}"))
+        } else {
+            checker.contact(&p.goal).map(|c| format!("goal in collision: {c}"))
+        };
+        if let Some(r) = reason {
+            row.invalid_reason = Some(r);
             rows.push(row);
+            continue;
         }
+        row.valid = true;
+        let motion = MotionValidator::new(checker, a.resolution);
+        let mut rng = ChaCha8Rng::seed_from_u64(a.seed ^ (index as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+        let goals = vec![p.goal.clone()];
+        let query = Query { start: &p.start, goals: &goals, budget: Budget::default(), record_tree: false };
+        let mut planner = a.planner.build(&space);
+        checker.reset_counts();
+        let t0 = Instant::now();
+        let result = planner.solve(&space, &motion, &query, &mut rng);
+        row.plan_us = t0.elapsed().as_secs_f64() * 1e6;
+        row.configuration_checks = checker.counts().configurations;
+        row.edges = motion.counts().0;
+        let Ok((path, stats)) = result else {
+            rows.push(row);
+            continue;
+        };
+        row.solved = true;
+        row.length = stats.path_length;
+        let path = if a.simplify {
+            let t1 = Instant::now();
+            let (sp, s) = simplify::simplify(&path, &motion, &mut rng, None);
+            row.simplify_us = t1.elapsed().as_secs_f64() * 1e6;
+            row.length_simplified = s.length_after;
+            sp
+        } else {
+            row.length_simplified = row.length;
+            path
+        };
+        row.waypoints = path.len();
+        // Sampled, not advanced: independent of the validator the planner used.
+        let sampled = SampledOnly(&strict);
+        let fine = MotionValidator::new(&sampled, a.resolution / 5.0);
+        row.path_checked = path.first() == Some(&p.start)
+            && path.last() == Some(&p.goal)
+            && path.iter().all(|q| space.contains(q))
+            && fine.path_valid(&path);
+        // Cost of one configuration check in this scene: a fixed seeded set of random configurations.
+        let mut q = vec![0.0; space.dof()];
+        let mut crng = ChaCha8Rng::seed_from_u64(index as u64);
+        let samples: Vec<Vec<f64>> = (0..2000)
+            .map(|_| {
+                space.sample(&mut crng, &mut q);
+                q.clone()
+            })
+            .collect();
+        let t2 = Instant::now();
+        let mut free = 0usize;
+        for s in &samples {
+            free += checker.is_free(s) as usize;
+        }
+        check_cost_ns.push(t2.elapsed().as_secs_f64() * 1e9 / samples.len() as f64);
+        std::hint::black_box(free);
+        rows.push(row);
     }
     // Reference figures from the MBM README.
     let readme = a.files.first().and_then(|f| f.parent()).map(|d| d.join("README.md"));
@@ -177,7 +182,8 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
     }
     let mut overall_median = f64::NAN;
     for sc in &scenes {
-        let sel: Vec<&Row> = rows.iter().filter(|r| sc == "overall" || &r.scene == sc).collect();
+        let sel: Vec<&Row> =
+            rows.iter().filter(|r| if sc == "overall" { r.scene != "kitchen" } else { &r.scene == sc }).collect();
         let valid = sel.iter().filter(|r| r.valid).count();
         let solved: Vec<&&Row> = sel.iter().filter(|r| r.solved).collect();
         let checked = solved.iter().filter(|r| r.path_checked).count();

@@ -5,24 +5,19 @@
 //! is re-checked here at fine resolution without margin. Smoothness is the sum of squared second differences
 //! of the path resampled by arc length to 50 waypoints (lower is smoother), the same measure for both.
 
-use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use super::bench_problems::{Problem, kitchen_queries, mbm_problems};
 use super::stats::{groups, median, print_json_lines};
 use anyhow::Context;
 use clap::Args;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use kitchen_sim::collision::{CollisionChecker, RobotGeometry};
-use kitchen_sim::exec::{ExecOptions, Executor};
-use kitchen_sim::motion::problems::ProblemSet;
+use kitchen_sim::collision::RobotGeometry;
 use kitchen_sim::motion::{Budget, JointSpace, MotionValidator, PlannerKind, Query, SampledOnly, simplify};
-use kitchen_sim::record::Recorder;
 use kitchen_sim::robot::RobotModel;
-use kitchen_sim::scene::Scene;
-use kitchen_sim::sim::Sim;
 use kitchen_sim::trajopt::{self, TrajoptOptions};
 
 #[derive(Args, Debug)]
@@ -91,41 +86,6 @@ struct Row {
 fn second_difference_cost(path: &[Vec<f64>]) -> f64 {
     let r = trajopt::resample(path, SMOOTHNESS_N);
     r.windows(3).map(|w| (0..w[0].len()).map(|j| (w[2][j] - 2.0 * w[1][j] + w[0][j]).powi(2)).sum::<f64>()).sum()
-}
-
-struct Problem {
-    scene: String,
-    id: String,
-    checker: CollisionChecker,
-    start: Vec<f64>,
-    goal: Vec<f64>,
-}
-
-/// The kitchen run's joint-space queries, posed by executing the task once.
-fn kitchen_queries(path: &str, seed: u64) -> anyhow::Result<Vec<Problem>> {
-    let scene = Scene::load(path).with_context(|| format!("loading scene {path}"))?;
-    let sim = Sim::new(&scene).with_context(|| format!("building the simulation of {path}"))?;
-    let mut rec = Recorder::for_sim(Vec::new(), &scene, &sim, 60.0);
-    let cancel = AtomicBool::new(false);
-    let opts = ExecOptions { seed, collect_queries: true, ..Default::default() };
-    let mut ex = Executor::new(&scene, sim, &mut rec, opts, &cancel, |_| {})
-        .with_context(|| format!("preparing the task of {path}"))?;
-    let report = ex.run();
-    if !report.success {
-        eprintln!("warning: the kitchen run did not succeed ({}); benchmarking the queries it posed", report.reason);
-    }
-    Ok(ex
-        .queries()
-        .iter()
-        .enumerate()
-        .map(|(i, q)| Problem {
-            scene: "kitchen".into(),
-            id: format!("{i}:{}", q.name),
-            checker: q.checker.clone(),
-            start: q.start.clone(),
-            goal: q.goal.clone(),
-        })
-        .collect())
 }
 
 /// Benchmarks problem number `index` (which also picks its random stream).
@@ -241,21 +201,9 @@ pub fn run(a: &BenchTrajoptArgs) -> anyhow::Result<std::process::ExitCode> {
         anyhow::bail!("--safety must be a finite distance of 0 or more (got {})", a.safety);
     }
     let geometry = RobotGeometry::new(&model, 0.04, None)?;
-    let mut problems: Vec<Problem> = Vec::new();
-    for f in &a.files {
-        let set = ProblemSet::load(f, model.dof())?;
-        for p in set.problems.iter().take(a.limit.unwrap_or(usize::MAX)) {
-            problems.push(Problem {
-                scene: set.scene.clone(),
-                id: p.id.to_string(),
-                checker: CollisionChecker::new(geometry.clone(), p.environment(), 0.0),
-                start: p.start.clone(),
-                goal: p.goal.clone(),
-            });
-        }
-    }
+    let mut problems = mbm_problems(&a.files, &geometry, 0.0, a.limit)?;
     if a.kitchen != "none" {
-        let mut k = kitchen_queries(&a.kitchen, a.seed)?;
+        let mut k = kitchen_queries(Path::new(&a.kitchen), a.seed)?;
         k.truncate(a.limit.unwrap_or(usize::MAX));
         problems.extend(k);
     }

@@ -2,6 +2,7 @@
 
 mod bench_motion;
 mod bench_pddl;
+mod bench_problems;
 mod bench_sim;
 mod bench_trajopt;
 mod inspect;

@@ -1,0 +1,73 @@
+//! The planning problems the motion benchmarks run: MotionBenchMaker problem sets, and the joint-space queries
+//! the kitchen run poses (found by executing the task once), each with its own collision checker.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use anyhow::Context;
+
+use kitchen_sim::collision::{CollisionChecker, RobotGeometry};
+use kitchen_sim::exec::{ExecOptions, Executor};
+use kitchen_sim::motion::problems::ProblemSet;
+use kitchen_sim::record::Recorder;
+use kitchen_sim::scene::Scene;
+use kitchen_sim::sim::Sim;
+
+/// One query: a scene, the checker to plan with, start and goal.
+pub struct Problem {
+    pub scene: String,
+    pub id: String,
+    pub checker: CollisionChecker,
+    pub start: Vec<f64>,
+    pub goal: Vec<f64>,
+}
+
+/// The problems of MotionBenchMaker files (at most `limit` per file), checked with `geometry` plus `margin`.
+pub fn mbm_problems(
+    files: &[PathBuf],
+    geometry: &RobotGeometry,
+    margin: f32,
+    limit: Option<usize>,
+) -> anyhow::Result<Vec<Problem>> {
+    let mut out = Vec::new();
+    for f in files {
+        let set = ProblemSet::load(f, geometry.dof())?;
+        for p in set.problems.iter().take(limit.unwrap_or(usize::MAX)) {
+            out.push(Problem {
+                scene: set.scene.clone(),
+                id: p.id.to_string(),
+                checker: CollisionChecker::new(geometry.clone(), p.environment(), margin),
+                start: p.start.clone(),
+                goal: p.goal.clone(),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// The kitchen run's joint-space queries (scene "kitchen"), posed by executing the task of `path` once.
+pub fn kitchen_queries(path: &Path, seed: u64) -> anyhow::Result<Vec<Problem>> {
+    let scene = Scene::load(path).with_context(|| format!("loading scene {}", path.display()))?;
+    let sim = Sim::new(&scene).with_context(|| format!("building the simulation of {}", path.display()))?;
+    let mut rec = Recorder::for_sim(Vec::new(), &scene, &sim, 60.0);
+    let cancel = AtomicBool::new(false);
+    let opts = ExecOptions { seed, collect_queries: true, ..Default::default() };
+    let mut ex = Executor::new(&scene, sim, &mut rec, opts, &cancel, |_| {})
+        .with_context(|| format!("preparing the task of {}", path.display()))?;
+    let report = ex.run();
+    if !report.success {
+        eprintln!("warning: the kitchen run did not succeed ({}); benchmarking the queries it posed", report.reason);
+    }
+    Ok(ex
+        .queries()
+        .iter()
+        .enumerate()
+        .map(|(i, q)| Problem {
+            scene: "kitchen".into(),
+            id: format!("{i}:{}", q.name),
+            checker: q.checker.clone(),
+            start: q.start.clone(),
+            goal: q.goal.clone(),
+        })
+        .collect())
+}
