@@ -2,7 +2,7 @@
 //! joint-space queries the kitchen run poses. Per problem: the seed's QP (N = 50) time; RRT-Connect +
 //! simplification (time, length, smoothness); collision-aware SCP from the straight line (12 QPs at most)
 //! and, where that does not come back free, from RRT-Connect's simplified path (time including both). Every returned path
-//! is re-checked here at fine resolution without margin. Smoothness is the sum of squared second differences
+//! is re-checked here by sampling at fine resolution without margin. Smoothness is the sum of squared second differences
 //! of the path resampled by arc length to 50 waypoints (lower is smoother), the same measure for both.
 
 use std::path::{Path, PathBuf};
@@ -209,7 +209,7 @@ pub fn run(a: &BenchTrajoptArgs) -> anyhow::Result<std::process::ExitCode> {
     }
     if !a.json {
         println!(
-            "bench trajopt: {} problems, {} waypoints, safety {} m, re-checked at {FINE} rad without margin, seed {}",
+            "bench trajopt: {} problems, {} waypoints, safety {} m, re-checked by sampling at {FINE} rad and 5 mm without margin, seed {}",
             problems.len(),
             a.waypoints,
             a.safety,
