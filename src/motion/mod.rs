@@ -158,6 +158,9 @@ pub struct MotionValidator<'a> {
 
 /// Default Cartesian sample spacing along edges (m).
 pub const DEFAULT_MAX_STEP: f64 = 0.005;
+/// Joint-space spacing (rad) of the boolean pre-checks on long edges.
+const PRECHECK_SPACING: f64 = 0.15;
+
 /// Smallest advancement step (m): below this clearance, the edge is walked in steps this long, each sample
 /// checked, which leaves room for at most this much unseen motion next to a contact.
 pub const MIN_ADVANCE: f64 = 0.0005;
@@ -231,7 +234,19 @@ impl<'a> MotionValidator<'a> {
         // A cheap first pass: boolean checks at a few interior points (bisection order), so that edges through
         // obstacles fail fast; the advancement below then proves the rest.
         let mut q = vec![0.0; dof];
-        for t in [0.5, 0.25, 0.75] {
+        // Three points for an edge up to PRECHECK_SPACING * 4 long, then one more level of bisection per
+        // doubling (long shortcuts through obstacles are rejected before advancing along them).
+        let long = JointSpace::distance(a, b) / PRECHECK_SPACING;
+        let mut levels = 2;
+        while levels < 6 && (1u32 << levels) as f64 <= long {
+            levels += 1;
+        }
+        let n = 1u32 << levels;
+        let order = (1..=levels).flat_map(|l| {
+            let step = n >> l;
+            (0..(1u32 << (l - 1))).map(move |k| (step * (2 * k + 1)) as f64 / n as f64)
+        });
+        for t in order {
             JointSpace::interpolate(a, b, t, &mut q);
             if !self.is_valid(&q) {
                 return false;
