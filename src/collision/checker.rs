@@ -189,13 +189,15 @@ impl CollisionChecker {
             }
         }
         if self.self_collision {
-            for &(a, b) in &r.self_pairs {
+            for (i, &(a, b)) in r.self_pairs.iter().enumerate() {
                 let (a, b) = (a as usize, b as usize);
                 let (la, lb) = (&r.links[a], &r.links[b]);
                 let (ca, cb) = (lf[a].apply(la.bound_c), lf[b].apply(lb.bound_c));
                 let rr = la.bound_r + lb.bound_r + 2.0 * m;
                 tests += 1;
-                if (ca - cb).length_squared() > rr * rr {
+                if (ca - cb).length_squared() > rr * rr
+                    || r.pair_tables.lower_bound(i, q, r.opening).is_some_and(|g| g > 2.0 * m)
+                {
                     continue;
                 }
                 for sa in &r.spheres[la.first..la.first + la.count] {
@@ -305,7 +307,7 @@ impl CollisionChecker {
             }
         }
         if free && self.self_collision {
-            'pairs: for &(a, b) in &r.self_pairs {
+            'pairs: for (i, &(a, b)) in r.self_pairs.iter().enumerate() {
                 let (a, b) = (a as usize, b as usize);
                 let (la, lb) = (&r.links[a], &r.links[b]);
                 tests += 1;
@@ -316,7 +318,13 @@ impl CollisionChecker {
                     continue;
                 }
                 let mut best = gap;
-                if gap <= 2.0 * refine {
+                if let Some(t) = r.pair_tables.lower_bound(i, &qf[..n], r.opening) {
+                    best = best.max(t - 2.0 * m);
+                    if best >= far {
+                        continue;
+                    }
+                }
+                if best <= 2.0 * refine {
                     // Each link's spheres against the other's bound: both are lower bounds on the gap, so the
                     // larger is too, at a few square roots instead of every sphere pair.
                     let (pa, pb) = (&mut [Vec3A::ZERO; MAX_PAIR_SPHERES], &mut [Vec3A::ZERO; MAX_PAIR_SPHERES]);

@@ -5,6 +5,7 @@
 
 pub mod checker;
 pub mod geometry;
+pub mod pair_table;
 pub mod robot;
 
 pub use checker::{CheckCounts, CollisionChecker, Contact, Environment};

@@ -11,6 +11,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::geometry::{Vec3A, Xf};
+use super::pair_table::PairTables;
 use crate::math::Iso;
 use crate::robot::{Chain, JointKind, RobotModel};
 
@@ -75,6 +76,8 @@ pub struct RobotGeometry {
     /// Per joint: an upper bound on the distance from the joint's axis to any sphere surface it moves (m), so a
     /// joint change of `d` radians moves no robot point more than `d` times this.
     pub lever_arms: Vec<f64>,
+    /// Gap tables for the arm's self-collision pairs that depend on two joints only (shared by clones).
+    pub pair_tables: std::sync::Arc<PairTables>,
 }
 
 /// Sphere radius inflation allowed when covering a capsule (the cover's radius is at most this times the
@@ -226,9 +229,11 @@ impl RobotGeometry {
             opening,
             limits,
             lever_arms: Vec::new(),
+            pair_tables: Default::default(),
         };
         g.self_pairs = g.compute_self_pairs();
         g.lever_arms = g.compute_lever_arms();
+        g.pair_tables = std::sync::Arc::new(PairTables::build(&g));
         Ok(g)
     }
 

@@ -1,0 +1,219 @@
+//! Precomputed self-collision gaps for link pairs whose relative pose depends on two joints only (on the Panda:
+//! link5 against link7, the hand and the fingers, joints 6 and 7; link3 against link5, joints 4 and 5). These
+//! pairs' bounding spheres overlap in most configurations, so the checker would otherwise compare their spheres
+//! one by one at every check. A table over the two joints' ranges holds, per cell, the sphere-level gap at the
+//! cell's centre minus how far any sphere can move within the cell, so one lookup is a proven lower bound on
+//! the gap anywhere in the cell.
+//!
+//! The bound: relative to the proximal link, the distal link's points move only through the two joints. A
+//! point's distance to the second joint's axis is fixed (`L_y`); its distance to the first joint's axis is at
+//! most its value at the centre plus `h L_y` within the cell (the second joint turns it by at most `h`), so
+//! from the centre any configuration in the cell (both joints within `h`) moves it by at most
+//! `h (D_x + h L_y) + h L_y`.
+
+use super::geometry::{Vec3A, Xf};
+use super::robot::RobotGeometry;
+
+/// Grid spacing over each joint (rad).
+const CELL: f32 = 0.03;
+
+/// The table of one pair.
+#[derive(Clone, Debug)]
+pub struct PairTable {
+    /// The two joints (indices) the pair's relative pose depends on.
+    joints: [usize; 2],
+    lo: [f32; 2],
+    dims: [usize; 2],
+    /// Lower bounds on the gap (no margin) per cell, row-major over (first joint, second joint).
+    gap: Vec<f32>,
+    /// Whether a finger (whose offset depends on the opening) is in the pair.
+    uses_opening: bool,
+}
+
+impl PairTable {
+    /// The proven lower bound on the pair's gap at `q`, if `q` lies on the grid.
+    #[inline]
+    fn lower_bound(&self, q: &[f32]) -> Option<f32> {
+        let x = (q.get(self.joints[0])? - self.lo[0]) / CELL;
+        let y = (q.get(self.joints[1])? - self.lo[1]) / CELL;
+        // Also false for NaN.
+        if !(x >= 0.0 && y >= 0.0) {
+            return None;
+        }
+        let (ix, iy) = (x as usize, y as usize);
+        if ix >= self.dims[0] || iy >= self.dims[1] {
+            return None;
+        }
+        Some(self.gap[ix * self.dims[1] + iy])
+    }
+}
+
+/// Tables for the first self-collision pairs of a robot (the arm's; pairs added later, with attached objects,
+/// have none), built at one finger opening.
+#[derive(Clone, Debug, Default)]
+pub struct PairTables {
+    tables: Vec<Option<PairTable>>,
+    opening: f64,
+}
+
+impl PairTables {
+    /// Tables for every pair of `g.self_pairs` whose relative pose depends on exactly two joints.
+    pub fn build(g: &RobotGeometry) -> PairTables {
+        let n = g.dof();
+        let mut tables: Vec<Option<PairTable>> = vec![None; g.self_pairs.len()];
+        // Pairs grouped by their two joints: one forward kinematics per cell serves the group.
+        let mut groups: Vec<(usize, Vec<usize>)> = Vec::new();
+        for (i, &(a, b)) in g.self_pairs.iter().enumerate() {
+            let (la, lb) = (&g.links[a as usize], &g.links[b as usize]);
+            let (Some(ja), Some(jb)) = (la.joint, lb.joint) else { continue };
+            if la.attached || lb.attached || ja.abs_diff(jb) != 2 || ja.max(jb) >= n {
+                continue;
+            }
+            let x = ja.min(jb) + 1;
+            match groups.iter_mut().find(|(gx, _)| *gx == x) {
+                Some((_, v)) => v.push(i),
+                None => groups.push((x, vec![i])),
+            }
+        }
+        let mut frames = vec![Xf::IDENTITY; n];
+        let mut q = vec![0f32; n];
+        for (x, pairs) in groups {
+            let y = x + 1;
+            let lo = [g.limits[x].0 as f32, g.limits[y].0 as f32];
+            let dims = [
+                (((g.limits[x].1 - g.limits[x].0) as f32 / CELL).ceil() as usize).max(1),
+                (((g.limits[y].1 - g.limits[y].0) as f32 / CELL).ceil() as usize).max(1),
+            ];
+            let h = CELL / 2.0;
+            let mut built: Vec<PairTable> = pairs
+                .iter()
+                .map(|&i| {
+                    let (a, b) = g.self_pairs[i];
+                    PairTable {
+                        joints: [x, y],
+                        lo,
+                        dims,
+                        gap: vec![0.0; dims[0] * dims[1]],
+                        uses_opening: g.links[a as usize].slide.is_some() || g.links[b as usize].slide.is_some(),
+                    }
+                })
+                .collect();
+            for ix in 0..dims[0] {
+                for iy in 0..dims[1] {
+                    q[x] = lo[0] + (ix as f32 + 0.5) * CELL;
+                    q[y] = lo[1] + (iy as f32 + 0.5) * CELL;
+                    g.joint_frames(&q, &mut frames);
+                    let (ax, ay) = ((frames[x].t, frames[x].r.z_axis), (frames[y].t, frames[y].r.z_axis));
+                    for (t, &i) in built.iter_mut().zip(&pairs) {
+                        let (a, b) = g.self_pairs[i];
+                        let (a, b) = (a as usize, b as usize);
+                        // `d` is the distal link (moved by both joints).
+                        let (p, d) = if g.links[a].joint < g.links[b].joint { (a, b) } else { (b, a) };
+                        let (fp, fd) = (g.link_frame(p, &frames), g.link_frame(d, &frames));
+                        let (lp, ld) = (&g.links[p], &g.links[d]);
+                        let mut gap = f32::INFINITY;
+                        let (mut dx, mut ly) = (0f32, 0f32);
+                        for sd in &g.spheres[ld.first..ld.first + ld.count] {
+                            let c = fd.apply(sd.c);
+                            dx = dx.max(axis_distance(c, ax) + sd.r);
+                            ly = ly.max(axis_distance(c, ay) + sd.r);
+                            for sp in &g.spheres[lp.first..lp.first + lp.count] {
+                                gap = gap.min((c - fp.apply(sp.c)).length() - sd.r - sp.r);
+                            }
+                        }
+                        // (1e-5: room for f32 rounding.)
+                        t.gap[ix * dims[1] + iy] = gap - h * (dx + h * ly) - h * ly - 1e-5;
+                    }
+                }
+            }
+            for (t, i) in built.into_iter().zip(pairs) {
+                tables[i] = Some(t);
+            }
+        }
+        PairTables { tables, opening: g.opening }
+    }
+
+    /// A proven lower bound on the gap (no margin) of self-collision pair `i` at `q`, where a table covers it
+    /// (at the opening it was built for).
+    #[inline]
+    pub fn lower_bound(&self, i: usize, q: &[f32], opening: f64) -> Option<f32> {
+        let t = self.tables.get(i)?.as_ref()?;
+        if t.uses_opening && opening != self.opening {
+            return None;
+        }
+        t.lower_bound(q)
+    }
+}
+
+/// Distance from `c` to the line through `axis.0` along the unit vector `axis.1`.
+fn axis_distance(c: Vec3A, axis: (Vec3A, Vec3A)) -> f32 {
+    let v = c - axis.0;
+    (v - axis.1 * v.dot(axis.1)).length()
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+    use crate::robot::RobotModel;
+
+    /// Every table entry is a lower bound on the exact sphere-level gap anywhere in its cell: checked at random
+    /// configurations, including the cells' corners, and the bounds are tight enough to be of use.
+    #[test]
+    fn table_bounds_never_exceed_the_exact_gap() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/franka_panda/panda.urdf");
+        let model = RobotModel::load(&path).unwrap();
+        let g = RobotGeometry::new(&model, 0.04, None).unwrap();
+        let covered: Vec<usize> = (0..g.self_pairs.len()).filter(|&i| g.pair_tables.tables[i].is_some()).collect();
+        assert!(covered.len() >= 4, "tables for {} pairs", covered.len());
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let n = g.dof();
+        let mut frames = vec![Xf::IDENTITY; n];
+        let (mut slack, mut samples) = (0f64, 0u32);
+        for k in 0..20_000 {
+            let mut q: Vec<f32> = g.limits.iter().map(|(lo, hi)| rng.random_range(*lo as f32..=*hi as f32)).collect();
+            if k % 4 == 0 {
+                // Snap the table joints to cell corners, the farthest points from a centre.
+                for j in 0..n {
+                    let lo = g.limits[j].0 as f32;
+                    q[j] = (lo + ((q[j] - lo) / CELL).floor() * CELL + 1e-4).min(g.limits[j].1 as f32);
+                }
+            }
+            g.joint_frames(&q, &mut frames);
+            for &i in &covered {
+                let (a, b) = g.self_pairs[i];
+                let (a, b) = (a as usize, b as usize);
+                let (fa, fb) = (g.link_frame(a, &frames), g.link_frame(b, &frames));
+                let (la, lb) = (&g.links[a], &g.links[b]);
+                let mut exact = f32::INFINITY;
+                for sa in &g.spheres[la.first..la.first + la.count] {
+                    for sb in &g.spheres[lb.first..lb.first + lb.count] {
+                        exact = exact.min((fa.apply(sa.c) - fb.apply(sb.c)).length() - sa.r - sb.r);
+                    }
+                }
+                let Some(bound) = g.pair_tables.lower_bound(i, &q, g.opening) else { continue };
+                assert!(
+                    bound <= exact,
+                    "pair {} {}: bound {bound} above the exact gap {exact} at {q:?}",
+                    la.name,
+                    lb.name
+                );
+                slack += (exact - bound) as f64;
+                samples += 1;
+            }
+        }
+        let mean = slack / samples as f64;
+        assert!(samples > 50_000 && mean < 0.02, "{samples} samples, mean slack {mean:.4} m");
+        // Another opening: the finger pairs' tables no longer apply.
+        let finger = covered.iter().copied().find(|&i| {
+            let (a, b) = g.self_pairs[i];
+            g.links[a as usize].slide.is_some() || g.links[b as usize].slide.is_some()
+        });
+        if let Some(i) = finger {
+            let q = vec![0.0f32; n];
+            assert!(g.pair_tables.lower_bound(i, &q, g.opening + 0.01).is_none());
+        }
+    }
+}
