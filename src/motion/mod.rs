@@ -457,12 +457,34 @@ impl Nodes {
     }
 
     pub fn nearest(&self, q: &[f64]) -> usize {
+        if self.dof == 7 {
+            return self.nearest_fixed::<7>(q);
+        }
         let mut best = 0;
         let mut bd = f64::INFINITY;
         for i in 0..self.len() {
             let p = self.get(i);
             let mut d = 0.0;
             for k in 0..self.dof {
+                let x = p[k] - q[k];
+                d += x * x;
+            }
+            if d < bd {
+                bd = d;
+                best = i;
+            }
+        }
+        best
+    }
+
+    /// [`Nodes::nearest`] for a dimension known at compile time (unrolled; the arm has 7 joints).
+    fn nearest_fixed<const D: usize>(&self, q: &[f64]) -> usize {
+        let q: &[f64; D] = q.try_into().expect("a configuration of the tree's dimension");
+        let mut best = 0;
+        let mut bd = f64::INFINITY;
+        for (i, p) in self.data.chunks_exact(D).enumerate() {
+            let mut d = 0.0;
+            for k in 0..D {
                 let x = p[k] - q[k];
                 d += x * x;
             }
