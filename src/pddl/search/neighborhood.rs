@@ -1,7 +1,7 @@
 //! Plan neighborhood graph search (Nakhost & Müller, ICAPS 2010, the "PNGS" half of Aras): the states of a
 //! plan and every state within a few steps of them, grown breadth-first in layers around the whole plan at
-//! once up to a budget of transitions, form a graph; the shortest path from the initial state to a goal state in that
-//! graph is a plan no longer than the input, often much shorter (blocksworld plans that loop through
+//! once up to a budget of transitions, form a graph; the shortest path from the initial state to a goal state
+//! in that graph is a plan no longer than the input, often much shorter (blocksworld plans that loop through
 //! unstack/stack detours). No heuristic is evaluated: the cost is successor generation and hashing.
 
 use std::collections::VecDeque;
@@ -10,7 +10,8 @@ use super::{NO_PARENT, Registry};
 use crate::pddl::task::{OpId, State, SuccessorGenerator, Task};
 
 /// The shortest plan in the neighborhood graph of `plan`, grown until it has about `max_transitions` edges
-/// (the cost of growing it is proportional to them), if it is shorter than `plan`. `plan` must be a valid plan of `task`.
+/// (the cost of growing it is proportional to them), if it is shorter than `plan`. `plan` must be a valid plan
+/// of `task`.
 pub fn shortest_in_neighborhood(
     task: &Task,
     succ: &SuccessorGenerator,
@@ -37,8 +38,8 @@ pub fn shortest_in_neighborhood(
             layer.push(id);
         }
     }
-    // Grow the graph layer by layer; edges of expanded nodes only, node `id`'s at
-    // `edges[span[id].0..span[id].1]` `span[id]`, empty if never expanded.
+    // Grow the graph layer by layer, keeping the edges of expanded nodes only: node `id`'s are
+    // `edges[span[id].0..span[id].1]` (none if it was never expanded).
     let mut edges: Vec<(u32, OpId)> = Vec::new();
     let mut span: Vec<(u32, u32)> = Vec::new();
     let mut ops = Vec::new();
@@ -70,36 +71,29 @@ pub fn shortest_in_neighborhood(
         layer = next;
         depth += 1;
     }
-    // Breadth-first search from the initial state (id 0) to the nearest goal state.
-    let mut parent: Vec<(u32, OpId)> = vec![(NO_PARENT, 0); reg.len()];
+    // Breadth-first search from the initial state (id 0) to the nearest goal state; the registry keeps the
+    // search tree.
     let mut seen = vec![false; reg.len()];
-    let mut queue = VecDeque::from([0u32]);
     seen[0] = true;
-    let mut reached = if goal[0] { Some(0) } else { None };
-    'bfs: while let Some(id) = queue.pop_front() {
-        if reached.is_some() {
-            break;
-        }
+    let mut queue = VecDeque::from([0u32]);
+    let mut reached = goal[0].then_some(0);
+    while reached.is_none()
+        && let Some(id) = queue.pop_front()
+    {
         let (a, b) = span.get(id as usize).copied().unwrap_or((0, 0));
         for &(to, op) in &edges[a as usize..b as usize] {
             if !seen[to as usize] {
                 seen[to as usize] = true;
-                parent[to as usize] = (id, op);
+                reg.set_parent(to, id, op);
                 if goal[to as usize] {
                     reached = Some(to);
-                    break 'bfs;
+                    break;
                 }
                 queue.push_back(to);
             }
         }
     }
-    let mut id = reached?;
-    let mut path = Vec::new();
-    while parent[id as usize].0 != NO_PARENT {
-        path.push(parent[id as usize].1);
-        id = parent[id as usize].0;
-    }
-    path.reverse();
+    let path = reg.path(reached?);
     tracing::debug!(
         "plan neighborhood graph: {} states, {} transitions, plan of {} steps -> {}",
         reg.len(),
