@@ -77,6 +77,7 @@ impl PairTables {
         }
         let mut frames = vec![Xf::IDENTITY; n];
         let mut q = vec![0f32; n];
+        let mut proximal: Vec<(Vec3A, f32)> = Vec::new();
         for (x, pairs) in groups {
             let y = x + 1;
             let lo = [g.limits[x].0 as f32, g.limits[y].0 as f32];
@@ -111,14 +112,17 @@ impl PairTables {
                         let (p, d) = if g.links[a].joint < g.links[b].joint { (a, b) } else { (b, a) };
                         let (fp, fd) = (g.link_frame(p, &frames), g.link_frame(d, &frames));
                         let (lp, ld) = (&g.links[p], &g.links[d]);
+                        proximal.clear();
+                        proximal
+                            .extend(g.spheres[lp.first..lp.first + lp.count].iter().map(|sp| (fp.apply(sp.c), sp.r)));
                         let mut gap = f32::INFINITY;
                         let (mut dx, mut ly) = (0f32, 0f32);
                         for sd in &g.spheres[ld.first..ld.first + ld.count] {
                             let c = fd.apply(sd.c);
                             dx = dx.max(axis_distance(c, ax) + sd.r);
                             ly = ly.max(axis_distance(c, ay) + sd.r);
-                            for sp in &g.spheres[lp.first..lp.first + lp.count] {
-                                gap = gap.min((c - fp.apply(sp.c)).length() - sd.r - sp.r);
+                            for &(p, r) in &proximal {
+                                gap = gap.min((c - p).length() - sd.r - r);
                             }
                         }
                         // (1e-5: room for f32 rounding.)

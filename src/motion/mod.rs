@@ -194,9 +194,9 @@ impl<'a> MotionValidator<'a> {
     /// the next sample is as far along the edge as keeps every link's motion (bounded by the joint changes
     /// times each point's distance to the joint axes, grown by the motion itself) below its clearance and every
     /// close self-collision pair's relative motion below its gap, so the whole edge is proved free, not just its
-    /// samples. Where the
-    /// clearance is under [`MIN_ADVANCE`] (touching a contact), steps of that length are taken, each sample
-    /// checked.
+    /// samples. Where the clearance is under [`MIN_ADVANCE`] (touching a contact), steps of that length are
+    /// taken, each sample checked. Without clearances, samples at the validator's spacing are checked in
+    /// bisection order.
     pub fn edge_valid(&self, a: &[f64], b: &[f64]) -> bool {
         self.edges.set(self.edges.get() + 1);
         if a.len() <= MAX_DOF && self.validity.has_clearance() {
@@ -207,23 +207,10 @@ impl<'a> MotionValidator<'a> {
             return true;
         }
         let mut q = vec![0.0; a.len()];
-        // Bisection order over the interior samples 1..n-1.
-        let mut step = n.next_power_of_two();
-        let mut seen = vec![false; n + 1];
-        seen[0] = true;
-        seen[n] = true;
-        while step > 1 {
-            step /= 2;
-            let mut i = step;
-            while i < n {
-                if !seen[i] {
-                    seen[i] = true;
-                    JointSpace::interpolate(a, b, i as f64 / n as f64, &mut q);
-                    if !self.is_valid(&q) {
-                        return false;
-                    }
-                }
-                i += step;
+        for i in bisection_order(n) {
+            JointSpace::interpolate(a, b, i as f64 / n as f64, &mut q);
+            if !self.is_valid(&q) {
+                return false;
             }
         }
         true
@@ -236,17 +223,9 @@ impl<'a> MotionValidator<'a> {
         let mut q = vec![0.0; dof];
         // Three points for an edge up to PRECHECK_SPACING * 4 long, then one more level of bisection per
         // doubling (long shortcuts through obstacles are rejected before advancing along them).
-        let long = JointSpace::distance(a, b) / PRECHECK_SPACING;
-        let mut levels = 2;
-        while levels < 6 && (1u32 << levels) as f64 <= long {
-            levels += 1;
-        }
-        let n = 1u32 << levels;
-        let order = (1..=levels).flat_map(|l| {
-            let step = n >> l;
-            (0..(1u32 << (l - 1))).map(move |k| (step * (2 * k + 1)) as f64 / n as f64)
-        });
-        for t in order {
+        let n = ((JointSpace::distance(a, b) / PRECHECK_SPACING) as usize + 1).next_power_of_two().clamp(4, 64);
+        for i in bisection_order(n) {
+            let t = i as f64 / n as f64;
             JointSpace::interpolate(a, b, t, &mut q);
             if !self.is_valid(&q) {
                 return false;
@@ -307,6 +286,14 @@ impl<'a> MotionValidator<'a> {
     pub fn counts(&self) -> (u64, u64) {
         (self.edges.get(), self.checks.get())
     }
+}
+
+/// The interior sample indices `1..n` of an edge cut into `n` segments in bisection order (the midpoint, then
+/// the quarter points, ...), each once: at each level the odd multiples of its step.
+fn bisection_order(n: usize) -> impl Iterator<Item = usize> {
+    std::iter::successors(Some(n.next_power_of_two() / 2), |&s| (s > 1).then_some(s / 2))
+        .take_while(|&s| s >= 1)
+        .flat_map(move |step| (step..n).step_by(2 * step))
 }
 
 /// How fast joints `from..to` moving at `dq` move a link with lever arms `lever` (m per unit of the edge
@@ -524,5 +511,22 @@ pub(crate) fn steer(from: &[f64], to: &[f64], range: f64, out: &mut [f64]) -> bo
     } else {
         JointSpace::interpolate(from, to, range / d, out);
         false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::bisection_order;
+
+    #[test]
+    fn bisection_order_visits_every_interior_sample_once_midpoint_first() {
+        assert_eq!(bisection_order(1).count(), 0);
+        assert_eq!(bisection_order(8).collect::<Vec<_>>(), [4, 2, 6, 1, 3, 5, 7]);
+        assert_eq!(bisection_order(5).collect::<Vec<_>>(), [4, 2, 1, 3]);
+        for n in 1..300 {
+            let mut v: Vec<usize> = bisection_order(n).collect();
+            v.sort_unstable();
+            assert_eq!(v, (1..n).collect::<Vec<_>>(), "n = {n}");
+        }
     }
 }
