@@ -5,38 +5,26 @@
 //! by sampling at 5x finer resolution without the planning margin. Per scene and overall: medians and 95th percentiles,
 //! beside the VAMP and OMPL figures of the benchmark's README.
 
-use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use super::bench_problems::{kitchen_queries, mbm_problems};
+use super::bench_problems::ProblemArgs;
 use super::stats::{groups, percentile, print_json_lines};
-use anyhow::Context;
 use clap::Args;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use kitchen_sim::collision::{CollisionChecker, RobotGeometry};
+use kitchen_sim::collision::CollisionChecker;
 use kitchen_sim::motion::{Budget, JointSpace, MotionValidator, PlannerKind, Query, SampledOnly, simplify};
-use kitchen_sim::robot::RobotModel;
 
 #[derive(Args, Debug)]
 pub struct BenchMotionArgs {
-    /// Problem files (MotionBenchMaker JSON).
-    #[arg(default_values = ["../shared/bench/mbm/table_pick.json", "../shared/bench/mbm/bookshelf_small.json", "../shared/bench/mbm/box.json"])]
-    files: Vec<PathBuf>,
+    #[command(flatten)]
+    problems: ProblemArgs,
     #[arg(long, value_enum, default_value = "rrt-connect")]
     planner: PlannerKind,
     /// Simplify every path (vertex reduction and shortcutting).
     #[arg(long)]
     simplify: bool,
-    /// The scene whose run's queries are benchmarked too ("none" to skip); they get their own row and stay out of
-    /// the overall figures, which compare with the references' MotionBenchMaker problems.
-    #[arg(long, default_value = "scenes/kitchen/scene.toml")]
-    kitchen: String,
-    #[arg(long, default_value = "assets/franka_panda/panda.urdf")]
-    urdf: PathBuf,
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
     /// Collision margin added to the robot's spheres while planning (m).
     #[arg(long, default_value_t = 0.0)]
     margin: f32,
@@ -66,12 +54,7 @@ struct Row {
 }
 
 pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
-    let model = RobotModel::load(&a.urdf).with_context(|| format!("loading {}", a.urdf.display()))?;
-    let geometry = RobotGeometry::new(&model, 0.04, None)?;
-    let mut problems = mbm_problems(&a.files, &geometry, a.margin, None)?;
-    if a.kitchen != "none" {
-        problems.extend(kitchen_queries(Path::new(&a.kitchen), a.seed)?);
-    }
+    let (_, problems) = a.problems.load(a.margin, None)?;
     let mut rows: Vec<Row> = Vec::new();
     let mut check_cost_ns: Vec<f64> = Vec::new();
     for (index, p) in problems.iter().enumerate() {
@@ -95,7 +78,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         }
         row.valid = true;
         let motion = MotionValidator::new(checker, a.resolution);
-        let mut rng = ChaCha8Rng::seed_from_u64(a.seed ^ (index as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+        let mut rng = a.problems.rng(index);
         let goals = vec![p.goal.clone()];
         let query = Query { start: &p.start, goals: &goals, budget: Budget::default(), record_tree: false };
         let mut planner = a.planner.build(&space);
@@ -148,7 +131,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         rows.push(row);
     }
     // Reference figures from the MBM README.
-    let readme = a.files.first().and_then(|f| f.parent()).map(|d| d.join("README.md"));
+    let readme = a.problems.files.first().and_then(|f| f.parent()).map(|d| d.join("README.md"));
     let refs = readme.and_then(|p| std::fs::read_to_string(p).ok()).unwrap_or_default();
     let vamp_median_us = refs.find("median 63 us").map(|_| 63.0);
     let ompl_median_us = refs.find("median about 4 ms").map(|_| 4000.0);
@@ -162,7 +145,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             a.simplify,
             a.margin,
             a.resolution,
-            a.seed
+            a.problems.seed
         );
         println!(
             "{:<16} {:>6} {:>7} {:>7} {:>10} {:>10} {:>11} {:>9} {:>9} {:>9} {:>8}",

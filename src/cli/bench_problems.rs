@@ -5,13 +5,53 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
 use anyhow::Context;
+use clap::Args;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 use kitchen_sim::collision::{CollisionChecker, RobotGeometry};
 use kitchen_sim::exec::{ExecOptions, Executor};
 use kitchen_sim::motion::problems::ProblemSet;
 use kitchen_sim::record::Recorder;
+use kitchen_sim::robot::RobotModel;
 use kitchen_sim::scene::Scene;
 use kitchen_sim::sim::Sim;
+
+/// The problem arguments both motion benchmarks take.
+#[derive(Args, Debug)]
+pub struct ProblemArgs {
+    /// Problem files (MotionBenchMaker JSON).
+    #[arg(default_values = ["../shared/bench/mbm/table_pick.json", "../shared/bench/mbm/bookshelf_small.json", "../shared/bench/mbm/box.json"])]
+    pub files: Vec<PathBuf>,
+    /// The scene whose run's queries are benchmarked too ("none" to skip).
+    #[arg(long, default_value = "scenes/kitchen/scene.toml")]
+    pub kitchen: String,
+    #[arg(long, default_value = "assets/franka_panda/panda.urdf")]
+    pub urdf: PathBuf,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+impl ProblemArgs {
+    /// The robot and every problem: the files' (at most `limit` each, checked with `margin`), then the
+    /// kitchen's queries (at most `limit`).
+    pub fn load(&self, margin: f32, limit: Option<usize>) -> anyhow::Result<(RobotModel, Vec<Problem>)> {
+        let model = RobotModel::load(&self.urdf).with_context(|| format!("loading {}", self.urdf.display()))?;
+        let geometry = RobotGeometry::new(&model, 0.04, None)?;
+        let mut problems = mbm_problems(&self.files, &geometry, margin, limit)?;
+        if self.kitchen != "none" {
+            let mut k = kitchen_queries(Path::new(&self.kitchen), self.seed)?;
+            k.truncate(limit.unwrap_or(usize::MAX));
+            problems.extend(k);
+        }
+        Ok((model, problems))
+    }
+
+    /// The random stream of problem number `index`.
+    pub fn rng(&self, index: usize) -> ChaCha8Rng {
+        ChaCha8Rng::seed_from_u64(self.seed ^ (index as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15))
+    }
+}
 
 /// One query: a scene, the checker to plan with, start and goal.
 pub struct Problem {
@@ -23,7 +63,7 @@ pub struct Problem {
 }
 
 /// The problems of MotionBenchMaker files (at most `limit` per file), checked with `geometry` plus `margin`.
-pub fn mbm_problems(
+fn mbm_problems(
     files: &[PathBuf],
     geometry: &RobotGeometry,
     margin: f32,
@@ -46,7 +86,7 @@ pub fn mbm_problems(
 }
 
 /// The kitchen run's joint-space queries (scene "kitchen"), posed by executing the task of `path` once.
-pub fn kitchen_queries(path: &Path, seed: u64) -> anyhow::Result<Vec<Problem>> {
+fn kitchen_queries(path: &Path, seed: u64) -> anyhow::Result<Vec<Problem>> {
     let scene = Scene::load(path).with_context(|| format!("loading scene {}", path.display()))?;
     let sim = Sim::new(&scene).with_context(|| format!("building the simulation of {}", path.display()))?;
     let mut rec = Recorder::for_sim(Vec::new(), &scene, &sim, 60.0);

@@ -5,33 +5,20 @@
 //! is re-checked here by sampling at fine resolution without margin. Smoothness is the sum of squared second differences
 //! of the path resampled by arc length to 50 waypoints (lower is smoother), the same measure for both.
 
-use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use super::bench_problems::{Problem, kitchen_queries, mbm_problems};
+use super::bench_problems::{Problem, ProblemArgs};
 use super::stats::{groups, median, print_json_lines};
-use anyhow::Context;
 use clap::Args;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
-use kitchen_sim::collision::RobotGeometry;
 use kitchen_sim::motion::{Budget, JointSpace, MotionValidator, PlannerKind, Query, SampledOnly, simplify};
 use kitchen_sim::robot::RobotModel;
 use kitchen_sim::trajopt::{self, TrajoptOptions};
 
 #[derive(Args, Debug)]
 pub struct BenchTrajoptArgs {
-    /// Problem files (MotionBenchMaker JSON).
-    #[arg(default_values = ["../shared/bench/mbm/table_pick.json", "../shared/bench/mbm/bookshelf_small.json", "../shared/bench/mbm/box.json"])]
-    files: Vec<PathBuf>,
-    /// The scene whose run's queries are benchmarked too ("none" to skip).
-    #[arg(long, default_value = "scenes/kitchen/scene.toml")]
-    kitchen: String,
-    #[arg(long, default_value = "assets/franka_panda/panda.urdf")]
-    urdf: PathBuf,
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    #[command(flatten)]
+    problems: ProblemArgs,
     /// Waypoints of the optimized trajectories.
     #[arg(long, default_value_t = 50)]
     waypoints: usize,
@@ -121,7 +108,7 @@ fn bench_one(index: usize, p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs
 
     // RRT-Connect + simplification, the sampling-based baseline (and the fallback initialization).
     let motion = MotionValidator::new(&p.checker, 0.03);
-    let mut rng = ChaCha8Rng::seed_from_u64(a.seed ^ (index as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    let mut rng = a.problems.rng(index);
     let goals = vec![p.goal.clone()];
     let query = Query { start: &p.start, goals: &goals, budget: Budget::default(), record_tree: false };
     let mut planner = PlannerKind::RrtConnect.build(&space);
@@ -193,27 +180,20 @@ fn bench_one(index: usize, p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs
 }
 
 pub fn run(a: &BenchTrajoptArgs) -> anyhow::Result<std::process::ExitCode> {
-    let model = RobotModel::load(&a.urdf).with_context(|| format!("loading {}", a.urdf.display()))?;
     if a.waypoints < 3 {
         anyhow::bail!("--waypoints must be 3 or more (got {})", a.waypoints);
     }
     if !(a.safety >= 0.0 && a.safety.is_finite()) {
         anyhow::bail!("--safety must be a finite distance of 0 or more (got {})", a.safety);
     }
-    let geometry = RobotGeometry::new(&model, 0.04, None)?;
-    let mut problems = mbm_problems(&a.files, &geometry, 0.0, a.limit)?;
-    if a.kitchen != "none" {
-        let mut k = kitchen_queries(Path::new(&a.kitchen), a.seed)?;
-        k.truncate(a.limit.unwrap_or(usize::MAX));
-        problems.extend(k);
-    }
+    let (model, problems) = a.problems.load(0.0, a.limit)?;
     if !a.json {
         println!(
             "bench trajopt: {} problems, {} waypoints, safety {} m, re-checked by sampling at {FINE} rad and 5 mm without margin, seed {}",
             problems.len(),
             a.waypoints,
             a.safety,
-            a.seed
+            a.problems.seed
         );
     }
     let bar =
