@@ -444,43 +444,8 @@ impl Nodes {
     }
 
     pub fn nearest(&self, q: &[f64]) -> usize {
-        if self.dof == 7 {
-            return self.nearest_fixed::<7>(q);
-        }
-        let mut best = 0;
-        let mut bd = f64::INFINITY;
-        for i in 0..self.len() {
-            let p = self.get(i);
-            let mut d = 0.0;
-            for k in 0..self.dof {
-                let x = p[k] - q[k];
-                d += x * x;
-            }
-            if d < bd {
-                bd = d;
-                best = i;
-            }
-        }
-        best
-    }
-
-    /// [`Nodes::nearest`] for a dimension known at compile time (unrolled; the arm has 7 joints).
-    fn nearest_fixed<const D: usize>(&self, q: &[f64]) -> usize {
-        let q: &[f64; D] = q.try_into().expect("a configuration of the tree's dimension");
-        let mut best = 0;
-        let mut bd = f64::INFINITY;
-        for (i, p) in self.data.chunks_exact(D).enumerate() {
-            let mut d = 0.0;
-            for k in 0..D {
-                let x = p[k] - q[k];
-                d += x * x;
-            }
-            if d < bd {
-                bd = d;
-                best = i;
-            }
-        }
-        best
+        // The arm's 7 joints as a constant: the inlined scan is then unrolled.
+        if self.dof == 7 { nearest_in(&self.data, 7, q) } else { nearest_in(&self.data, self.dof, q) }
     }
 
     /// The path from the root to node `i`.
@@ -500,6 +465,21 @@ impl Nodes {
             .map(|i| (self.get(self.parent[i] as usize).to_vec(), self.get(i).to_vec()))
             .collect()
     }
+}
+
+/// The index of the point of `data` (points of `dof` coordinates each) nearest to `q`.
+#[inline(always)]
+fn nearest_in(data: &[f64], dof: usize, q: &[f64]) -> usize {
+    let mut best = 0;
+    let mut bd = f64::INFINITY;
+    for (i, p) in data.chunks_exact(dof).enumerate() {
+        let d: f64 = p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum();
+        if d < bd {
+            bd = d;
+            best = i;
+        }
+    }
+    best
 }
 
 /// Moves from `from` towards `to` by at most `range`.
