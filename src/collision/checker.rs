@@ -332,32 +332,22 @@ impl CollisionChecker {
                     let ga = spheres_to_bound(r, a, &lf[a], centers[b], lb.bound_r + 2.0 * m, &mut pa[..na]);
                     let gb = spheres_to_bound(r, b, &lf[b], centers[a], la.bound_r + 2.0 * m, &mut pb[..nb]);
                     best = best.max(ga.max(gb));
-                    if na == la.count && nb == lb.count && best <= refine {
-                        // Close: every sphere pair, squared before any square root.
+                    if best <= refine {
+                        // Close: every sphere pair (transformed again past the kept ones), squared before any
+                        // square root.
                         best = far;
-                        for (i, sa) in r.spheres[la.first..la.first + na].iter().enumerate() {
-                            for (j, sb) in r.spheres[lb.first..lb.first + nb].iter().enumerate() {
+                        for (i, sa) in r.spheres[la.first..la.first + la.count].iter().enumerate() {
+                            let p = if i < na { pa[i] } else { lf[a].apply(sa.c) };
+                            for (j, sb) in r.spheres[lb.first..lb.first + lb.count].iter().enumerate() {
                                 tests += 1;
-                                // ds < best  <=>  |pa - pb| < best + sa.r + sb.r + 2m
+                                let o = if j < nb { pb[j] } else { lf[b].apply(sb.c) };
+                                // ds < best  <=>  |p - o| < best + sa.r + sb.r + 2m
                                 let reach = best + sa.r + sb.r + 2.0 * m;
-                                let d2 = (pa[i] - pb[j]).length_squared();
+                                let d2 = (p - o).length_squared();
                                 if reach > 0.0 && d2 >= reach * reach {
                                     continue;
                                 }
-                                let ds = d2.sqrt() - sa.r - sb.r - 2.0 * m;
-                                if ds < best {
-                                    best = ds;
-                                }
-                            }
-                        }
-                    } else if best <= refine {
-                        // More spheres than kept: every pair, transformed as it goes.
-                        best = far;
-                        for sa in &r.spheres[la.first..la.first + la.count] {
-                            let p = lf[a].apply(sa.c);
-                            for sb in &r.spheres[lb.first..lb.first + lb.count] {
-                                tests += 1;
-                                best = best.min((p - lf[b].apply(sb.c)).length() - sa.r - sb.r - 2.0 * m);
+                                best = best.min(d2.sqrt() - sa.r - sb.r - 2.0 * m);
                             }
                         }
                     }
