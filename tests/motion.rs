@@ -271,6 +271,65 @@ fn collision_checks_never_say_free_when_parry_finds_contact() {
     assert!(both > 100 && free > 100, "a meaningful sample: {both} colliding, {free} free");
 }
 
+#[test]
+fn edges_proved_free_by_advancement_are_free_when_sampled_finely() {
+    let m = panda();
+    let g = RobotGeometry::new(&m, 0.04, None).unwrap();
+    let space = JointSpace::new(&g.limits);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (mut accepted, mut rejected, mut rejected_by_sampling) = (0, 0, 0);
+    for _ in 0..16 {
+        let env = random_environment(&mut rng);
+        let checker = CollisionChecker::new(g.clone(), env.clone(), 0.0);
+        // Spheres 1 mm smaller: the tolerance the validator allows at an edge's own ends (MIN_ADVANCE of motion
+        // from a touching end) is not a failure, anything the bounds got wrong is.
+        let shrunk = CollisionChecker::new(g.clone(), env, -0.001);
+        let sampled = SampledOnly(&shrunk);
+        let mut fine = MotionValidator::new(&sampled, 0.002);
+        fine.max_step = 0.0005;
+        let shared = MotionValidator::new(&checker, 0.03);
+        let mut edges = 0;
+        // Some environments block the arm near its base: give each a bounded number of tries.
+        for _ in 0..2000 {
+            if edges == 30 {
+                break;
+            }
+            // Random edges, and edges through a configuration in contact between free ends on either side
+            // of it (they graze or cross the obstacles).
+            let mut c = vec![0.0; 7];
+            space.sample(&mut rng, &mut c);
+            let through = edges % 2 == 1;
+            if through && checker.is_free(&c) {
+                continue;
+            }
+            let len = if through { rng.random_range(0.1..0.6) } else { rng.random_range(0.2..1.5) };
+            let dir: Vec<f64> = (0..7).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let norm = dir.iter().map(|d| d * d).sum::<f64>().sqrt();
+            let along =
+                |s: f64| space.clamp(&c.iter().zip(&dir).map(|(x, d)| x + s * d * len / norm).collect::<Vec<_>>());
+            let (a, b) = if through { (along(1.0), along(-1.0)) } else { (c.clone(), along(1.0)) };
+            if !checker.is_free(&a) || !checker.is_free(&b) {
+                continue;
+            }
+            edges += 1;
+            let proved = shared.edge_valid(&a, &b);
+            // The validator keeps the clearances of edge ends it has seen: a fresh one decides the same.
+            assert_eq!(proved, MotionValidator::new(&checker, 0.03).edge_valid(&a, &b), "cache changed a decision");
+            if proved {
+                accepted += 1;
+                assert!(fine.edge_valid(&a, &b), "proved free but in contact when sampled: {a:?} -> {b:?}");
+            } else {
+                rejected += 1;
+                rejected_by_sampling += !fine.edge_valid(&a, &b) as usize;
+            }
+        }
+    }
+    eprintln!("{accepted} accepted, {rejected} rejected ({rejected_by_sampling} also by sampling)");
+    assert!(accepted > 60 && rejected > 60, "a meaningful sample: {accepted} accepted, {rejected} rejected");
+    // Conservative, not blind: most rejected edges really touch something.
+    assert!(rejected_by_sampling * 10 >= rejected * 8, "{rejected_by_sampling} of {rejected} rejections confirmed");
+}
+
 // ---- planners -------------------------------------------------------------------------------------------
 
 fn check_path(

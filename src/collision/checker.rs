@@ -68,29 +68,54 @@ fn spheres_to_bound(robot: &RobotGeometry, k: usize, f: &Xf, c: Vec3A, r: f32, k
     gap
 }
 
-/// Clearances at one configuration, written by [`CollisionChecker::link_clearances`].
-#[derive(Clone, Debug)]
+/// Clearances at one configuration, written by [`CollisionChecker::link_clearances`]; sized to the robot, so
+/// a motion validator can keep them for the configurations it sees again (tree nodes, path waypoints).
+#[derive(Clone, Debug, Default)]
 pub struct Clearances {
-    /// Links described (the first `links` entries of the arrays).
+    /// Links described.
     pub links: usize,
-    pub clear: [f32; MAX_LINKS],
-    pub lever: [[f32; MAX_DOF]; MAX_LINKS],
+    /// Joints (the stride of `lever`).
+    pub dof: usize,
+    /// Whether every clearance is positive (`false`: a possible contact; `clear` and `pairs` incomplete).
+    pub free: bool,
+    /// Per link: a distance it may move without touching an obstacle.
+    pub clear: Vec<f32>,
+    /// Per link and joint (`lever[k * dof + i]`): a bound on the distance from joint `i`'s axis to link `k`.
+    pub lever: Vec<f32>,
     /// Link `k` is moved by joints `0..moved_by[k]`.
-    pub moved_by: [u8; MAX_LINKS],
-    /// Self-collision pairs `(a, b, gap)` that could close within the step.
-    pub pairs: Vec<(u16, u16, f32)>,
+    pub moved_by: Vec<u8>,
+    /// The self-collision pairs that could close within the links' clearances.
+    pub pairs: Vec<ClosePair>,
+    /// Per link: its bounding sphere's centre and radius (margin included), for velocity bounds.
+    pub centers: Vec<Vec3A>,
+    pub radii: Vec<f32>,
+    /// Per joint: its axis of positive rotation (unit) and origin.
+    pub axes: Vec<(Vec3A, Vec3A)>,
 }
 
-impl Default for Clearances {
-    fn default() -> Self {
-        Clearances {
-            links: 0,
-            clear: [0.0; MAX_LINKS],
-            lever: [[0.0; MAX_DOF]; MAX_LINKS],
-            moved_by: [0; MAX_LINKS],
-            pairs: Vec::new(),
-        }
+impl Clearances {
+    /// The smallest clearance of a moving link and the smallest close pair's gap (m).
+    pub fn closest(&self) -> f64 {
+        let links = (0..self.links).filter(|&k| self.moved_by[k] > 0).map(|k| self.clear[k]);
+        links.chain(self.pairs.iter().map(|p| p.gap)).fold(f32::INFINITY, f32::min) as f64
     }
+
+    /// Link `k`'s lever arms, one per joint.
+    #[inline]
+    pub fn lever(&self, k: usize) -> &[f32] {
+        &self.lever[k * self.dof..(k + 1) * self.dof]
+    }
+}
+
+/// A self-collision pair closer than the sum of its links' clearances.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClosePair {
+    /// Index into the robot's self-collision pairs.
+    pub index: u16,
+    pub a: u16,
+    pub b: u16,
+    /// A lower bound on the gap between the two links (m).
+    pub gap: f32,
 }
 
 /// Why a configuration is in collision (for messages).
@@ -230,12 +255,14 @@ impl CollisionChecker {
     /// Clearance lower bounds at `q`, for conservative advancement, into `out`: `clear[k]` is a distance link
     /// `k` may move without touching an obstacle, capped at `cap`; `pairs` holds the self-collision pairs
     /// closer than the sum of their links' clearances with a lower bound on their gap (pairs farther apart
-    /// cannot close while each link moves less than its clearance); `lever[k][i]` bounds the distance from joint `i`'s axis to any
-    /// point of link `k` at `q` (0 if joint `i` does not move it), so link `k` starts moving at most at
-    /// `sum_i |dq_i| * lever[k][i]` for a joint change `dq` (the distances grow by at most the link's own
-    /// motion, which the caller accounts for), and the joints `moved_by[k]..moved_by[l]` alone
-    /// change the gap of a pair `(k, l)` with `moved_by[k] <= moved_by[l]`. Returns whether every clearance is
-    /// positive (`false`: a possible contact; the clearances are then incomplete, the lever arms complete).
+    /// cannot close while each link moves less than its clearance); `lever[k * dof + i]` bounds the distance
+    /// from joint `i`'s axis to any point of link `k` at `q` (0 if joint `i` does not move it), so link `k`
+    /// starts moving at most at `sum_i |dq_i| * lever[k * dof + i]` for a joint change `dq` (the distances
+    /// grow by at most the link's own motion, which the caller accounts for), and the joints
+    /// `moved_by[k]..moved_by[l]` alone change the gap of a pair `(k, l)` with `moved_by[k] <= moved_by[l]`;
+    /// the links' bounding spheres and the joint axes are there for velocity bounds. Returns whether every
+    /// clearance is positive (`false`: a possible contact; the clearances are then incomplete, the lever arms
+    /// complete).
     pub fn link_clearances(&self, q: &[f64], cap: f32, out: &mut Clearances) -> bool {
         self.configurations.set(self.configurations.get() + 1);
         let r = &self.robot;
@@ -243,32 +270,39 @@ impl CollisionChecker {
         for (d, s) in qf.iter_mut().zip(q) {
             *d = *s as f32;
         }
-        let n = q.len();
+        let n = q.len().min(MAX_DOF);
         let mut frames = [Xf::IDENTITY; MAX_DOF];
         r.joint_frames(&qf[..n], &mut frames[..n]);
         let m = self.margin;
         let nl = r.links.len().min(MAX_LINKS);
         out.links = nl;
+        out.dof = n;
         out.pairs.clear();
+        out.clear.clear();
+        out.clear.resize(nl, cap);
+        out.lever.clear();
+        out.lever.resize(nl * n, 0.0);
+        out.moved_by.clear();
+        out.centers.clear();
+        out.radii.clear();
+        out.axes.clear();
+        out.axes.extend((0..n).map(|i| (r.joint_axis(i, &frames), frames[i].t)));
         let (clear, lever) = (&mut out.clear, &mut out.lever);
         let mut lf = [Xf::IDENTITY; MAX_LINKS];
         let mut centers = [Vec3A::ZERO; MAX_LINKS];
         for k in 0..nl {
             lf[k] = r.link_frame(k, &frames);
             centers[k] = lf[k].apply(r.links[k].bound_c);
-            clear[k] = cap;
-            let moved_by = r.links[k].joint.map_or(0, |j| j + 1);
-            out.moved_by[k] = moved_by.min(n) as u8;
-            for i in 0..n {
+            let moved_by = r.links[k].joint.map_or(0, |j| j + 1).min(n);
+            out.moved_by.push(moved_by as u8);
+            for i in 0..moved_by {
                 // Distance from the bound's centre to joint i's axis (z of its frame), plus the bound.
-                lever[k][i] = if i < moved_by {
-                    let v = centers[k] - frames[i].t;
-                    let z = frames[i].r.z_axis;
-                    (v - z * v.dot(z)).length() + r.links[k].bound_r + m
-                } else {
-                    0.0
-                };
+                let v = centers[k] - frames[i].t;
+                let z = frames[i].r.z_axis;
+                lever[k * n + i] = (v - z * v.dot(z)).length() + r.links[k].bound_r + m;
             }
+            out.centers.push(centers[k]);
+            out.radii.push(r.links[k].bound_r + m);
         }
         let mut tests = 0u64;
         let refine: f32 = 0.03;
@@ -281,8 +315,9 @@ impl CollisionChecker {
             for o in &self.env.obstacles {
                 tests += 1;
                 let best = clear[k];
-                let gap = (centers[k] - o.center).length() - o.bound - l.bound_r - m;
-                if gap >= best {
+                // Bounding spheres at least `best` apart (squared, no root): nothing closer here.
+                let reach = best + o.bound + l.bound_r + m;
+                if (centers[k] - o.center).length_squared() >= reach * reach {
                     continue;
                 }
                 let d = o.distance(centers[k]) - l.bound_r - m;
@@ -307,18 +342,19 @@ impl CollisionChecker {
             }
         }
         if free && self.self_collision {
-            'pairs: for (i, &(a, b)) in r.self_pairs.iter().enumerate() {
+            'pairs: for (pi, &(a, b)) in r.self_pairs.iter().enumerate() {
                 let (a, b) = (a as usize, b as usize);
                 let (la, lb) = (&r.links[a], &r.links[b]);
                 tests += 1;
                 // While each link moves less than its clearance, a gap of at least their sum cannot close.
                 let far = clear[a] + clear[b];
-                let gap = (centers[a] - centers[b]).length() - la.bound_r - lb.bound_r - 2.0 * m;
-                if gap >= far {
+                let reach = far + la.bound_r + lb.bound_r + 2.0 * m;
+                let d2 = (centers[a] - centers[b]).length_squared();
+                if d2 >= reach * reach {
                     continue;
                 }
-                let mut best = gap;
-                if let Some(t) = r.pair_tables.lower_bound(i, &qf[..n], r.opening) {
+                let mut best = d2.sqrt() - la.bound_r - lb.bound_r - 2.0 * m;
+                if let Some(t) = r.pair_tables.lower_bound(pi, &qf[..n], r.opening) {
                     best = best.max(t - 2.0 * m);
                     if best >= far {
                         continue;
@@ -357,11 +393,12 @@ impl CollisionChecker {
                     }
                 }
                 if best < far {
-                    out.pairs.push((a as u16, b as u16, best));
+                    out.pairs.push(ClosePair { index: pi as u16, a: a as u16, b: b as u16, gap: best });
                 }
             }
         }
         self.tests.set(self.tests.get() + tests);
+        out.free = free;
         free
     }
 

@@ -73,8 +73,9 @@ pub struct RobotGeometry {
     pub opening: f64,
     /// Joint limits (lower, upper).
     pub limits: Vec<(f64, f64)>,
-    /// Per joint: an upper bound on the distance from the joint's axis to any sphere surface it moves (m), so a
-    /// joint change of `d` radians moves no robot point more than `d` times this.
+    /// Per joint: an upper bound on the distance from the joint's origin (so also its axis) to any sphere
+    /// surface it moves (m), in every configuration, so a joint change of `d` radians moves no robot point
+    /// more than `d` times this.
     pub lever_arms: Vec<f64>,
     /// Gap tables for the arm's self-collision pairs that depend on two joints only (shared by clones).
     pub pair_tables: std::sync::Arc<PairTables>,
@@ -238,7 +239,8 @@ impl RobotGeometry {
     }
 
     /// For joint i: the chain's length from joint i onwards (sum of the later joint offsets) plus the farthest
-    /// sphere surface from its link frame, a bound on the distance from joint i's axis to anything it moves.
+    /// sphere surface from its link frame, a bound on the distance from joint i's origin to anything it moves
+    /// (triangle inequality along the chain).
     fn compute_lever_arms(&self) -> Vec<f64> {
         let n = self.dof();
         (0..n)
@@ -270,6 +272,7 @@ impl RobotGeometry {
             }
         }
         self.opening = opening;
+        self.lever_arms = self.compute_lever_arms();
     }
 
     /// Number of arm joints.
@@ -288,6 +291,12 @@ impl RobotGeometry {
             cur = Xf { r: rapier3d::math::glamx::Mat3A::from_cols(x * c + y * s, y * c - x * s, m.r.z_axis), t: m.t };
             frames[i] = cur;
         }
+    }
+
+    /// Joint `i`'s axis of positive rotation (unit, root frame) from joint frames.
+    #[inline]
+    pub fn joint_axis(&self, i: usize, frames: &[Xf]) -> Vec3A {
+        frames[i].r.z_axis * self.origins[i].1
     }
 
     /// World pose of link `k` from joint frames.

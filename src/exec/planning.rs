@@ -55,6 +55,10 @@ impl ValidityChecker for EndpointsRelaxed<'_> {
     fn link_clearances(&self, q: &[f64], cap: f32, out: &mut Clearances) -> bool {
         self.pick(q).link_clearances(q, cap, out)
     }
+
+    fn self_pairs(&self) -> &[(u16, u16)] {
+        ValidityChecker::self_pairs(self.margin)
+    }
 }
 
 /// The arm's collision world at one moment.

@@ -12,7 +12,10 @@ mod rrt_star;
 pub mod simplify;
 pub mod trajectory;
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
+use std::hash::Hasher;
+
+use rustc_hash::FxHashMap;
 use std::time::Duration;
 
 use rand::Rng;
@@ -23,6 +26,7 @@ pub use rrt_connect::RrtConnect;
 pub use rrt_star::RrtStar;
 
 use crate::collision::CollisionChecker;
+use crate::collision::Vec3A;
 use crate::collision::checker::{Clearances, MAX_DOF};
 
 /// A joint-space path: waypoints joined by straight segments.
@@ -31,8 +35,9 @@ pub type Path = Vec<Vec<f64>>;
 /// Decides whether a configuration is valid.
 pub trait ValidityChecker {
     fn is_valid(&self, q: &[f64]) -> bool;
-    /// For each joint, a bound on how far any point of the robot moves per radian of that joint (m/rad):
-    /// lets the motion validator bound the Cartesian gap between checked samples.
+    /// For each joint, a bound on the distance from the joint's origin to any point of the robot it moves, so
+    /// also on how far such a point moves per radian of that joint (m/rad): lets the motion validator bound
+    /// the Cartesian gap between checked samples, and the acceleration of points along an edge.
     fn lever_arms(&self) -> Option<&[f64]> {
         None
     }
@@ -44,6 +49,10 @@ pub trait ValidityChecker {
     /// Clearance lower bounds and lever arms at `q` (see [`CollisionChecker::link_clearances`]).
     fn link_clearances(&self, _q: &[f64], _cap: f32, _out: &mut Clearances) -> bool {
         false
+    }
+    /// The self-collision pairs the clearances describe (link indices), in the order `ClosePair::index` uses.
+    fn self_pairs(&self) -> &[(u16, u16)] {
+        &[]
     }
 }
 
@@ -62,6 +71,10 @@ impl ValidityChecker for CollisionChecker {
 
     fn link_clearances(&self, q: &[f64], cap: f32, out: &mut Clearances) -> bool {
         CollisionChecker::link_clearances(self, q, cap, out)
+    }
+
+    fn self_pairs(&self) -> &[(u16, u16)] {
+        if self.self_collision { &self.robot.self_pairs } else { &[] }
     }
 }
 
@@ -154,20 +167,44 @@ pub struct MotionValidator<'a> {
     pub max_step: f64,
     edges: Cell<u64>,
     checks: Cell<u64>,
+    ends: RefCell<EndCache>,
+    scratch: Cell<Clearances>,
+    reaches: Cell<Vec<Reach>>,
 }
+
+/// Clearances of the edge ends a validator has seen, by a hash of the configuration's bits (with the
+/// configuration, to tell collisions apart).
+type EndCache = FxHashMap<u64, (Box<[f64]>, Clearances)>;
 
 /// Default Cartesian sample spacing along edges (m).
 pub const DEFAULT_MAX_STEP: f64 = 0.005;
-/// Joint-space spacing (rad) of the boolean pre-checks on long edges.
-const PRECHECK_SPACING: f64 = 0.15;
+/// Joint-space spacing (rad) of the boolean pre-checks.
+const PRECHECK_SPACING: f64 = 0.3;
 
-/// Smallest advancement step (m): below this clearance, the edge is walked in steps this long, each sample
-/// checked, which leaves room for at most this much unseen motion next to a contact.
+/// Clearances are computed up to this distance (m): farther obstacles do not limit a step.
+const CLEARANCE_CAP: f32 = 0.1;
+/// How many of a sample's reaches the next sample is placed on along an edge (2: if it reaches as far).
+const STRIDE: f64 = 1.8;
+/// Edge ends whose clearances a validator keeps.
+const END_CACHE: usize = 8192;
+
+/// Closest approach (m) allowed inside an edge: a sample closer than this to an obstacle or itself is taken
+/// for a contact. Only an edge's own ends may be closer (a contact goal): from those, this much motion is
+/// allowed unproved.
 pub const MIN_ADVANCE: f64 = 0.0005;
 
 impl<'a> MotionValidator<'a> {
     pub fn new(validity: &'a dyn ValidityChecker, resolution: f64) -> Self {
-        MotionValidator { validity, resolution, max_step: DEFAULT_MAX_STEP, edges: Cell::new(0), checks: Cell::new(0) }
+        MotionValidator {
+            validity,
+            resolution,
+            max_step: DEFAULT_MAX_STEP,
+            edges: Cell::new(0),
+            checks: Cell::new(0),
+            ends: RefCell::new(FxHashMap::default()),
+            scratch: Cell::new(Clearances::default()),
+            reaches: Cell::new(Vec::new()),
+        }
     }
 
     /// Number of segments an edge is checked in.
@@ -190,13 +227,15 @@ impl<'a> MotionValidator<'a> {
 
     /// Whether the straight edge a -> b is valid (the endpoints are assumed checked).
     ///
-    /// With a checker that gives clearances, this is conservative advancement: from a sample with clearance c,
-    /// the next sample is as far along the edge as keeps every link's motion (bounded by the joint changes
-    /// times each point's distance to the joint axes, grown by the motion itself) below its clearance and every
-    /// close self-collision pair's relative motion below its gap, so the whole edge is proved free, not just its
-    /// samples. Where the clearance is under [`MIN_ADVANCE`] (touching a contact), steps of that length are
-    /// taken, each sample checked. Without clearances, samples at the validator's spacing are checked in
-    /// bisection order.
+    /// With a checker that gives clearances, the whole edge is proved free, not just its samples (conservative
+    /// advancement from both sides, after Schwarzer, Saha and Latombe 2005): a sample with clearances keeps
+    /// every link off the obstacles, and every close self-collision pair apart, for some distance along the
+    /// edge either way, its *reach* (the smaller of a first-order bound, the joint changes times each point's
+    /// distance to the joint axes, and a second-order one, the point's speed now plus a bound on its
+    /// acceleration); an interval between two samples is proved when, for every link and pair, their reaches
+    /// meet, and otherwise gets a sample in between. Edge ends keep their clearances (tree nodes start many
+    /// edges). Where a clearance is under [`MIN_ADVANCE`] (touching a contact), that much motion is allowed.
+    /// Without clearances, samples at the validator's spacing are checked in bisection order.
     pub fn edge_valid(&self, a: &[f64], b: &[f64]) -> bool {
         self.edges.set(self.edges.get() + 1);
         if a.len() <= MAX_DOF && self.validity.has_clearance() {
@@ -219,11 +258,11 @@ impl<'a> MotionValidator<'a> {
     fn edge_valid_advancing(&self, a: &[f64], b: &[f64]) -> bool {
         let dof = a.len();
         // A cheap first pass: boolean checks at a few interior points (bisection order), so that edges through
-        // obstacles fail fast; the advancement below then proves the rest.
+        // obstacles fail fast; the advancement below then proves the rest. The midpoint for an edge up to
+        // PRECHECK_SPACING * 2 long, then one more level of bisection per doubling (long shortcuts through
+        // obstacles are rejected before advancing along them).
         let mut q = vec![0.0; dof];
-        // Three points for an edge up to PRECHECK_SPACING * 4 long, then one more level of bisection per
-        // doubling (long shortcuts through obstacles are rejected before advancing along them).
-        let n = ((JointSpace::distance(a, b) / PRECHECK_SPACING) as usize + 1).next_power_of_two().clamp(4, 64);
+        let n = ((JointSpace::distance(a, b) / PRECHECK_SPACING) as usize + 1).next_power_of_two().clamp(2, 64);
         for i in bisection_order(n) {
             let t = i as f64 / n as f64;
             JointSpace::interpolate(a, b, t, &mut q);
@@ -231,50 +270,81 @@ impl<'a> MotionValidator<'a> {
                 return false;
             }
         }
-        let mut c = Clearances::default();
-        let dq: Vec<f64> = (0..dof).map(|i| (b[i] - a[i]).abs()).collect();
-        q.copy_from_slice(a);
-        let mut t = 0.0f64;
-        loop {
-            self.checks.set(self.checks.get() + 1);
-            let free = self.validity.link_clearances(&q, 0.2, &mut c);
-            if !free {
-                if t > 0.0 {
-                    return false;
-                }
-                // The start itself touches (a contact goal): creep away.
-                t += MIN_ADVANCE / total_rate(&dq, &c);
-                if t >= 1.0 {
-                    return true;
-                }
-                JointSpace::interpolate(a, b, t, &mut q);
+        let step: Vec<f64> = (0..dof).map(|i| b[i] - a[i]).collect();
+        let dq: Vec<f64> = step.iter().map(|d| d.abs()).collect();
+        let pairs = self.validity.self_pairs();
+        let joint_reach = self.validity.lever_arms();
+        let edge = Edge { step: &step, dq: &dq, joint_reach, pairs };
+        let mut scratch = self.scratch.take();
+        let mut reach = self.reaches.take();
+        // Each certified sample t covers [t - back, t + ahead] per link and pair; an interval between two
+        // samples is proved once, for every link and pair, the two reaches meet. Samples' reaches live in
+        // `reach` (reused across edges), by index.
+        let mut used = 0;
+        let mut next = |reach: &mut Vec<Reach>| {
+            if used == reach.len() {
+                reach.push(Reach::default());
+            }
+            used += 1;
+            used - 1
+        };
+        let ra = next(&mut reach);
+        self.end_reach(a, &edge, &mut scratch, &mut reach[ra]);
+        let rb = next(&mut reach);
+        self.end_reach(b, &edge, &mut scratch, &mut reach[rb]);
+        let mut left = (0.0, ra);
+        let mut pending = vec![(1.0, rb)];
+        let mut valid = true;
+        while let Some(&(t1, i1)) = pending.last() {
+            let (t0, r0, r1) = (left.0, &reach[left.1], &reach[i1]);
+            let span = t1 - t0;
+            if r0.meets(r1, span) {
+                left = pending.pop().expect("non-empty");
                 continue;
             }
-            // Each link may move its own clearance, and each close self-collision pair its gap, at the rate
-            // the joints between the two links change it: the step is the tightest over its rate.
-            let mut step = f64::INFINITY;
-            for k in 0..c.links {
-                let allowed = (c.clear[k] as f64).max(MIN_ADVANCE);
-                let rate = rate(&dq, &c.lever[k], 0, c.moved_by[k] as usize, allowed);
-                if rate > 1e-12 {
-                    step = step.min(allowed / rate);
-                }
-            }
-            for &(x, y, gap) in &c.pairs {
-                let (x, y) = (x as usize, y as usize);
-                let (near, far) = if c.moved_by[x] <= c.moved_by[y] { (x, y) } else { (y, x) };
-                let allowed = (gap as f64).max(MIN_ADVANCE);
-                let rate = rate(&dq, &c.lever[far], c.moved_by[near] as usize, c.moved_by[far] as usize, allowed);
-                if rate > 1e-12 {
-                    step = step.min(allowed / rate);
-                }
-            }
-            t += step;
-            if t >= 1.0 {
-                return true;
-            }
+            // Not yet: a sample in the middle of the gap between the two reaches if it closes the gap reaching
+            // about as far as they do, or else a little less than two reaches on (clearances vary).
+            let gap = span - r0.min - r1.min;
+            let t = if gap <= r0.min + r1.min { t0 + r0.min + 0.5 * gap } else { t0 + STRIDE * r0.min };
             JointSpace::interpolate(a, b, t, &mut q);
+            self.checks.set(self.checks.get() + 1);
+            // Inside the edge, closer than MIN_ADVANCE counts as a contact: every interior reach is then proved
+            // with the clearance itself (only the edge's own ends may touch).
+            if !self.validity.link_clearances(&q, CLEARANCE_CAP, &mut scratch) || scratch.closest() < MIN_ADVANCE {
+                valid = false;
+                break;
+            }
+            let i = next(&mut reach);
+            reach[i].compute(&scratch, &edge);
+            pending.push((t, i));
         }
+        self.scratch.replace(scratch);
+        self.reaches.replace(reach);
+        valid
+    }
+
+    /// The reach of an edge's end (clearances cached per configuration: tree nodes and waypoints start many
+    /// edges).
+    fn end_reach(&self, q: &[f64], edge: &Edge<'_>, scratch: &mut Clearances, out: &mut Reach) {
+        let mut h = rustc_hash::FxHasher::default();
+        for v in q {
+            h.write_u64(v.to_bits());
+        }
+        let key = h.finish();
+        let mut cache = self.ends.borrow_mut();
+        if let Some((k, c)) = cache.get(&key)
+            && **k == *q
+        {
+            out.compute(c, edge);
+            return;
+        }
+        self.checks.set(self.checks.get() + 1);
+        self.validity.link_clearances(q, CLEARANCE_CAP, scratch);
+        out.compute(scratch, edge);
+        if cache.len() >= END_CACHE {
+            cache.clear();
+        }
+        cache.entry(key).or_insert_with(|| (q.into(), scratch.clone()));
     }
 
     /// Whether every segment of a path is valid, its waypoints included.
@@ -296,16 +366,155 @@ fn bisection_order(n: usize) -> impl Iterator<Item = usize> {
         .flat_map(move |step| (step..n).step_by(2 * step))
 }
 
-/// How fast joints `from..to` moving at `dq` move a link with lever arms `lever` (m per unit of the edge
-/// parameter) while it moves at most `allowed`: a point's distance to a joint's axis changes only through the
-/// later joints, so by at most the link's own motion, and each lever arm grows by at most `allowed`.
-fn rate(dq: &[f64], lever: &[f32; MAX_DOF], from: usize, to: usize, allowed: f64) -> f64 {
-    (from..to.min(dq.len())).map(|i| dq[i] * (lever[i] as f64 + allowed)).sum::<f64>()
+/// How far along an edge (in its parameter, either way) a certified sample keeps each link off the obstacles
+/// and each self-collision pair apart: a link may move its clearance, a close pair its gap at the rate the
+/// joints between its links change it, any other pair as long as both its links stay within their
+/// clearances. At a possible contact (an edge's end touching), everything gets [`MIN_ADVANCE`].
+///
+/// How fast joints `from..to` moving at `dq` (per unit of the edge parameter) move a link while it moves at
+/// most `allowed`: a point's speed under joint i is |dq_i| times its distance to the joint's axis, which only
+/// later joints change, so by at most the link's own motion: the rate is sum_i |dq_i| (lever_i + allowed).
+/// What the reach of a sample depends on besides its clearances: the edge's joint motion `step` (signed;
+/// `dq` its magnitudes), a bound on the distance from each joint's origin to anything it moves, and the
+/// checked self-collision pairs.
+#[derive(Clone, Copy)]
+struct Edge<'e> {
+    step: &'e [f64],
+    dq: &'e [f64],
+    joint_reach: Option<&'e [f64]>,
+    pairs: &'e [(u16, u16)],
 }
 
-/// The fastest any link moves at `dq` within [`MIN_ADVANCE`] (for creeping away from a contact).
-fn total_rate(dq: &[f64], c: &Clearances) -> f64 {
-    (0..c.links).map(|k| rate(dq, &c.lever[k], 0, c.moved_by[k] as usize, MIN_ADVANCE)).fold(1e-9, f64::max)
+/// Prefix sums over an edge's joints for the second-order motion bound (index j: joints 0..j). With s the
+/// joint motion, z_i, o_i joint i's axis and origin and L_i its reach: the angular velocity sum s_i z_i and
+/// the moment sum s_i z_i x o_i (a point c moved by joints i..j moves at (omega_j - omega_i) x c - (moment_j -
+/// moment_i)), W_j = sum |s_i| (`total`), sum |s_i| L_i (`reach`), sum_i |s_i| (2 W_i L_i + sum_{l>=i} |s_l| L_l)
+/// (`partial`) and the suffix sums sum_{l>=j} |s_l| L_l (`tail`).
+#[derive(Clone, Copy, Default)]
+struct Prefix {
+    omega: [Vec3A; MAX_DOF + 1],
+    moment: [Vec3A; MAX_DOF + 1],
+    total: [f64; MAX_DOF + 1],
+    reach: [f64; MAX_DOF + 1],
+    partial: [f64; MAX_DOF + 1],
+    tail: [f64; MAX_DOF + 1],
+}
+
+impl Prefix {
+    /// How far (in the edge parameter) a ball (centre `c`, radius `rho`) moved by joints `from..to` alone
+    /// stays within `allowed` of where it is: its points move at V = |c'| + |w| rho now; over tau
+    /// |c''| <= A = sum_{from<=i<to} |s_i| (2 (W_i - W_from) L_i + sum_{i<=l<to} |s_l| L_l) and
+    /// |w'| <= (W_to - W_from)^2 / 2, so they move at most V tau + B tau^2 / 2, B = A + (W_to - W_from)^2 rho / 2.
+    fn reach(&self, from: usize, to: usize, c: Vec3A, rho: f64, allowed: f64) -> f64 {
+        let w = self.omega[to] - self.omega[from];
+        let v = w.cross(c) - (self.moment[to] - self.moment[from]);
+        let speed = v.length() as f64 + w.length() as f64 * rho;
+        let turn = self.total[to] - self.total[from];
+        let accel = self.partial[to]
+            - self.partial[from]
+            - 2.0 * self.total[from] * (self.reach[to] - self.reach[from])
+            - self.tail[to] * turn;
+        let b = accel + turn * turn * rho / 2.0;
+        // V tau + B tau^2 / 2 = allowed, solved without cancellation.
+        2.0 * allowed / (speed + (speed * speed + 2.0 * b * allowed).sqrt())
+    }
+}
+
+#[derive(Clone, Debug, Default)]
+struct Reach {
+    links: Vec<f64>,
+    pairs: Vec<f64>,
+    min: f64,
+}
+
+impl Reach {
+    /// The reach of a sample with clearances `c` on `edge`.
+    fn compute(&mut self, c: &Clearances, edge: &Edge<'_>) {
+        let Edge { step, dq, joint_reach, pairs } = *edge;
+        let moved = |k: usize| c.moved_by[k] as usize;
+        let n = dq.len().min(MAX_DOF);
+        // Joint motion summed over the first j joints, and link k's lever arms weighted by it.
+        let mut total = [0.0f64; MAX_DOF + 1];
+        for i in 0..n {
+            total[i + 1] = total[i] + dq[i];
+        }
+        let lever_rate = |k: usize, from: usize, to: usize| -> f64 {
+            let lever = c.lever(k);
+            let mut sum = 0.0;
+            for i in from..to {
+                sum += dq[i] * lever[i] as f64;
+            }
+            sum
+        };
+        self.links.clear();
+        self.pairs.clear();
+        if !c.free {
+            let fastest =
+                (0..c.links).map(|k| lever_rate(k, 0, moved(k)) + MIN_ADVANCE * total[moved(k)]).fold(1e-9, f64::max);
+            let m = MIN_ADVANCE / fastest;
+            self.links.resize(c.links, m);
+            self.pairs.resize(pairs.len(), m);
+            self.min = m;
+            return;
+        }
+        // For the second-order bound, per prefix of joints 0..j: the angular velocity omega_j = sum s_i z_i,
+        // the moment sum s_i z_i x o_i (so the velocity of a point c moved by those joints is
+        // omega_j x c - moment_j), and the bound A_j = sum_{i<j} |s_i| (2 W_i L_i + sum_{i<=l<j} |s_l| L_l)
+        // on its acceleration (W_i = sum_{l<i} |s_l|, L_i the reach of joint i).
+        let second = joint_reach.filter(|r| r.len() >= n && c.axes.len() >= n).map(|reach| {
+            let mut sums = Prefix::default();
+            let mut tail = [0.0f64; MAX_DOF + 1];
+            for i in (0..n).rev() {
+                tail[i] = tail[i + 1] + dq[i] * reach[i];
+            }
+            for i in 0..n {
+                let (z, o) = c.axes[i];
+                let w = z * step[i] as f32;
+                sums.omega[i + 1] = sums.omega[i] + w;
+                sums.moment[i + 1] = sums.moment[i] + w.cross(o);
+                sums.partial[i + 1] = sums.partial[i] + dq[i] * (2.0 * total[i] * reach[i] + tail[i]);
+                sums.reach[i + 1] = sums.reach[i] + dq[i] * reach[i];
+            }
+            sums.tail = tail;
+            sums.total = total;
+            sums
+        });
+        let mut min = f64::INFINITY;
+        for k in 0..c.links {
+            let mb = moved(k);
+            let allowed = (c.clear[k] as f64).max(MIN_ADVANCE);
+            let rate = lever_rate(k, 0, mb) + allowed * total[mb];
+            let mut r = if rate > 1e-12 { allowed / rate } else { f64::INFINITY };
+            if let (Some(sums), true) = (&second, mb > 0) {
+                r = r.max(sums.reach(0, mb, c.centers[k], c.radii[k] as f64, allowed));
+            }
+            min = min.min(r);
+            self.links.push(r);
+        }
+        self.pairs.extend(pairs.iter().map(|&(x, y)| self.links[x as usize].min(self.links[y as usize])));
+        for p in &c.pairs {
+            let (x, y) = (p.a as usize, p.b as usize);
+            let (near, far) = if moved(x) <= moved(y) { (x, y) } else { (y, x) };
+            let allowed = (p.gap as f64).max(MIN_ADVANCE);
+            let (from, to) = (moved(near), moved(far));
+            let rate = lever_rate(far, from, to) + allowed * (total[to] - total[from]);
+            let mut r = if rate > 1e-12 { allowed / rate } else { f64::INFINITY };
+            if let (Some(sums), true) = (&second, to > from) {
+                // The far link seen from the near one moves through joints from..to alone.
+                r = r.max(sums.reach(from, to, c.centers[far], c.radii[far] as f64, allowed));
+            }
+            min = min.min(r);
+            self.pairs[p.index as usize] = r;
+        }
+        self.min = min;
+    }
+
+    /// Whether this sample and one `span` further along (`other`) together cover the interval between them.
+    fn meets(&self, other: &Reach, span: f64) -> bool {
+        self.min + other.min >= span
+            || (self.links.iter().zip(&other.links).all(|(a, b)| a + b >= span)
+                && self.pairs.iter().zip(&other.pairs).all(|(a, b)| a + b >= span))
+    }
 }
 
 /// Budget of a planning query: iterations are deterministic; the time limit is a safety net.
@@ -496,7 +705,101 @@ pub(crate) fn steer(from: &[f64], to: &[f64], range: f64, out: &mut [f64]) -> bo
 
 #[cfg(test)]
 mod tests {
-    use super::bisection_order;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::{Clearances, Edge, JointSpace, Reach, ValidityChecker, bisection_order};
+    use crate::collision::checker::ClosePair;
+    use crate::collision::{CollisionChecker, Environment, RobotGeometry, Vec3A, Xf};
+    use crate::robot::RobotModel;
+
+    /// The reach of a sample bounds how far any point of each link moves: sampled along random edges, with
+    /// random clearances and gaps, every sphere's surface points (six per sphere, fixed in the link) stay
+    /// within the link's allowed motion for the link's reach, and within a pair's gap relative to the pair's
+    /// other link for the pair's reach, forwards and backwards.
+    #[test]
+    fn a_samples_reach_bounds_every_links_motion() {
+        let model = RobotModel::load(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/franka_panda/panda.urdf")).unwrap();
+        let g = RobotGeometry::new(&model, 0.04, None).unwrap();
+        let checker = CollisionChecker::new(g.clone(), Environment::default(), 0.0);
+        let space = JointSpace::new(&g.limits);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (mut c, mut reach) = (Clearances::default(), Reach::default());
+        let axes = [Vec3A::X, Vec3A::NEG_X, Vec3A::Y, Vec3A::NEG_Y, Vec3A::Z, Vec3A::NEG_Z];
+        // Link k's sphere surface points at q, in the frame of link `seen_from` (None: the root).
+        let points = |q: &[f64], k: usize, seen_from: Option<usize>| -> Vec<Vec3A> {
+            let qf: Vec<f32> = q.iter().map(|v| *v as f32).collect();
+            let mut frames = vec![Xf::IDENTITY; qf.len()];
+            g.joint_frames(&qf, &mut frames);
+            let mut f = g.link_frame(k, &frames);
+            if let Some(o) = seen_from {
+                f = g.link_frame(o, &frames).inverse().mul(&f);
+            }
+            let l = &g.links[k];
+            g.spheres[l.first..l.first + l.count]
+                .iter()
+                .flat_map(|s| axes.iter().map(move |e| f.apply(s.c + *e * s.r)))
+                .collect()
+        };
+        // The largest motion of link k's points (seen from `seen_from`) within `r` either way along `step`.
+        let moved = |q: &[f64], step: &[f64], k: usize, seen_from: Option<usize>, r: f64| -> f64 {
+            let start = points(q, k, seen_from);
+            let mut worst = 0.0f64;
+            for sign in [1.0, -1.0] {
+                for i in 1..=64 {
+                    let t = sign * r * i as f64 / 64.0;
+                    let qt: Vec<f64> = q.iter().zip(step).map(|(x, d)| x + t * d).collect();
+                    for (p, p0) in points(&qt, k, seen_from).iter().zip(&start) {
+                        worst = worst.max((*p - *p0).length() as f64);
+                    }
+                }
+            }
+            worst
+        };
+        let (mut tight, mut tight_pairs) = (0usize, 0usize);
+        for _ in 0..300 {
+            let mut q = vec![0.0; 7];
+            space.sample(&mut rng, &mut q);
+            let len = rng.random_range(0.05..2.0);
+            let dir: Vec<f64> = (0..7).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let norm = dir.iter().map(|d| d * d).sum::<f64>().sqrt();
+            let step: Vec<f64> = dir.iter().map(|d| d * len / norm).collect();
+            let dq: Vec<f64> = step.iter().map(|d| d.abs()).collect();
+            checker.link_clearances(&q, 0.2, &mut c);
+            for k in 0..c.links {
+                c.clear[k] = rng.random_range(0.001..0.2);
+            }
+            c.pairs.clear();
+            for (index, &(a, b)) in g.self_pairs.iter().enumerate() {
+                let gap = rng.random_range(0.001..0.2);
+                c.pairs.push(ClosePair { index: index as u16, a, b, gap });
+            }
+            let edge = Edge { step: &step, dq: &dq, joint_reach: checker.lever_arms(), pairs: &g.self_pairs };
+            reach.compute(&c, &edge);
+            for k in 0..c.links {
+                let (r, allowed) = (reach.links[k], c.clear[k] as f64);
+                if r.is_finite() {
+                    let worst = moved(&q, &step, k, None, r);
+                    assert!(worst <= allowed * 1.001 + 1e-6, "link {k}: moved {worst} within {r}, allowed {allowed}");
+                    tight += (worst > 0.5 * allowed) as usize;
+                }
+            }
+            for p in &c.pairs {
+                // The link moved by more joints moves relative to the other one.
+                let (a, b) = (p.a as usize, p.b as usize);
+                let (near, far) = if c.moved_by[a] <= c.moved_by[b] { (a, b) } else { (b, a) };
+                let r = reach.pairs[p.index as usize];
+                if r.is_finite() {
+                    let worst = moved(&q, &step, far, Some(near), r);
+                    let gap = p.gap as f64;
+                    assert!(worst <= gap * 1.001 + 1e-6, "pair {a}-{b}: moved {worst} within {r}, gap {gap}");
+                    tight_pairs += (worst > 0.5 * gap) as usize;
+                }
+            }
+        }
+        // Not vacuous: the bound is often within a factor of two of the motion it bounds.
+        assert!(tight > 300 && tight_pairs > 300, "{tight} tight link cases, {tight_pairs} pair cases");
+    }
 
     #[test]
     fn bisection_order_visits_every_interior_sample_once_midpoint_first() {
