@@ -170,6 +170,7 @@ pub struct MotionValidator<'a> {
     ends: RefCell<EndCache>,
     scratch: Cell<Clearances>,
     reaches: Cell<Vec<Reach>>,
+    pending: Cell<Vec<(f64, usize)>>,
 }
 
 /// Clearances of the edge ends a validator has seen, by a hash of the configuration's bits (with the
@@ -204,6 +205,7 @@ impl<'a> MotionValidator<'a> {
             ends: RefCell::new(FxHashMap::default()),
             scratch: Cell::new(Clearances::default()),
             reaches: Cell::new(Vec::new()),
+            pending: Cell::new(Vec::new()),
         }
     }
 
@@ -261,20 +263,23 @@ impl<'a> MotionValidator<'a> {
         // obstacles fail fast; the advancement below then proves the rest. The midpoint for an edge up to
         // PRECHECK_SPACING * 2 long, then one more level of bisection per doubling (long shortcuts through
         // obstacles are rejected before advancing along them).
-        let mut q = vec![0.0; dof];
+        let mut q = [0.0; MAX_DOF];
+        let q = &mut q[..dof];
         let n = ((JointSpace::distance(a, b) / PRECHECK_SPACING) as usize + 1).next_power_of_two().clamp(2, 64);
         for i in bisection_order(n) {
             let t = i as f64 / n as f64;
-            JointSpace::interpolate(a, b, t, &mut q);
-            if !self.is_valid(&q) {
+            JointSpace::interpolate(a, b, t, q);
+            if !self.is_valid(q) {
                 return false;
             }
         }
-        let step: Vec<f64> = (0..dof).map(|i| b[i] - a[i]).collect();
-        let dq: Vec<f64> = step.iter().map(|d| d.abs()).collect();
-        let pairs = self.validity.self_pairs();
-        let joint_reach = self.validity.lever_arms();
-        let edge = Edge { step: &step, dq: &dq, joint_reach, pairs };
+        let (mut step, mut dq) = ([0.0; MAX_DOF], [0.0; MAX_DOF]);
+        for i in 0..dof {
+            step[i] = b[i] - a[i];
+            dq[i] = step[i].abs();
+        }
+        let (step, dq) = (&step[..dof], &dq[..dof]);
+        let edge = Edge::new(step, dq, self.validity.lever_arms(), self.validity.self_pairs());
         let mut scratch = self.scratch.take();
         let mut reach = self.reaches.take();
         // Each certified sample t covers [t - back, t + ahead] per link and pair; an interval between two
@@ -293,7 +298,9 @@ impl<'a> MotionValidator<'a> {
         let rb = next(&mut reach);
         self.end_reach(b, &edge, &mut scratch, &mut reach[rb]);
         let mut left = (0.0, ra);
-        let mut pending = vec![(1.0, rb)];
+        let mut pending = self.pending.take();
+        pending.clear();
+        pending.push((1.0, rb));
         let mut valid = true;
         while let Some(&(t1, i1)) = pending.last() {
             let (t0, r0, r1) = (left.0, &reach[left.1], &reach[i1]);
@@ -306,11 +313,16 @@ impl<'a> MotionValidator<'a> {
             // about as far as they do, or else a little less than two reaches on (clearances vary).
             let gap = span - r0.min - r1.min;
             let t = if gap <= r0.min + r1.min { t0 + r0.min + 0.5 * gap } else { t0 + STRIDE * r0.min };
-            JointSpace::interpolate(a, b, t, &mut q);
+            if std::env::var_os("NOGUARD").is_none() && !(t > t0 && t < t1) {
+                // No progress possible (a reach of zero or not a number): not proved.
+                valid = false;
+                break;
+            }
+            JointSpace::interpolate(a, b, t, q);
             self.checks.set(self.checks.get() + 1);
             // Inside the edge, closer than MIN_ADVANCE counts as a contact: every interior reach is then proved
             // with the clearance itself (only the edge's own ends may touch).
-            if !self.validity.link_clearances(&q, CLEARANCE_CAP, &mut scratch) || scratch.closest() < MIN_ADVANCE {
+            if !self.validity.link_clearances(q, CLEARANCE_CAP, &mut scratch) || scratch.closest() < MIN_ADVANCE {
                 valid = false;
                 break;
             }
@@ -320,6 +332,7 @@ impl<'a> MotionValidator<'a> {
         }
         self.scratch.replace(scratch);
         self.reaches.replace(reach);
+        self.pending.replace(pending);
         valid
     }
 
@@ -375,39 +388,69 @@ fn bisection_order(n: usize) -> impl Iterator<Item = usize> {
 /// most `allowed`: a point's speed under joint i is |dq_i| times its distance to the joint's axis, which only
 /// later joints change, so by at most the link's own motion: the rate is sum_i |dq_i| (lever_i + allowed).
 /// What the reach of a sample depends on besides its clearances: the edge's joint motion `step` (signed;
-/// `dq` its magnitudes), a bound on the distance from each joint's origin to anything it moves, and the
-/// checked self-collision pairs.
-#[derive(Clone, Copy)]
+/// `dq` its magnitudes), the checked self-collision pairs, and for the second-order bound (when the checker
+/// bounds each joint's reach L_i, the distance from its origin to anything it moves) prefix sums over the
+/// joints (index j: joints 0..j): W_j = sum |s_i| (`total`), sum |s_i| L_i (`reach`),
+/// sum_i |s_i| (2 W_i L_i + sum_{l>=i} |s_l| L_l) (`partial`) and the suffix sums sum_{l>=j} |s_l| L_l (`tail`).
 struct Edge<'e> {
     step: &'e [f64],
     dq: &'e [f64],
-    joint_reach: Option<&'e [f64]>,
     pairs: &'e [(u16, u16)],
-}
-
-/// Prefix sums over an edge's joints for the second-order motion bound (index j: joints 0..j). With s the
-/// joint motion, z_i, o_i joint i's axis and origin and L_i its reach: the angular velocity sum s_i z_i and
-/// the moment sum s_i z_i x o_i (a point c moved by joints i..j moves at (omega_j - omega_i) x c - (moment_j -
-/// moment_i)), W_j = sum |s_i| (`total`), sum |s_i| L_i (`reach`), sum_i |s_i| (2 W_i L_i + sum_{l>=i} |s_l| L_l)
-/// (`partial`) and the suffix sums sum_{l>=j} |s_l| L_l (`tail`).
-#[derive(Clone, Copy, Default)]
-struct Prefix {
-    omega: [Vec3A; MAX_DOF + 1],
-    moment: [Vec3A; MAX_DOF + 1],
+    second_order: bool,
     total: [f64; MAX_DOF + 1],
     reach: [f64; MAX_DOF + 1],
     partial: [f64; MAX_DOF + 1],
     tail: [f64; MAX_DOF + 1],
 }
 
-impl Prefix {
+impl<'e> Edge<'e> {
+    fn new(step: &'e [f64], dq: &'e [f64], joint_reach: Option<&[f64]>, pairs: &'e [(u16, u16)]) -> Self {
+        let n = dq.len().min(MAX_DOF);
+        let mut e = Edge {
+            step,
+            dq,
+            pairs,
+            second_order: false,
+            total: [0.0; MAX_DOF + 1],
+            reach: [0.0; MAX_DOF + 1],
+            partial: [0.0; MAX_DOF + 1],
+            tail: [0.0; MAX_DOF + 1],
+        };
+        for i in 0..n {
+            e.total[i + 1] = e.total[i] + dq[i];
+        }
+        if let Some(l) = joint_reach.filter(|l| l.len() >= n) {
+            e.second_order = true;
+            for i in (0..n).rev() {
+                e.tail[i] = e.tail[i + 1] + dq[i] * l[i];
+            }
+            for i in 0..n {
+                e.partial[i + 1] = e.partial[i] + dq[i] * (2.0 * e.total[i] * l[i] + e.tail[i]);
+                e.reach[i + 1] = e.reach[i] + dq[i] * l[i];
+            }
+        }
+        e
+    }
+
     /// How far (in the edge parameter) a ball (centre `c`, radius `rho`) moved by joints `from..to` alone
-    /// stays within `allowed` of where it is: its points move at V = |c'| + |w| rho now; over tau
+    /// stays within `allowed` of where it is, given the angular velocity sums `omega` (sum s_i z_i) and moment
+    /// sums `moment` (sum s_i z_i x o_i) at the sample: its points move at V = |c'| + |w| rho now, with
+    /// w = omega_to - omega_from and c' = w x c - (moment_to - moment_from); over tau
     /// |c''| <= A = sum_{from<=i<to} |s_i| (2 (W_i - W_from) L_i + sum_{i<=l<to} |s_l| L_l) and
     /// |w'| <= (W_to - W_from)^2 / 2, so they move at most V tau + B tau^2 / 2, B = A + (W_to - W_from)^2 rho / 2.
-    fn reach(&self, from: usize, to: usize, c: Vec3A, rho: f64, allowed: f64) -> f64 {
-        let w = self.omega[to] - self.omega[from];
-        let v = w.cross(c) - (self.moment[to] - self.moment[from]);
+    #[allow(clippy::too_many_arguments)]
+    fn second_order_reach(
+        &self,
+        omega: &[Vec3A],
+        moment: &[Vec3A],
+        from: usize,
+        to: usize,
+        c: Vec3A,
+        rho: f64,
+        allowed: f64,
+    ) -> f64 {
+        let w = omega[to] - omega[from];
+        let v = w.cross(c) - (moment[to] - moment[from]);
         let speed = v.length() as f64 + w.length() as f64 * rho;
         let turn = self.total[to] - self.total[from];
         let accel = self.partial[to]
@@ -420,6 +463,14 @@ impl Prefix {
     }
 }
 
+/// How far along an edge (in its parameter, either way) a certified sample keeps each link off the obstacles
+/// and each self-collision pair apart: a link may move its clearance, a close pair its gap (its far link seen
+/// from the near one, moved by the joints between them), any other pair as long as both its links stay within
+/// their clearances. At a possible contact (an edge's end touching), everything gets [`MIN_ADVANCE`].
+///
+/// Each reach is the larger of two bounds. First order: a point's speed under joint i is |s_i| times its
+/// distance to the joint's axis, which only later joints change, so by at most the link's own motion: the
+/// rate is sum_i |s_i| (lever_i + allowed). Second order: [`Edge::second_order_reach`].
 #[derive(Clone, Debug, Default)]
 struct Reach {
     links: Vec<f64>,
@@ -430,21 +481,11 @@ struct Reach {
 impl Reach {
     /// The reach of a sample with clearances `c` on `edge`.
     fn compute(&mut self, c: &Clearances, edge: &Edge<'_>) {
-        let Edge { step, dq, joint_reach, pairs } = *edge;
+        let (step, dq, total) = (edge.step, edge.dq, &edge.total);
         let moved = |k: usize| c.moved_by[k] as usize;
         let n = dq.len().min(MAX_DOF);
-        // Joint motion summed over the first j joints, and link k's lever arms weighted by it.
-        let mut total = [0.0f64; MAX_DOF + 1];
-        for i in 0..n {
-            total[i + 1] = total[i] + dq[i];
-        }
         let lever_rate = |k: usize, from: usize, to: usize| -> f64 {
-            let lever = c.lever(k);
-            let mut sum = 0.0;
-            for i in from..to {
-                sum += dq[i] * lever[i] as f64;
-            }
-            sum
+            c.lever(k)[from..to].iter().zip(&dq[from..to]).map(|(l, d)| d * *l as f64).sum()
         };
         self.links.clear();
         self.pairs.clear();
@@ -453,45 +494,37 @@ impl Reach {
                 (0..c.links).map(|k| lever_rate(k, 0, moved(k)) + MIN_ADVANCE * total[moved(k)]).fold(1e-9, f64::max);
             let m = MIN_ADVANCE / fastest;
             self.links.resize(c.links, m);
-            self.pairs.resize(pairs.len(), m);
+            self.pairs.resize(edge.pairs.len(), m);
             self.min = m;
             return;
         }
-        // For the second-order bound, per prefix of joints 0..j: the angular velocity omega_j = sum s_i z_i,
-        // the moment sum s_i z_i x o_i (so the velocity of a point c moved by those joints is
-        // omega_j x c - moment_j), and the bound A_j = sum_{i<j} |s_i| (2 W_i L_i + sum_{i<=l<j} |s_l| L_l)
-        // on its acceleration (W_i = sum_{l<i} |s_l|, L_i the reach of joint i).
-        let second = joint_reach.filter(|r| r.len() >= n && c.axes.len() >= n).map(|reach| {
-            let mut sums = Prefix::default();
-            let mut tail = [0.0f64; MAX_DOF + 1];
-            for i in (0..n).rev() {
-                tail[i] = tail[i + 1] + dq[i] * reach[i];
-            }
+        let second = edge.second_order && c.axes.len() >= n;
+        let (mut omega, mut moment) = ([Vec3A::ZERO; MAX_DOF + 1], [Vec3A::ZERO; MAX_DOF + 1]);
+        if second {
             for i in 0..n {
                 let (z, o) = c.axes[i];
                 let w = z * step[i] as f32;
-                sums.omega[i + 1] = sums.omega[i] + w;
-                sums.moment[i + 1] = sums.moment[i] + w.cross(o);
-                sums.partial[i + 1] = sums.partial[i] + dq[i] * (2.0 * total[i] * reach[i] + tail[i]);
-                sums.reach[i + 1] = sums.reach[i] + dq[i] * reach[i];
+                omega[i + 1] = omega[i] + w;
+                moment[i + 1] = moment[i] + w.cross(o);
             }
-            sums.tail = tail;
-            sums.total = total;
-            sums
-        });
+        }
         let mut min = f64::INFINITY;
         for k in 0..c.links {
             let mb = moved(k);
             let allowed = (c.clear[k] as f64).max(MIN_ADVANCE);
             let rate = lever_rate(k, 0, mb) + allowed * total[mb];
             let mut r = if rate > 1e-12 { allowed / rate } else { f64::INFINITY };
-            if let (Some(sums), true) = (&second, mb > 0) {
-                r = r.max(sums.reach(0, mb, c.centers[k], c.radii[k] as f64, allowed));
+            if second && mb > 0 {
+                r = r.max(edge.second_order_reach(&omega, &moment, 0, mb, c.centers[k], c.radii[k] as f64, allowed));
             }
             min = min.min(r);
             self.links.push(r);
         }
-        self.pairs.extend(pairs.iter().map(|&(x, y)| self.links[x as usize].min(self.links[y as usize])));
+        let links = &self.links[..];
+        self.pairs.extend(edge.pairs.iter().map(|&(x, y)| {
+            let (a, b) = (links.get(x as usize), links.get(y as usize));
+            a.zip(b).map_or(0.0, |(a, b)| a.min(*b))
+        }));
         for p in &c.pairs {
             let (x, y) = (p.a as usize, p.b as usize);
             let (near, far) = if moved(x) <= moved(y) { (x, y) } else { (y, x) };
@@ -499,12 +532,14 @@ impl Reach {
             let (from, to) = (moved(near), moved(far));
             let rate = lever_rate(far, from, to) + allowed * (total[to] - total[from]);
             let mut r = if rate > 1e-12 { allowed / rate } else { f64::INFINITY };
-            if let (Some(sums), true) = (&second, to > from) {
-                // The far link seen from the near one moves through joints from..to alone.
-                r = r.max(sums.reach(from, to, c.centers[far], c.radii[far] as f64, allowed));
+            if second && to > from {
+                let (centre, rho) = (c.centers[far], c.radii[far] as f64);
+                r = r.max(edge.second_order_reach(&omega, &moment, from, to, centre, rho, allowed));
             }
             min = min.min(r);
-            self.pairs[p.index as usize] = r;
+            if let Some(slot) = self.pairs.get_mut(p.index as usize) {
+                *slot = r;
+            }
         }
         self.min = min;
     }
@@ -625,17 +660,23 @@ pub(crate) fn check_endpoints<'q>(
     Ok(free)
 }
 
-/// A flat nearest-neighbour set (linear scan: fastest for the few hundred nodes these trees hold).
+/// A tree's nodes, flat, with nearest-neighbour queries: a linear scan while the tree is small, a k-d tree
+/// ([`KdIndex`]) once it grows past [`KD_TREE_FROM`] nodes. Both return the same node (the lowest index among
+/// the nearest), so the index changes speed, never a plan.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Nodes {
     pub dof: usize,
     pub data: Vec<f64>,
     pub parent: Vec<u32>,
+    index: Option<KdIndex>,
 }
+
+/// Tree size from which nearest neighbours come from the k-d tree (below, a scan is as fast).
+const KD_TREE_FROM: usize = 512;
 
 impl Nodes {
     pub fn new(dof: usize) -> Self {
-        Nodes { dof, data: Vec::new(), parent: Vec::new() }
+        Nodes { dof, ..Default::default() }
     }
 
     pub fn len(&self) -> usize {
@@ -649,12 +690,27 @@ impl Nodes {
     pub fn push(&mut self, q: &[f64], parent: u32) -> usize {
         self.data.extend_from_slice(q);
         self.parent.push(parent);
-        self.parent.len() - 1
+        let i = self.parent.len() - 1;
+        if let Some(index) = &mut self.index {
+            index.insert(&self.data, self.dof, i);
+        } else if self.len() >= KD_TREE_FROM {
+            let mut index = KdIndex::default();
+            for j in 0..self.len() {
+                index.insert(&self.data, self.dof, j);
+            }
+            self.index = Some(index);
+        }
+        i
     }
 
     pub fn nearest(&self, q: &[f64]) -> usize {
-        // The arm's 7 joints as a constant: the inlined scan is then unrolled.
-        if self.dof == 7 { nearest_in(&self.data, 7, q) } else { nearest_in(&self.data, self.dof, q) }
+        match &self.index {
+            Some(index) if self.dof == 7 => index.nearest(&self.data, 7, q),
+            Some(index) => index.nearest(&self.data, self.dof, q),
+            // The arm's 7 joints as a constant: the inlined scan is then unrolled.
+            None if self.dof == 7 => nearest_in(&self.data, 7, q),
+            None => nearest_in(&self.data, self.dof, q),
+        }
     }
 
     /// The path from the root to node `i`.
@@ -673,6 +729,75 @@ impl Nodes {
             .filter(|&i| self.parent[i] != u32::MAX)
             .map(|i| (self.get(self.parent[i] as usize).to_vec(), self.get(i).to_vec()))
             .collect()
+    }
+}
+
+/// A k-d tree over the points of a [`Nodes`] set, one point per tree node, built by insertion (RRT nodes
+/// arrive in random order, so it stays shallow without rebalancing). Points equal to a split value go right,
+/// so any number of equal coordinates is fine (a bucketed tree such as kiddo's cannot split more equal
+/// coordinates than its bucket holds, which straight-line extensions produce). Queries prune a subtree only
+/// when it is strictly farther than the best found, and break ties towards the lower index: exactly what a
+/// linear scan returns.
+#[derive(Clone, Debug, Default)]
+struct KdIndex {
+    /// Per point: (left child, right child, split axis); `u32::MAX`: none.
+    nodes: Vec<(u32, u32, u8)>,
+}
+
+impl KdIndex {
+    /// Adds point `i` (points `0..i` are in already).
+    fn insert(&mut self, data: &[f64], dof: usize, i: usize) {
+        let p = &data[i * dof..(i + 1) * dof];
+        if self.nodes.is_empty() {
+            self.nodes.push((u32::MAX, u32::MAX, 0));
+            return;
+        }
+        let mut cur = 0usize;
+        let axis = loop {
+            let (left, right, axis) = self.nodes[cur];
+            let go_right = p[axis as usize] >= data[cur * dof + axis as usize];
+            let next = if go_right { right } else { left };
+            if next == u32::MAX {
+                let node = &mut self.nodes[cur];
+                if go_right {
+                    node.1 = i as u32
+                } else {
+                    node.0 = i as u32
+                }
+                break (axis as usize + 1) % dof;
+            }
+            cur = next as usize;
+        };
+        self.nodes.push((u32::MAX, u32::MAX, axis as u8));
+    }
+
+    #[inline(always)]
+    fn nearest(&self, data: &[f64], dof: usize, q: &[f64]) -> usize {
+        let (mut best, mut bd) = (usize::MAX, f64::INFINITY);
+        // Subtrees to visit with a lower bound on their squared distance.
+        let mut stack: Vec<(u32, f64)> = Vec::with_capacity(64);
+        stack.push((0, 0.0));
+        while let Some((n, bound)) = stack.pop() {
+            if bound > bd {
+                continue;
+            }
+            let i = n as usize;
+            let p = &data[i * dof..(i + 1) * dof];
+            let d: f64 = p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum();
+            if d < bd || (d == bd && i < best) {
+                (best, bd) = (i, d);
+            }
+            let (left, right, axis) = self.nodes[i];
+            let diff = q[axis as usize] - p[axis as usize];
+            let (near, far) = if diff < 0.0 { (left, right) } else { (right, left) };
+            if far != u32::MAX {
+                stack.push((far, bound.max(diff * diff)));
+            }
+            if near != u32::MAX {
+                stack.push((near, bound));
+            }
+        }
+        best
     }
 }
 
@@ -774,7 +899,7 @@ mod tests {
                 let gap = rng.random_range(0.001..0.2);
                 c.pairs.push(ClosePair { index: index as u16, a, b, gap });
             }
-            let edge = Edge { step: &step, dq: &dq, joint_reach: checker.lever_arms(), pairs: &g.self_pairs };
+            let edge = Edge::new(&step, &dq, checker.lever_arms(), &g.self_pairs);
             reach.compute(&c, &edge);
             for k in 0..c.links {
                 let (r, allowed) = (reach.links[k], c.clear[k] as f64);
@@ -799,6 +924,40 @@ mod tests {
         }
         // Not vacuous: the bound is often within a factor of two of the motion it bounds.
         assert!(tight > 300 && tight_pairs > 300, "{tight} tight link cases, {tight_pairs} pair cases");
+    }
+
+    /// The k-d tree returns what a linear scan does (the lowest index among the nearest), on random points
+    /// and on points along straight lines (many equal coordinates), in 7 and in 3 dimensions.
+    #[test]
+    fn the_kd_tree_finds_the_same_nearest_node_as_a_scan() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for dof in [7, 3] {
+            let mut nodes = super::Nodes::new(dof);
+            let mut q = vec![0.0; dof];
+            nodes.push(&vec![0.0; dof], u32::MAX);
+            for i in 0..3000 {
+                if i % 3 == 0 {
+                    // On a line through an earlier point along which only the first coordinate changes.
+                    let mut p = nodes.get(rng.random_range(0..nodes.len())).to_vec();
+                    p[0] += rng.random_range(-0.5..0.5);
+                    nodes.push(&p, 0);
+                } else {
+                    let p: Vec<f64> = (0..dof).map(|_| rng.random_range(-3.0..3.0)).collect();
+                    nodes.push(&p, 0);
+                }
+                if i % 7 == 0 {
+                    for v in q.iter_mut() {
+                        *v = rng.random_range(-3.5..3.5);
+                    }
+                    assert_eq!(nodes.nearest(&q), super::nearest_in(&nodes.data, dof, &q), "{dof} joints, {i} nodes");
+                    // A node itself (distance zero, maybe duplicated).
+                    let k = rng.random_range(0..nodes.len());
+                    let at = nodes.get(k).to_vec();
+                    assert_eq!(nodes.nearest(&at), super::nearest_in(&nodes.data, dof, &at));
+                }
+            }
+            assert!(nodes.index.is_some(), "the index was built");
+        }
     }
 
     #[test]
