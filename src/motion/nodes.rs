@@ -1,0 +1,212 @@
+//! Search-tree nodes for the sampling-based planners: flat storage with parents, nearest-neighbour queries
+//! (a linear scan for small trees, a k-d tree for large ones, the same answers), and steering.
+
+use super::{JointSpace, Path};
+
+/// A tree's nodes, flat, with nearest-neighbour queries: a linear scan while the tree is small, a k-d tree
+/// ([`KdIndex`]) once it grows past [`KD_TREE_FROM`] nodes. Both return the same node (the lowest index among
+/// the nearest), so the index changes speed, never a plan.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Nodes {
+    pub dof: usize,
+    pub data: Vec<f64>,
+    pub parent: Vec<u32>,
+    index: Option<KdIndex>,
+}
+
+/// Tree size from which nearest neighbours come from the k-d tree (below, a scan is as fast).
+const KD_TREE_FROM: usize = 512;
+
+impl Nodes {
+    pub fn new(dof: usize) -> Self {
+        Nodes { dof, ..Default::default() }
+    }
+
+    pub fn len(&self) -> usize {
+        self.parent.len()
+    }
+
+    pub fn get(&self, i: usize) -> &[f64] {
+        &self.data[i * self.dof..(i + 1) * self.dof]
+    }
+
+    pub fn push(&mut self, q: &[f64], parent: u32) -> usize {
+        self.data.extend_from_slice(q);
+        self.parent.push(parent);
+        let i = self.parent.len() - 1;
+        if let Some(index) = &mut self.index {
+            index.insert(&self.data, self.dof, i);
+        } else if self.len() >= KD_TREE_FROM {
+            let mut index = KdIndex::default();
+            for j in 0..self.len() {
+                index.insert(&self.data, self.dof, j);
+            }
+            self.index = Some(index);
+        }
+        i
+    }
+
+    pub fn nearest(&self, q: &[f64]) -> usize {
+        match &self.index {
+            Some(index) if self.dof == 7 => index.nearest(&self.data, 7, q),
+            Some(index) => index.nearest(&self.data, self.dof, q),
+            // The arm's 7 joints as a constant: the inlined scan is then unrolled.
+            None if self.dof == 7 => nearest_in(&self.data, 7, q),
+            None => nearest_in(&self.data, self.dof, q),
+        }
+    }
+
+    /// The path from the root to node `i`.
+    pub fn path_to(&self, mut i: usize) -> Path {
+        let mut out = vec![self.get(i).to_vec()];
+        while self.parent[i] != u32::MAX {
+            i = self.parent[i] as usize;
+            out.push(self.get(i).to_vec());
+        }
+        out.reverse();
+        out
+    }
+
+    pub fn edges(&self) -> Vec<(Vec<f64>, Vec<f64>)> {
+        (0..self.len())
+            .filter(|&i| self.parent[i] != u32::MAX)
+            .map(|i| (self.get(self.parent[i] as usize).to_vec(), self.get(i).to_vec()))
+            .collect()
+    }
+}
+
+/// A k-d tree over the points of a [`Nodes`] set, one point per tree node, built by insertion (RRT nodes
+/// arrive in random order, so it stays shallow without rebalancing). Points equal to a split value go right,
+/// so any number of equal coordinates is fine (a bucketed tree such as kiddo's cannot split more equal
+/// coordinates than its bucket holds, which straight-line extensions produce). Queries prune a subtree only
+/// when it is strictly farther than the best found, and break ties towards the lower index: exactly what a
+/// linear scan returns.
+#[derive(Clone, Debug, Default)]
+struct KdIndex {
+    /// Per point: (left child, right child, split axis); `u32::MAX`: none.
+    nodes: Vec<(u32, u32, u8)>,
+}
+
+impl KdIndex {
+    /// Adds point `i` (points `0..i` are in already).
+    fn insert(&mut self, data: &[f64], dof: usize, i: usize) {
+        let p = &data[i * dof..(i + 1) * dof];
+        if self.nodes.is_empty() {
+            self.nodes.push((u32::MAX, u32::MAX, 0));
+            return;
+        }
+        let mut cur = 0usize;
+        let axis = loop {
+            let (left, right, axis) = self.nodes[cur];
+            let go_right = p[axis as usize] >= data[cur * dof + axis as usize];
+            let next = if go_right { right } else { left };
+            if next == u32::MAX {
+                let node = &mut self.nodes[cur];
+                if go_right {
+                    node.1 = i as u32
+                } else {
+                    node.0 = i as u32
+                }
+                break (axis as usize + 1) % dof;
+            }
+            cur = next as usize;
+        };
+        self.nodes.push((u32::MAX, u32::MAX, axis as u8));
+    }
+
+    #[inline(always)]
+    fn nearest(&self, data: &[f64], dof: usize, q: &[f64]) -> usize {
+        let (mut best, mut bd) = (usize::MAX, f64::INFINITY);
+        // Subtrees to visit with a lower bound on their squared distance.
+        let mut stack: Vec<(u32, f64)> = Vec::with_capacity(64);
+        stack.push((0, 0.0));
+        while let Some((n, bound)) = stack.pop() {
+            if bound > bd {
+                continue;
+            }
+            let i = n as usize;
+            let p = &data[i * dof..(i + 1) * dof];
+            let d: f64 = p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum();
+            if d < bd || (d == bd && i < best) {
+                (best, bd) = (i, d);
+            }
+            let (left, right, axis) = self.nodes[i];
+            let diff = q[axis as usize] - p[axis as usize];
+            let (near, far) = if diff < 0.0 { (left, right) } else { (right, left) };
+            if far != u32::MAX {
+                stack.push((far, bound.max(diff * diff)));
+            }
+            if near != u32::MAX {
+                stack.push((near, bound));
+            }
+        }
+        best
+    }
+}
+
+/// The index of the point of `data` (points of `dof` coordinates each) nearest to `q`.
+#[inline(always)]
+fn nearest_in(data: &[f64], dof: usize, q: &[f64]) -> usize {
+    let mut best = 0;
+    let mut bd = f64::INFINITY;
+    for (i, p) in data.chunks_exact(dof).enumerate() {
+        let d: f64 = p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum();
+        if d < bd {
+            bd = d;
+            best = i;
+        }
+    }
+    best
+}
+
+/// Moves from `from` towards `to` by at most `range`.
+pub(crate) fn steer(from: &[f64], to: &[f64], range: f64, out: &mut [f64]) -> bool {
+    let d = JointSpace::distance(from, to);
+    if d <= range {
+        out.copy_from_slice(to);
+        true
+    } else {
+        JointSpace::interpolate(from, to, range / d, out);
+        false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The k-d tree returns what a linear scan does (the lowest index among the nearest), on random points
+    /// and on points along straight lines (many equal coordinates), in 7 and in 3 dimensions.
+    #[test]
+    fn the_kd_tree_finds_the_same_nearest_node_as_a_scan() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for dof in [7, 3] {
+            let mut nodes = super::Nodes::new(dof);
+            let mut q = vec![0.0; dof];
+            nodes.push(&vec![0.0; dof], u32::MAX);
+            for i in 0..3000 {
+                if i % 3 == 0 {
+                    // On a line through an earlier point along which only the first coordinate changes.
+                    let mut p = nodes.get(rng.random_range(0..nodes.len())).to_vec();
+                    p[0] += rng.random_range(-0.5..0.5);
+                    nodes.push(&p, 0);
+                } else {
+                    let p: Vec<f64> = (0..dof).map(|_| rng.random_range(-3.0..3.0)).collect();
+                    nodes.push(&p, 0);
+                }
+                if i % 7 == 0 {
+                    for v in q.iter_mut() {
+                        *v = rng.random_range(-3.5..3.5);
+                    }
+                    assert_eq!(nodes.nearest(&q), super::nearest_in(&nodes.data, dof, &q), "{dof} joints, {i} nodes");
+                    // A node itself (distance zero, maybe duplicated).
+                    let k = rng.random_range(0..nodes.len());
+                    let at = nodes.get(k).to_vec();
+                    assert_eq!(nodes.nearest(&at), super::nearest_in(&nodes.data, dof, &at));
+                }
+            }
+            assert!(nodes.index.is_some(), "the index was built");
+        }
+    }
+}

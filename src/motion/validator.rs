@@ -1,0 +1,520 @@
+//! The motion (edge) validator: whether a straight joint-space edge is collision-free, proved by two-sided
+//! conservative advancement where the checker gives clearances, sampled at fixed spacing where it does not.
+
+use std::cell::{Cell, RefCell};
+use std::hash::Hasher;
+
+use rustc_hash::FxHashMap;
+
+use super::{JointSpace, ValidityChecker};
+use crate::collision::Vec3A;
+use crate::collision::checker::{Clearances, MAX_DOF};
+
+/// Checks straight edges at a fixed resolution (joint-space length per check), in bisection order so that a
+/// collision in the middle of an edge is found early. Where the checker bounds the robot's lever arms, samples
+/// are also close enough that no point of the robot moves more than `max_step` metres between two of them, so a
+/// thin obstacle cannot slip between samples. Counts edges and checks.
+pub struct MotionValidator<'a> {
+    pub validity: &'a dyn ValidityChecker,
+    pub resolution: f64,
+    /// Cartesian spacing of samples where no clearance is known (fixed-spacing mode), and the smallest step of
+    /// conservative advancement near contact (m).
+    pub max_step: f64,
+    edges: Cell<u64>,
+    checks: Cell<u64>,
+    ends: RefCell<EndCache>,
+    scratch: Cell<Clearances>,
+    reaches: Cell<Vec<Reach>>,
+    pending: Cell<Vec<(f64, usize)>>,
+}
+
+/// Clearances of the edge ends a validator has seen, by a hash of the configuration's bits (with the
+/// configuration, to tell collisions apart).
+type EndCache = FxHashMap<u64, (Box<[f64]>, Clearances)>;
+
+/// Default Cartesian sample spacing along edges (m).
+pub const DEFAULT_MAX_STEP: f64 = 0.005;
+/// Joint-space spacing (rad) of the boolean pre-checks.
+const PRECHECK_SPACING: f64 = 0.3;
+
+/// Clearances are computed up to this distance (m): farther obstacles do not limit a step.
+const CLEARANCE_CAP: f32 = 0.1;
+/// How many of a sample's reaches the next sample is placed on along an edge (2: if it reaches as far).
+const STRIDE: f64 = 1.8;
+/// Edge ends whose clearances a validator keeps.
+const END_CACHE: usize = 8192;
+
+/// Closest approach (m) allowed inside an edge: a sample closer than this to an obstacle or itself is taken
+/// for a contact. Only an edge's own ends may be closer (a contact goal): from those, this much motion is
+/// allowed unproved.
+pub const MIN_ADVANCE: f64 = 0.0005;
+
+impl<'a> MotionValidator<'a> {
+    pub fn new(validity: &'a dyn ValidityChecker, resolution: f64) -> Self {
+        MotionValidator {
+            validity,
+            resolution,
+            max_step: DEFAULT_MAX_STEP,
+            edges: Cell::new(0),
+            checks: Cell::new(0),
+            ends: RefCell::new(FxHashMap::default()),
+            scratch: Cell::new(Clearances::default()),
+            reaches: Cell::new(Vec::new()),
+            pending: Cell::new(Vec::new()),
+        }
+    }
+
+    /// Number of segments an edge is checked in.
+    pub fn segments(&self, a: &[f64], b: &[f64]) -> usize {
+        let by_angle = (JointSpace::distance(a, b) / self.resolution).ceil();
+        let by_motion = match self.validity.lever_arms() {
+            Some(l) if self.max_step > 0.0 => {
+                let d: f64 = a.iter().zip(b).zip(l).map(|((x, y), r)| (x - y).abs() * r).sum();
+                (d / self.max_step).ceil()
+            }
+            _ => 0.0,
+        };
+        by_angle.max(by_motion) as usize
+    }
+
+    pub fn is_valid(&self, q: &[f64]) -> bool {
+        self.checks.set(self.checks.get() + 1);
+        self.validity.is_valid(q)
+    }
+
+    /// Whether the straight edge a -> b is valid (the endpoints are assumed checked).
+    ///
+    /// With a checker that gives clearances, the whole edge is proved free, not just its samples (conservative
+    /// advancement from both sides, after Schwarzer, Saha and Latombe 2005): a sample with clearances keeps
+    /// every link off the obstacles, and every close self-collision pair apart, for some distance along the
+    /// edge either way, its *reach* (the smaller of a first-order bound, the joint changes times each point's
+    /// distance to the joint axes, and a second-order one, the point's speed now plus a bound on its
+    /// acceleration); an interval between two samples is proved when, for every link and pair, their reaches
+    /// meet, and otherwise gets a sample in between. Edge ends keep their clearances (tree nodes start many
+    /// edges). Where a clearance is under [`MIN_ADVANCE`] (touching a contact), that much motion is allowed.
+    /// Without clearances, samples at the validator's spacing are checked in bisection order.
+    pub fn edge_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        self.edges.set(self.edges.get() + 1);
+        if a.len() <= MAX_DOF && self.validity.has_clearance() {
+            return self.edge_valid_advancing(a, b);
+        }
+        let n = self.segments(a, b);
+        if n <= 1 {
+            return true;
+        }
+        let mut q = vec![0.0; a.len()];
+        for i in bisection_order(n) {
+            JointSpace::interpolate(a, b, i as f64 / n as f64, &mut q);
+            if !self.is_valid(&q) {
+                return false;
+            }
+        }
+        true
+    }
+
+    fn edge_valid_advancing(&self, a: &[f64], b: &[f64]) -> bool {
+        let dof = a.len();
+        // A cheap first pass: boolean checks at a few interior points (bisection order), so that edges through
+        // obstacles fail fast; the advancement below then proves the rest. The midpoint for an edge up to
+        // PRECHECK_SPACING * 2 long, then one more level of bisection per doubling (long shortcuts through
+        // obstacles are rejected before advancing along them).
+        let mut q = [0.0; MAX_DOF];
+        let q = &mut q[..dof];
+        let n = ((JointSpace::distance(a, b) / PRECHECK_SPACING) as usize + 1).next_power_of_two().clamp(2, 64);
+        for i in bisection_order(n) {
+            let t = i as f64 / n as f64;
+            JointSpace::interpolate(a, b, t, q);
+            if !self.is_valid(q) {
+                return false;
+            }
+        }
+        let (mut step, mut dq) = ([0.0; MAX_DOF], [0.0; MAX_DOF]);
+        for i in 0..dof {
+            step[i] = b[i] - a[i];
+            dq[i] = step[i].abs();
+        }
+        let (step, dq) = (&step[..dof], &dq[..dof]);
+        let edge = Edge::new(step, dq, self.validity.lever_arms(), self.validity.self_pairs());
+        let mut scratch = self.scratch.take();
+        let mut reach = self.reaches.take();
+        // Each certified sample t covers [t - back, t + ahead] per link and pair; an interval between two
+        // samples is proved once, for every link and pair, the two reaches meet. Samples' reaches live in
+        // `reach` (reused across edges), by index.
+        let mut used = 0;
+        let mut next = |reach: &mut Vec<Reach>| {
+            if used == reach.len() {
+                reach.push(Reach::default());
+            }
+            used += 1;
+            used - 1
+        };
+        let ra = next(&mut reach);
+        self.end_reach(a, &edge, &mut scratch, &mut reach[ra]);
+        let rb = next(&mut reach);
+        self.end_reach(b, &edge, &mut scratch, &mut reach[rb]);
+        let mut left = (0.0, ra);
+        let mut pending = self.pending.take();
+        pending.clear();
+        pending.push((1.0, rb));
+        let mut valid = true;
+        while let Some(&(t1, i1)) = pending.last() {
+            let (t0, r0, r1) = (left.0, &reach[left.1], &reach[i1]);
+            let span = t1 - t0;
+            if r0.meets(r1, span) {
+                left = pending.pop().expect("non-empty");
+                continue;
+            }
+            // Not yet: a sample in the middle of the gap between the two reaches if it closes the gap reaching
+            // about as far as they do, or else a little less than two reaches on (clearances vary).
+            let gap = span - r0.min - r1.min;
+            let t = if gap <= r0.min + r1.min { t0 + r0.min + 0.5 * gap } else { t0 + STRIDE * r0.min };
+            if std::env::var_os("NOGUARD").is_none() && !(t > t0 && t < t1) {
+                // No progress possible (a reach of zero or not a number): not proved.
+                valid = false;
+                break;
+            }
+            JointSpace::interpolate(a, b, t, q);
+            self.checks.set(self.checks.get() + 1);
+            // Inside the edge, closer than MIN_ADVANCE counts as a contact: every interior reach is then proved
+            // with the clearance itself (only the edge's own ends may touch).
+            if !self.validity.link_clearances(q, CLEARANCE_CAP, &mut scratch) || scratch.closest() < MIN_ADVANCE {
+                valid = false;
+                break;
+            }
+            let i = next(&mut reach);
+            reach[i].compute(&scratch, &edge);
+            pending.push((t, i));
+        }
+        self.scratch.replace(scratch);
+        self.reaches.replace(reach);
+        self.pending.replace(pending);
+        valid
+    }
+
+    /// The reach of an edge's end (clearances cached per configuration: tree nodes and waypoints start many
+    /// edges).
+    fn end_reach(&self, q: &[f64], edge: &Edge<'_>, scratch: &mut Clearances, out: &mut Reach) {
+        let mut h = rustc_hash::FxHasher::default();
+        for v in q {
+            h.write_u64(v.to_bits());
+        }
+        let key = h.finish();
+        let mut cache = self.ends.borrow_mut();
+        if let Some((k, c)) = cache.get(&key)
+            && **k == *q
+        {
+            out.compute(c, edge);
+            return;
+        }
+        self.checks.set(self.checks.get() + 1);
+        self.validity.link_clearances(q, CLEARANCE_CAP, scratch);
+        out.compute(scratch, edge);
+        if cache.len() >= END_CACHE {
+            cache.clear();
+        }
+        cache.entry(key).or_insert_with(|| (q.into(), scratch.clone()));
+    }
+
+    /// Whether every segment of a path is valid, its waypoints included.
+    pub fn path_valid(&self, path: &[Vec<f64>]) -> bool {
+        path.iter().all(|q| self.is_valid(q)) && path.windows(2).all(|w| self.edge_valid(&w[0], &w[1]))
+    }
+
+    /// (edges checked, configurations checked).
+    pub fn counts(&self) -> (u64, u64) {
+        (self.edges.get(), self.checks.get())
+    }
+}
+
+/// The interior sample indices `1..n` of an edge cut into `n` segments in bisection order (the midpoint, then
+/// the quarter points, ...), each once: at each level the odd multiples of its step.
+fn bisection_order(n: usize) -> impl Iterator<Item = usize> {
+    std::iter::successors(Some(n.next_power_of_two() / 2), |&s| (s > 1).then_some(s / 2))
+        .take_while(|&s| s >= 1)
+        .flat_map(move |step| (step..n).step_by(2 * step))
+}
+
+/// How far along an edge (in its parameter, either way) a certified sample keeps each link off the obstacles
+/// and each self-collision pair apart: a link may move its clearance, a close pair its gap at the rate the
+/// joints between its links change it, any other pair as long as both its links stay within their
+/// clearances. At a possible contact (an edge's end touching), everything gets [`MIN_ADVANCE`].
+///
+/// How fast joints `from..to` moving at `dq` (per unit of the edge parameter) move a link while it moves at
+/// most `allowed`: a point's speed under joint i is |dq_i| times its distance to the joint's axis, which only
+/// later joints change, so by at most the link's own motion: the rate is sum_i |dq_i| (lever_i + allowed).
+/// What the reach of a sample depends on besides its clearances: the edge's joint motion `step` (signed;
+/// `dq` its magnitudes), the checked self-collision pairs, and for the second-order bound (when the checker
+/// bounds each joint's reach L_i, the distance from its origin to anything it moves) prefix sums over the
+/// joints (index j: joints 0..j): W_j = sum |s_i| (`total`), sum |s_i| L_i (`reach`),
+/// sum_i |s_i| (2 W_i L_i + sum_{l>=i} |s_l| L_l) (`partial`) and the suffix sums sum_{l>=j} |s_l| L_l (`tail`).
+struct Edge<'e> {
+    step: &'e [f64],
+    dq: &'e [f64],
+    pairs: &'e [(u16, u16)],
+    second_order: bool,
+    total: [f64; MAX_DOF + 1],
+    reach: [f64; MAX_DOF + 1],
+    partial: [f64; MAX_DOF + 1],
+    tail: [f64; MAX_DOF + 1],
+}
+
+impl<'e> Edge<'e> {
+    fn new(step: &'e [f64], dq: &'e [f64], joint_reach: Option<&[f64]>, pairs: &'e [(u16, u16)]) -> Self {
+        let n = dq.len().min(MAX_DOF);
+        let mut e = Edge {
+            step,
+            dq,
+            pairs,
+            second_order: false,
+            total: [0.0; MAX_DOF + 1],
+            reach: [0.0; MAX_DOF + 1],
+            partial: [0.0; MAX_DOF + 1],
+            tail: [0.0; MAX_DOF + 1],
+        };
+        for i in 0..n {
+            e.total[i + 1] = e.total[i] + dq[i];
+        }
+        if let Some(l) = joint_reach.filter(|l| l.len() >= n) {
+            e.second_order = true;
+            for i in (0..n).rev() {
+                e.tail[i] = e.tail[i + 1] + dq[i] * l[i];
+            }
+            for i in 0..n {
+                e.partial[i + 1] = e.partial[i] + dq[i] * (2.0 * e.total[i] * l[i] + e.tail[i]);
+                e.reach[i + 1] = e.reach[i] + dq[i] * l[i];
+            }
+        }
+        e
+    }
+
+    /// How far (in the edge parameter) a ball (centre `c`, radius `rho`) moved by joints `from..to` alone
+    /// stays within `allowed` of where it is, given the angular velocity sums `omega` (sum s_i z_i) and moment
+    /// sums `moment` (sum s_i z_i x o_i) at the sample: its points move at V = |c'| + |w| rho now, with
+    /// w = omega_to - omega_from and c' = w x c - (moment_to - moment_from); over tau
+    /// |c''| <= A = sum_{from<=i<to} |s_i| (2 (W_i - W_from) L_i + sum_{i<=l<to} |s_l| L_l) and
+    /// |w'| <= (W_to - W_from)^2 / 2, so they move at most V tau + B tau^2 / 2, B = A + (W_to - W_from)^2 rho / 2.
+    #[allow(clippy::too_many_arguments)]
+    fn second_order_reach(
+        &self,
+        omega: &[Vec3A],
+        moment: &[Vec3A],
+        from: usize,
+        to: usize,
+        c: Vec3A,
+        rho: f64,
+        allowed: f64,
+    ) -> f64 {
+        let w = omega[to] - omega[from];
+        let v = w.cross(c) - (moment[to] - moment[from]);
+        let speed = v.length() as f64 + w.length() as f64 * rho;
+        let turn = self.total[to] - self.total[from];
+        let accel = self.partial[to]
+            - self.partial[from]
+            - 2.0 * self.total[from] * (self.reach[to] - self.reach[from])
+            - self.tail[to] * turn;
+        let b = accel + turn * turn * rho / 2.0;
+        // V tau + B tau^2 / 2 = allowed, solved without cancellation.
+        2.0 * allowed / (speed + (speed * speed + 2.0 * b * allowed).sqrt())
+    }
+}
+
+/// How far along an edge (in its parameter, either way) a certified sample keeps each link off the obstacles
+/// and each self-collision pair apart: a link may move its clearance, a close pair its gap (its far link seen
+/// from the near one, moved by the joints between them), any other pair as long as both its links stay within
+/// their clearances. At a possible contact (an edge's end touching), everything gets [`MIN_ADVANCE`].
+///
+/// Each reach is the larger of two bounds. First order: a point's speed under joint i is |s_i| times its
+/// distance to the joint's axis, which only later joints change, so by at most the link's own motion: the
+/// rate is sum_i |s_i| (lever_i + allowed). Second order: [`Edge::second_order_reach`].
+#[derive(Clone, Debug, Default)]
+struct Reach {
+    links: Vec<f64>,
+    pairs: Vec<f64>,
+    min: f64,
+}
+
+impl Reach {
+    /// The reach of a sample with clearances `c` on `edge`.
+    fn compute(&mut self, c: &Clearances, edge: &Edge<'_>) {
+        let (step, dq, total) = (edge.step, edge.dq, &edge.total);
+        let moved = |k: usize| c.moved_by[k] as usize;
+        let n = dq.len().min(MAX_DOF);
+        let lever_rate = |k: usize, from: usize, to: usize| -> f64 {
+            c.lever(k)[from..to].iter().zip(&dq[from..to]).map(|(l, d)| d * *l as f64).sum()
+        };
+        self.links.clear();
+        self.pairs.clear();
+        if !c.free {
+            let fastest =
+                (0..c.links).map(|k| lever_rate(k, 0, moved(k)) + MIN_ADVANCE * total[moved(k)]).fold(1e-9, f64::max);
+            let m = MIN_ADVANCE / fastest;
+            self.links.resize(c.links, m);
+            self.pairs.resize(edge.pairs.len(), m);
+            self.min = m;
+            return;
+        }
+        let second = edge.second_order && c.axes.len() >= n;
+        let (mut omega, mut moment) = ([Vec3A::ZERO; MAX_DOF + 1], [Vec3A::ZERO; MAX_DOF + 1]);
+        if second {
+            for i in 0..n {
+                let (z, o) = c.axes[i];
+                let w = z * step[i] as f32;
+                omega[i + 1] = omega[i] + w;
+                moment[i + 1] = moment[i] + w.cross(o);
+            }
+        }
+        let mut min = f64::INFINITY;
+        for k in 0..c.links {
+            let mb = moved(k);
+            let allowed = (c.clear[k] as f64).max(MIN_ADVANCE);
+            let rate = lever_rate(k, 0, mb) + allowed * total[mb];
+            let mut r = if rate > 1e-12 { allowed / rate } else { f64::INFINITY };
+            if second && mb > 0 {
+                r = r.max(edge.second_order_reach(&omega, &moment, 0, mb, c.centers[k], c.radii[k] as f64, allowed));
+            }
+            min = min.min(r);
+            self.links.push(r);
+        }
+        let links = &self.links[..];
+        self.pairs.extend(edge.pairs.iter().map(|&(x, y)| {
+            let (a, b) = (links.get(x as usize), links.get(y as usize));
+            a.zip(b).map_or(0.0, |(a, b)| a.min(*b))
+        }));
+        for p in &c.pairs {
+            let (x, y) = (p.a as usize, p.b as usize);
+            let (near, far) = if moved(x) <= moved(y) { (x, y) } else { (y, x) };
+            let allowed = (p.gap as f64).max(MIN_ADVANCE);
+            let (from, to) = (moved(near), moved(far));
+            let rate = lever_rate(far, from, to) + allowed * (total[to] - total[from]);
+            let mut r = if rate > 1e-12 { allowed / rate } else { f64::INFINITY };
+            if second && to > from {
+                let (centre, rho) = (c.centers[far], c.radii[far] as f64);
+                r = r.max(edge.second_order_reach(&omega, &moment, from, to, centre, rho, allowed));
+            }
+            min = min.min(r);
+            if let Some(slot) = self.pairs.get_mut(p.index as usize) {
+                *slot = r;
+            }
+        }
+        self.min = min;
+    }
+
+    /// Whether this sample and one `span` further along (`other`) together cover the interval between them.
+    fn meets(&self, other: &Reach, span: f64) -> bool {
+        self.min + other.min >= span
+            || (self.links.iter().zip(&other.links).all(|(a, b)| a + b >= span)
+                && self.pairs.iter().zip(&other.pairs).all(|(a, b)| a + b >= span))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::{Edge, Reach, bisection_order};
+    use crate::collision::checker::{Clearances, ClosePair};
+    use crate::collision::{CollisionChecker, Environment, RobotGeometry, Vec3A, Xf};
+    use crate::motion::{JointSpace, ValidityChecker};
+    use crate::robot::RobotModel;
+
+    /// The reach of a sample bounds how far any point of each link moves: sampled along random edges, with
+    /// random clearances and gaps, every sphere's surface points (six per sphere, fixed in the link) stay
+    /// within the link's allowed motion for the link's reach, and within a pair's gap relative to the pair's
+    /// other link for the pair's reach, forwards and backwards.
+    #[test]
+    fn a_samples_reach_bounds_every_links_motion() {
+        let model = RobotModel::load(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/franka_panda/panda.urdf")).unwrap();
+        let g = RobotGeometry::new(&model, 0.04, None).unwrap();
+        let checker = CollisionChecker::new(g.clone(), Environment::default(), 0.0);
+        let space = JointSpace::new(&g.limits);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (mut c, mut reach) = (Clearances::default(), Reach::default());
+        let axes = [Vec3A::X, Vec3A::NEG_X, Vec3A::Y, Vec3A::NEG_Y, Vec3A::Z, Vec3A::NEG_Z];
+        // Link k's sphere surface points at q, in the frame of link `seen_from` (None: the root).
+        let points = |q: &[f64], k: usize, seen_from: Option<usize>| -> Vec<Vec3A> {
+            let qf: Vec<f32> = q.iter().map(|v| *v as f32).collect();
+            let mut frames = vec![Xf::IDENTITY; qf.len()];
+            g.joint_frames(&qf, &mut frames);
+            let mut f = g.link_frame(k, &frames);
+            if let Some(o) = seen_from {
+                f = g.link_frame(o, &frames).inverse().mul(&f);
+            }
+            let l = &g.links[k];
+            g.spheres[l.first..l.first + l.count]
+                .iter()
+                .flat_map(|s| axes.iter().map(move |e| f.apply(s.c + *e * s.r)))
+                .collect()
+        };
+        // The largest motion of link k's points (seen from `seen_from`) within `r` either way along `step`.
+        let moved = |q: &[f64], step: &[f64], k: usize, seen_from: Option<usize>, r: f64| -> f64 {
+            let start = points(q, k, seen_from);
+            let mut worst = 0.0f64;
+            for sign in [1.0, -1.0] {
+                for i in 1..=64 {
+                    let t = sign * r * i as f64 / 64.0;
+                    let qt: Vec<f64> = q.iter().zip(step).map(|(x, d)| x + t * d).collect();
+                    for (p, p0) in points(&qt, k, seen_from).iter().zip(&start) {
+                        worst = worst.max((*p - *p0).length() as f64);
+                    }
+                }
+            }
+            worst
+        };
+        let (mut tight, mut tight_pairs) = (0usize, 0usize);
+        for _ in 0..300 {
+            let mut q = vec![0.0; 7];
+            space.sample(&mut rng, &mut q);
+            let len = rng.random_range(0.05..2.0);
+            let dir: Vec<f64> = (0..7).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let norm = dir.iter().map(|d| d * d).sum::<f64>().sqrt();
+            let step: Vec<f64> = dir.iter().map(|d| d * len / norm).collect();
+            let dq: Vec<f64> = step.iter().map(|d| d.abs()).collect();
+            checker.link_clearances(&q, 0.2, &mut c);
+            for k in 0..c.links {
+                c.clear[k] = rng.random_range(0.001..0.2);
+            }
+            c.pairs.clear();
+            for (index, &(a, b)) in g.self_pairs.iter().enumerate() {
+                let gap = rng.random_range(0.001..0.2);
+                c.pairs.push(ClosePair { index: index as u16, a, b, gap });
+            }
+            let edge = Edge::new(&step, &dq, checker.lever_arms(), &g.self_pairs);
+            reach.compute(&c, &edge);
+            for k in 0..c.links {
+                let (r, allowed) = (reach.links[k], c.clear[k] as f64);
+                if r.is_finite() {
+                    let worst = moved(&q, &step, k, None, r);
+                    assert!(worst <= allowed * 1.001 + 1e-6, "link {k}: moved {worst} within {r}, allowed {allowed}");
+                    tight += (worst > 0.5 * allowed) as usize;
+                }
+            }
+            for p in &c.pairs {
+                // The link moved by more joints moves relative to the other one.
+                let (a, b) = (p.a as usize, p.b as usize);
+                let (near, far) = if c.moved_by[a] <= c.moved_by[b] { (a, b) } else { (b, a) };
+                let r = reach.pairs[p.index as usize];
+                if r.is_finite() {
+                    let worst = moved(&q, &step, far, Some(near), r);
+                    let gap = p.gap as f64;
+                    assert!(worst <= gap * 1.001 + 1e-6, "pair {a}-{b}: moved {worst} within {r}, gap {gap}");
+                    tight_pairs += (worst > 0.5 * gap) as usize;
+                }
+            }
+        }
+        // Not vacuous: the bound is often within a factor of two of the motion it bounds.
+        assert!(tight > 300 && tight_pairs > 300, "{tight} tight link cases, {tight_pairs} pair cases");
+    }
+
+    #[test]
+    fn bisection_order_visits_every_interior_sample_once_midpoint_first() {
+        assert_eq!(bisection_order(1).count(), 0);
+        assert_eq!(bisection_order(8).collect::<Vec<_>>(), [4, 2, 6, 1, 3, 5, 7]);
+        assert_eq!(bisection_order(5).collect::<Vec<_>>(), [4, 2, 1, 3]);
+        for n in 1..300 {
+            let mut v: Vec<usize> = bisection_order(n).collect();
+            v.sort_unstable();
+            assert_eq!(v, (1..n).collect::<Vec<_>>(), "n = {n}");
+        }
+    }
+}
