@@ -278,15 +278,18 @@ impl CollisionChecker {
         out.links = nl;
         out.dof = n;
         out.pairs.clear();
-        out.clear.clear();
+        // Sized once per robot; refilled in place.
         out.clear.resize(nl, cap);
-        out.lever.clear();
+        out.clear.fill(cap);
         out.lever.resize(nl * n, 0.0);
-        out.moved_by.clear();
-        out.centers.clear();
-        out.radii.clear();
-        out.axes.clear();
-        out.axes.extend((0..n).map(|i| (r.joint_axis(i, &frames), frames[i].t)));
+        out.lever.fill(0.0);
+        out.moved_by.resize(nl, 0);
+        out.centers.resize(nl, Vec3A::ZERO);
+        out.radii.resize(nl, 0.0);
+        out.axes.resize(n, (Vec3A::ZERO, Vec3A::ZERO));
+        for (i, axis) in out.axes.iter_mut().enumerate() {
+            *axis = (r.joint_axis(i, &frames), frames[i].t);
+        }
         let (clear, lever) = (&mut out.clear, &mut out.lever);
         let mut lf = [Xf::IDENTITY; MAX_LINKS];
         let mut centers = [Vec3A::ZERO; MAX_LINKS];
@@ -294,15 +297,15 @@ impl CollisionChecker {
             lf[k] = r.link_frame(k, &frames);
             centers[k] = lf[k].apply(r.links[k].bound_c);
             let moved_by = r.links[k].joint.map_or(0, |j| j + 1).min(n);
-            out.moved_by.push(moved_by as u8);
+            out.moved_by[k] = moved_by as u8;
             for i in 0..moved_by {
                 // Distance from the bound's centre to joint i's axis (z of its frame), plus the bound.
                 let v = centers[k] - frames[i].t;
                 let z = frames[i].r.z_axis;
                 lever[k * n + i] = (v - z * v.dot(z)).length() + r.links[k].bound_r + m;
             }
-            out.centers.push(centers[k]);
-            out.radii.push(r.links[k].bound_r + m);
+            out.centers[k] = centers[k];
+            out.radii[k] = r.links[k].bound_r + m;
         }
         let mut tests = 0u64;
         let refine: f32 = 0.03;
