@@ -233,3 +233,15 @@ fn bad_benchmark_json_is_a_clear_error() {
         expect_error(label, &["bench", "trajopt", path.to_str().unwrap(), "--kitchen", "none"], &path, fragments);
     }
 }
+
+#[test]
+fn a_missing_file_is_named_and_its_reason_given_once() {
+    let missing = tmp("bad", "no-such-scene.toml");
+    let _ = std::fs::remove_file(&missing);
+    let path = missing.to_string_lossy().to_string();
+    let (code, err) =
+        run("missing scene", &["--scene", &path, "--record", &tmp("bad", "missing.rrd").to_string_lossy()]);
+    assert_eq!(code, Some(2), "exit code 2 for a missing scene file:\n{err}");
+    assert!(err.contains("no-such-scene.toml"), "names the file:\n{err}");
+    assert_eq!(err.matches("os error 2").count(), 1, "the reason once, not repeated by the error chain:\n{err}");
+}

@@ -10,11 +10,11 @@ use crate::collision::{Environment, Obstacle, Shape, Vec3A, Xf};
 /// Why a problem file cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ProblemError {
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}: {error}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        /// The reason (in the message itself, so an error chain does not repeat it).
+        error: std::io::Error,
     },
     #[error("{path}: {message}")]
     Parse { path: PathBuf, message: String },
@@ -87,7 +87,7 @@ impl ProblemSet {
     /// Reads and checks a problem file (`dof` joint values per configuration).
     pub fn load(path: impl AsRef<Path>, dof: usize) -> Result<ProblemSet, ProblemError> {
         let path = path.as_ref().to_path_buf();
-        let text = std::fs::read_to_string(&path).map_err(|source| ProblemError::Io { path: path.clone(), source })?;
+        let text = std::fs::read_to_string(&path).map_err(|error| ProblemError::Io { path: path.clone(), error })?;
         let set: ProblemSet = serde_json::from_str(&text)
             .map_err(|e| ProblemError::Parse { path: path.clone(), message: e.to_string() })?;
         let bad = |field: String, reason: String| ProblemError::Invalid { path: path.clone(), field, reason };

@@ -49,18 +49,18 @@ impl PddlError {
 /// Why files could not be read or parsed.
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}: {error}")]
     Io {
         path: String,
-        #[source]
-        source: std::io::Error,
+        /// The reason (in the message itself, so an error chain does not repeat it).
+        error: std::io::Error,
     },
     #[error(transparent)]
     Pddl(#[from] PddlError),
 }
 
 fn read(path: &Path) -> Result<String, LoadError> {
-    std::fs::read_to_string(path).map_err(|source| LoadError::Io { path: path.display().to_string(), source })
+    std::fs::read_to_string(path).map_err(|error| LoadError::Io { path: path.display().to_string(), error })
 }
 
 /// Reads and parses a domain and a problem file.

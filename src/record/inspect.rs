@@ -12,11 +12,11 @@ use rerun::log::{Chunk, LogMsg};
 /// Why a recording could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum InspectError {
-    #[error("cannot open {path}: {source}")]
+    #[error("cannot open {path}: {error}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        /// The reason (in the message itself, so an error chain does not repeat it).
+        error: std::io::Error,
     },
     #[error("{path} is not a readable Rerun recording: {message}")]
     Decode { path: PathBuf, message: String },
@@ -63,7 +63,7 @@ impl RrdSummary {
 /// Decodes every message of a `.rrd` file.
 pub fn read_rrd(path: impl AsRef<Path>) -> Result<RrdSummary, InspectError> {
     let path = path.as_ref().to_path_buf();
-    let file = std::fs::File::open(&path).map_err(|source| InspectError::Io { path: path.clone(), source })?;
+    let file = std::fs::File::open(&path).map_err(|error| InspectError::Io { path: path.clone(), error })?;
     let bad = |m: String| InspectError::Decode { path: path.clone(), message: m };
     let mut it = DecoderApp::decode_eager(std::io::BufReader::new(file)).map_err(|e| bad(e.to_string()))?;
     let mut s = RrdSummary::default();
@@ -161,7 +161,7 @@ pub struct McapSummary {
 pub fn read_mcap(path: impl AsRef<Path>) -> Result<McapSummary, InspectError> {
     use foxglove::Decode;
     let path = path.as_ref().to_path_buf();
-    let bytes = std::fs::read(&path).map_err(|source| InspectError::Io { path: path.clone(), source })?;
+    let bytes = std::fs::read(&path).map_err(|error| InspectError::Io { path: path.clone(), error })?;
     let bad = |m: String| InspectError::Mcap { path: path.clone(), message: m };
     let mut s = McapSummary { monotonic: true, ..Default::default() };
     if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {

@@ -25,11 +25,11 @@ use crate::sim::Sim;
 /// Why a scenario could not be loaded or run.
 #[derive(Debug, thiserror::Error)]
 pub enum RegressError {
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}: {error}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        /// The reason (in the message itself, so an error chain does not repeat it).
+        error: std::io::Error,
     },
     #[error("{path}: {message}")]
     Parse { path: PathBuf, message: String },

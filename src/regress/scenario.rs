@@ -163,7 +163,7 @@ fn value_enum<T: clap::ValueEnum>(path: &Path, field: &str, v: &str) -> Result<T
 impl Scenario {
     pub fn load(path: impl AsRef<Path>) -> Result<Scenario, RegressError> {
         let path = path.as_ref().to_path_buf();
-        let text = std::fs::read_to_string(&path).map_err(|source| RegressError::Io { path: path.clone(), source })?;
+        let text = std::fs::read_to_string(&path).map_err(|error| RegressError::Io { path: path.clone(), error })?;
         Self::from_str(&text, path)
     }
 

@@ -27,11 +27,11 @@ pub const FINGER_LINKS: [&str; 2] = ["panda_leftfinger", "panda_rightfinger"];
 /// Why a robot description could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum RobotError {
-    #[error("cannot read URDF {path}: {source}")]
+    #[error("cannot read URDF {path}: {error}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        /// The reason (in the message itself, so an error chain does not repeat it).
+        error: std::io::Error,
     },
     #[error("{path}: not a valid URDF: {message}")]
     Parse { path: PathBuf, message: String },
@@ -75,7 +75,7 @@ impl RobotModel {
     /// Loads and checks an arm URDF.
     pub fn load(path: impl AsRef<Path>) -> Result<RobotModel, RobotError> {
         let path = path.as_ref().to_path_buf();
-        let text = std::fs::read_to_string(&path).map_err(|source| RobotError::Io { path: path.clone(), source })?;
+        let text = std::fs::read_to_string(&path).map_err(|error| RobotError::Io { path: path.clone(), error })?;
         Self::from_str(&text, path)
     }
 
