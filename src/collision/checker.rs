@@ -290,9 +290,8 @@ impl CollisionChecker {
         for (i, axis) in out.axes.iter_mut().enumerate() {
             *axis = (r.joint_axis(i, &frames), frames[i].t);
         }
-        let (clear, lever) = (&mut out.clear, &mut out.lever);
+        let (clear, lever, centers) = (&mut out.clear, &mut out.lever, &mut out.centers);
         let mut lf = [Xf::IDENTITY; MAX_LINKS];
-        let mut centers = [Vec3A::ZERO; MAX_LINKS];
         for k in 0..nl {
             lf[k] = r.link_frame(k, &frames);
             centers[k] = lf[k].apply(r.links[k].bound_c);
@@ -304,7 +303,6 @@ impl CollisionChecker {
                 let z = frames[i].r.z_axis;
                 lever[k * n + i] = (v - z * v.dot(z)).length() + r.links[k].bound_r + m;
             }
-            out.centers[k] = centers[k];
             out.radii[k] = r.links[k].bound_r + m;
         }
         let mut tests = 0u64;

@@ -10,15 +10,15 @@ use super::{JointSpace, ValidityChecker};
 use crate::collision::Vec3A;
 use crate::collision::checker::{Clearances, MAX_DOF};
 
-/// Checks straight edges at a fixed resolution (joint-space length per check), in bisection order so that a
-/// collision in the middle of an edge is found early. Where the checker bounds the robot's lever arms, samples
-/// are also close enough that no point of the robot moves more than `max_step` metres between two of them, so a
-/// thin obstacle cannot slip between samples. Counts edges and checks.
+/// Checks straight edges: proved free from clearances where the checker gives them (see
+/// [`MotionValidator::edge_valid`]), otherwise sampled at a fixed resolution (joint-space length per check) in
+/// bisection order, so that a collision in the middle of an edge is found early; where the checker bounds the
+/// robot's lever arms, samples are also close enough that no point of the robot moves more than `max_step`
+/// metres between two of them, so a thin obstacle cannot slip between samples. Counts edges and checks.
 pub struct MotionValidator<'a> {
     pub validity: &'a dyn ValidityChecker,
     pub resolution: f64,
-    /// Cartesian spacing of samples where no clearance is known (fixed-spacing mode), and the smallest step of
-    /// conservative advancement near contact (m).
+    /// Cartesian spacing of samples where no clearance is known (fixed-spacing mode, m).
     pub max_step: f64,
     edges: Cell<u64>,
     checks: Cell<u64>,
@@ -168,7 +168,7 @@ impl<'a> MotionValidator<'a> {
             // about as far as they do, or else a little less than two reaches on (clearances vary).
             let gap = span - r0.min - r1.min;
             let t = if gap <= r0.min + r1.min { t0 + r0.min + 0.5 * gap } else { t0 + STRIDE * r0.min };
-            if std::env::var_os("NOGUARD").is_none() && !(t > t0 && t < t1) {
+            if !(t > t0 && t < t1) {
                 // No progress possible (a reach of zero or not a number): not proved.
                 valid = false;
                 break;
@@ -234,14 +234,6 @@ fn bisection_order(n: usize) -> impl Iterator<Item = usize> {
         .flat_map(move |step| (step..n).step_by(2 * step))
 }
 
-/// How far along an edge (in its parameter, either way) a certified sample keeps each link off the obstacles
-/// and each self-collision pair apart: a link may move its clearance, a close pair its gap at the rate the
-/// joints between its links change it, any other pair as long as both its links stay within their
-/// clearances. At a possible contact (an edge's end touching), everything gets [`MIN_ADVANCE`].
-///
-/// How fast joints `from..to` moving at `dq` (per unit of the edge parameter) move a link while it moves at
-/// most `allowed`: a point's speed under joint i is |dq_i| times its distance to the joint's axis, which only
-/// later joints change, so by at most the link's own motion: the rate is sum_i |dq_i| (lever_i + allowed).
 /// What the reach of a sample depends on besides its clearances: the edge's joint motion `step` (signed;
 /// `dq` its magnitudes), the checked self-collision pairs, and for the second-order bound (when the checker
 /// bounds each joint's reach L_i, the distance from its origin to anything it moves) prefix sums over the
@@ -363,15 +355,20 @@ impl Reach {
                 moment[i + 1] = moment[i] + w.cross(o);
             }
         }
+        // The reach of link k's ball moved by joints from..to alone within `allowed`: first order, and second
+        // order where the checker bounds the joints' reach.
+        let reach = |k: usize, from: usize, to: usize, allowed: f64| -> f64 {
+            let rate = lever_rate(k, from, to) + allowed * (total[to] - total[from]);
+            let r = if rate > 1e-12 { allowed / rate } else { f64::INFINITY };
+            if second && to > from {
+                r.max(edge.second_order_reach(&omega, &moment, from, to, c.centers[k], c.radii[k] as f64, allowed))
+            } else {
+                r
+            }
+        };
         let mut min = f64::INFINITY;
         for k in 0..c.links {
-            let mb = moved(k);
-            let allowed = (c.clear[k] as f64).max(MIN_ADVANCE);
-            let rate = lever_rate(k, 0, mb) + allowed * total[mb];
-            let mut r = if rate > 1e-12 { allowed / rate } else { f64::INFINITY };
-            if second && mb > 0 {
-                r = r.max(edge.second_order_reach(&omega, &moment, 0, mb, c.centers[k], c.radii[k] as f64, allowed));
-            }
+            let r = reach(k, 0, moved(k), (c.clear[k] as f64).max(MIN_ADVANCE));
             min = min.min(r);
             self.links.push(r);
         }
@@ -381,16 +378,10 @@ impl Reach {
             a.zip(b).map_or(0.0, |(a, b)| a.min(*b))
         }));
         for p in &c.pairs {
+            // The far link (moved by more joints) seen from the near one moves through the joints between.
             let (x, y) = (p.a as usize, p.b as usize);
             let (near, far) = if moved(x) <= moved(y) { (x, y) } else { (y, x) };
-            let allowed = (p.gap as f64).max(MIN_ADVANCE);
-            let (from, to) = (moved(near), moved(far));
-            let rate = lever_rate(far, from, to) + allowed * (total[to] - total[from]);
-            let mut r = if rate > 1e-12 { allowed / rate } else { f64::INFINITY };
-            if second && to > from {
-                let (centre, rho) = (c.centers[far], c.radii[far] as f64);
-                r = r.max(edge.second_order_reach(&omega, &moment, from, to, centre, rho, allowed));
-            }
+            let r = reach(far, moved(near), moved(far), (p.gap as f64).max(MIN_ADVANCE));
             min = min.min(r);
             if let Some(slot) = self.pairs.get_mut(p.index as usize) {
                 *slot = r;
