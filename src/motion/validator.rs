@@ -24,6 +24,7 @@ pub struct MotionValidator<'a> {
     checks: Cell<u64>,
     ends: RefCell<EndCache>,
     scratch: Cell<Clearances>,
+    mid: Cell<Clearances>,
     reaches: Cell<Vec<Reach>>,
     pending: Cell<Vec<(f64, usize)>>,
 }
@@ -41,6 +42,9 @@ const PRECHECK_SPACING: f64 = 0.3;
 const CLEARANCE_CAP: f32 = 0.1;
 /// How many of a sample's reaches the next sample is placed on along an edge (2: if it reaches as far).
 const STRIDE: f64 = 1.8;
+/// A reach (edge parameter) beyond which a tighter bound is not worth computing: two such samples cover an
+/// edge.
+const ENOUGH: f64 = 0.5;
 /// Edge ends whose clearances a validator keeps.
 const END_CACHE: usize = 8192;
 
@@ -59,6 +63,7 @@ impl<'a> MotionValidator<'a> {
             checks: Cell::new(0),
             ends: RefCell::new(FxHashMap::default()),
             scratch: Cell::new(Clearances::default()),
+            mid: Cell::new(Clearances::default()),
             reaches: Cell::new(Vec::new()),
             pending: Cell::new(Vec::new()),
         }
@@ -114,17 +119,26 @@ impl<'a> MotionValidator<'a> {
 
     fn edge_valid_advancing(&self, a: &[f64], b: &[f64]) -> bool {
         let dof = a.len();
-        // A cheap first pass: boolean checks at a few interior points (bisection order), so that edges through
-        // obstacles fail fast; the advancement below then proves the rest. The midpoint for an edge up to
-        // PRECHECK_SPACING * 2 long, then one more level of bisection per doubling (long shortcuts through
-        // obstacles are rejected before advancing along them).
         let mut q = [0.0; MAX_DOF];
         let q = &mut q[..dof];
+        // The midpoint first, with clearances: edges through obstacles mostly fail there, and otherwise it is
+        // the first interior sample of the advancement below.
+        let mut mid = self.mid.take();
+        JointSpace::interpolate(a, b, 0.5, q);
+        self.checks.set(self.checks.get() + 1);
+        if !self.validity.link_clearances(q, CLEARANCE_CAP, &mut mid) || mid.closest() < MIN_ADVANCE {
+            self.mid.replace(mid);
+            return false;
+        }
+        // Then boolean checks at a few more interior points (bisection order) on edges longer than
+        // PRECHECK_SPACING * 2, one more level of bisection per doubling, so that long shortcuts through
+        // obstacles are rejected before advancing along them.
         let n = ((JointSpace::distance(a, b) / PRECHECK_SPACING) as usize + 1).next_power_of_two().clamp(2, 64);
-        for i in bisection_order(n) {
+        for i in bisection_order(n).skip(1) {
             let t = i as f64 / n as f64;
             JointSpace::interpolate(a, b, t, q);
             if !self.is_valid(q) {
+                self.mid.replace(mid);
                 return false;
             }
         }
@@ -152,10 +166,14 @@ impl<'a> MotionValidator<'a> {
         self.end_reach(a, &edge, &mut scratch, &mut reach[ra]);
         let rb = next(&mut reach);
         self.end_reach(b, &edge, &mut scratch, &mut reach[rb]);
+        let rm = next(&mut reach);
+        reach[rm].compute(&mid, &edge);
+        self.mid.replace(mid);
         let mut left = (0.0, ra);
         let mut pending = self.pending.take();
         pending.clear();
         pending.push((1.0, rb));
+        pending.push((0.5, rm));
         let mut valid = true;
         while let Some(&(t1, i1)) = pending.last() {
             let (t0, r0, r1) = (left.0, &reach[left.1], &reach[i1]);
@@ -381,7 +399,12 @@ impl Reach {
             // The far link (moved by more joints) seen from the near one moves through the joints between.
             let (x, y) = (p.a as usize, p.b as usize);
             let (near, far) = if moved(x) <= moved(y) { (x, y) } else { (y, x) };
-            let r = reach(far, moved(near), moved(far), (p.gap as f64).max(MIN_ADVANCE));
+            let (from, to, allowed) = (moved(near), moved(far), (p.gap as f64).max(MIN_ADVANCE));
+            // A cheap bound first (each joint between moves the far link's points at most its reach per
+            // radian); the link-specific one only where that one could matter.
+            let rate = edge.reach[to] - edge.reach[from];
+            let coarse = if edge.second_order && rate > 1e-12 { allowed / rate } else { 0.0 };
+            let r = if coarse >= ENOUGH { coarse } else { coarse.max(reach(far, from, to, allowed)) };
             min = min.min(r);
             if let Some(slot) = self.pairs.get_mut(p.index as usize) {
                 *slot = r;
