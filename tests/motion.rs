@@ -510,3 +510,36 @@ fn a_kitchen_query_is_solved_home_to_a_pregrasp_at_the_spam_box() {
     let space = JointSpace::new(&checker.robot.limits);
     check_path(&checker, &space, &path, &home, &goal, 0.03);
 }
+
+/// `bench motion --repeat` plans each problem again from scratch and must get the same path every time (the
+/// seed drives every choice); its time is the fastest run, never slower than the first.
+#[test]
+fn bench_motion_repeats_give_the_same_paths() {
+    let Some(dir) = Some(root().join("../shared/bench/mbm")).filter(|d| d.exists()) else { return };
+    // The first eight problems of one set.
+    let mut set: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("box.json")).unwrap()).unwrap();
+    set["problems"].as_array_mut().unwrap().truncate(8);
+    let file = std::env::temp_dir().join(format!("kitchen-sim-repeat-{}.json", std::process::id()));
+    std::fs::write(&file, set.to_string()).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_kitchen-sim"))
+        .current_dir(root())
+        .args(["bench", "motion", "--kitchen", "none", "--json", "--repeat", "3"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_file(&file);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .filter(|v: &serde_json::Value| v.get("id").is_some())
+        .collect();
+    assert!(rows.len() >= 6, "{} problem rows", rows.len());
+    for r in &rows {
+        assert_eq!(r["solved"], true, "{r}");
+        assert_eq!(r["repeatable"], true, "{r}");
+        assert!(r["plan_us"].as_f64().unwrap() <= r["plan_us_first"].as_f64().unwrap(), "{r}");
+    }
+}

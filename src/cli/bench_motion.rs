@@ -1,7 +1,8 @@
 //! `kitchen-sim bench motion FILES...`: the sampling-based planners on MotionBenchMaker problem sets and on the
 //! kitchen run's own queries (home to each action's pose; their own row, outside the overall figures). Per
 //! problem: validity (start and goal within the current joint limits and collision-free), planning time of the
-//! whole call, simplification time, path length before and after, configuration checks; every path is re-checked
+//! whole call (the fastest of `--repeat` runs from scratch, which must return the same path; the first runs'
+//! median is printed too), simplification time, path length before and after, configuration checks; every path is re-checked
 //! by sampling at 5x finer resolution without the planning margin. Per scene and overall: medians and 95th percentiles,
 //! beside the VAMP and OMPL figures of the benchmark's README.
 
@@ -34,6 +35,10 @@ pub struct BenchMotionArgs {
     /// One JSON object per problem, then one per scene and one overall.
     #[arg(long)]
     json: bool,
+    /// Plan each problem this many times (fresh validator and generator each time, so the same plan) and
+    /// time it by its fastest run: on a shared machine the slower runs measure the neighbours.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    repeat: u32,
 }
 
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -43,7 +48,12 @@ struct Row {
     valid: bool,
     invalid_reason: Option<String>,
     solved: bool,
+    /// Fastest of the repeated runs.
     plan_us: f64,
+    /// The first run.
+    plan_us_first: f64,
+    /// Whether every repeated run returned the first run's path.
+    repeatable: bool,
     simplify_us: f64,
     length: f64,
     length_simplified: f64,
@@ -86,8 +96,21 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         let t0 = Instant::now();
         let result = planner.solve(&space, &motion, &query, &mut rng);
         row.plan_us = t0.elapsed().as_secs_f64() * 1e6;
+        row.plan_us_first = row.plan_us;
         row.configuration_checks = checker.counts().configurations;
         row.edges = motion.counts().0;
+        // The repeats: the same query from scratch (the first run's validator and generator go on to the
+        // simplification below).
+        row.repeatable = true;
+        for _ in 1..a.repeat {
+            let again = MotionValidator::new(checker, a.resolution);
+            let mut rng = a.problems.rng(index);
+            let mut planner = a.planner.build(&space);
+            let t0 = Instant::now();
+            let r = planner.solve(&space, &again, &query, &mut rng);
+            row.plan_us = row.plan_us.min(t0.elapsed().as_secs_f64() * 1e6);
+            row.repeatable &= r.ok().map(|(p, _)| p) == result.as_ref().ok().map(|(p, _)| p.clone());
+        }
         let Ok((path, stats)) = result else {
             rows.push(row);
             continue;
@@ -140,12 +163,14 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         print_json_lines(&rows)?;
     } else {
         println!(
-            "bench motion: planner {}, simplify {}, margin {} m, edge resolution {} rad, seed {}",
+            "bench motion: planner {}, simplify {}, margin {} m, edge resolution {} rad, seed {}; planning time: \
+             fastest of {} runs per problem",
             a.planner.to_possible_value_name(),
             a.simplify,
             a.margin,
             a.resolution,
-            a.problems.seed
+            a.problems.seed,
+            a.repeat
         );
         println!(
             "{:<16} {:>6} {:>7} {:>7} {:>10} {:>10} {:>11} {:>9} {:>9} {:>9} {:>8}",
@@ -163,7 +188,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         );
         println!("{:>120}", "(edges)");
     }
-    let mut overall_median = f64::NAN;
+    let (mut overall_median, mut overall_first) = (f64::NAN, f64::NAN);
     for sc in &scenes {
         let sel: Vec<&Row> =
             rows.iter().filter(|r| if sc == "overall" { r.scene != "kitchen" } else { &r.scene == sc }).collect();
@@ -178,15 +203,17 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         let ls: Vec<f64> = solved.iter().map(|r| r.length_simplified).collect();
         let c: Vec<f64> = solved.iter().map(|r| r.configuration_checks as f64).collect();
         let e: Vec<f64> = solved.iter().map(|r| r.edges as f64).collect();
+        let first = percentile(solved.iter().map(|r| r.plan_us_first), 0.5);
         if sc == "overall" {
             overall_median = med;
+            overall_first = first;
         }
         let cost = percentile(check_cost_ns.iter().copied(), 0.5);
         if a.json {
             println!(
                 "{}",
                 serde_json::json!({"scene": sc, "valid": valid, "solved": solved.len(), "paths_checked": checked,
-                "median_plan_us": med, "p95_plan_us": p95, "median_simplify_us": percentile(st.iter().copied(), 0.5),
+                "median_plan_us": med, "median_first_run_plan_us": first, "p95_plan_us": p95, "median_simplify_us": percentile(st.iter().copied(), 0.5),
                 "median_length": percentile(l.iter().copied(), 0.5), "median_simplified_length": percentile(ls.iter().copied(), 0.5),
                 "median_checks": percentile(c.iter().copied(), 0.5), "median_edges": percentile(e.iter().copied(), 0.5), "configuration_check_ns": cost})
             );
@@ -218,6 +245,9 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         for r in rows.iter().filter(|r| r.solved && !r.path_checked) {
             println!("  PATH FAILS THE FINE RE-CHECK: {} #{}", r.scene, r.id);
         }
+        for r in rows.iter().filter(|r| r.valid && !r.repeatable) {
+            println!("  NOT REPEATABLE (another path from the same seed): {} #{}", r.scene, r.id);
+        }
         if let Some(v) = vamp_median_us {
             println!(
                 "\nreference (../shared/bench/mbm/README.md, one core, machine like ours): VAMP RRT-Connect median {v} us planning; OMPL RRT-Connect median about 4 ms"
@@ -227,6 +257,9 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
                 overall_median / v,
                 overall_median / ompl_median_us.unwrap_or(f64::NAN)
             );
+            if a.repeat > 1 {
+                println!("first runs alone: median {overall_first:.1} us ({:.2}x VAMP)", overall_first / v);
+            }
         }
     }
     Ok(std::process::ExitCode::SUCCESS)
