@@ -114,14 +114,27 @@ impl KdIndex {
         self.nodes.push((u32::MAX, u32::MAX, axis as u8));
     }
 
+    /// The lowest-index point nearest to `q`. Subtrees are visited nearer side first, each with a lower
+    /// bound on its squared distance from the offsets of `q` to the splitting planes on the way down, one per
+    /// axis (Arya and Mount's incremental distance); a subtree is skipped only when its bound is beyond the
+    /// best distance by more than rounding could explain, so ties are still found.
     #[inline(always)]
     fn nearest(&self, data: &[f64], dof: usize, q: &[f64]) -> usize {
         let (mut best, mut bd) = (usize::MAX, f64::INFINITY);
-        // Subtrees to visit with a lower bound on their squared distance.
+        // Subtrees to visit with their bound; their per-axis offsets side by side in `offsets`.
         let mut stack: Vec<(u32, f64)> = Vec::with_capacity(64);
+        let mut offsets: Vec<f64> = Vec::with_capacity(64 * dof);
+        let mut off = vec![0.0; dof];
         stack.push((0, 0.0));
+        offsets.extend_from_slice(&off);
+        // The bound is a sum of squares updated one term at a time; it may exceed the same distance computed
+        // directly by a few ulps, never by this much.
+        let beyond = |bound: f64, bd: f64| bound * (1.0 - 1e-9) > bd;
         while let Some((n, bound)) = stack.pop() {
-            if bound > bd {
+            let top = offsets.len() - dof;
+            off.copy_from_slice(&offsets[top..]);
+            offsets.truncate(top);
+            if beyond(bound, bd) {
                 continue;
             }
             let i = n as usize;
@@ -131,13 +144,22 @@ impl KdIndex {
                 (best, bd) = (i, d);
             }
             let (left, right, axis) = self.nodes[i];
-            let diff = q[axis as usize] - p[axis as usize];
+            let a = axis as usize;
+            let diff = q[a] - p[a];
             let (near, far) = if diff < 0.0 { (left, right) } else { (right, left) };
             if far != u32::MAX {
-                stack.push((far, bound.max(diff * diff)));
+                // The far side lies beyond this plane: its offset on this axis is at least |diff|.
+                let far_bound = bound - off[a] * off[a] + diff * diff;
+                if !beyond(far_bound, bd) {
+                    stack.push((far, far_bound));
+                    offsets.extend_from_slice(&off);
+                    let top = offsets.len() - dof;
+                    offsets[top + a] = diff.abs();
+                }
             }
             if near != u32::MAX {
                 stack.push((near, bound));
+                offsets.extend_from_slice(&off);
             }
         }
         best
