@@ -34,13 +34,21 @@ fn the_default_scenario_set_passes() {
     let out = tmp("regress", "default-out");
     let (code, stdout, stderr) = run(&["regress", "--out", out.to_str().unwrap()]);
     assert_eq!(code, Some(0), "{stdout}\n{stderr}");
-    for name in
-        ["kitchen", "kitchen-trajopt", "drawer-open", "swapped", "fault-slip", "fault-drawer-stuck", "impossible"]
-    {
+    for name in [
+        "kitchen",
+        "kitchen-trajopt",
+        "kitchen-rrt",
+        "kitchen-rrt-star",
+        "drawer-open",
+        "swapped",
+        "fault-slip",
+        "fault-drawer-stuck",
+        "impossible",
+    ] {
         assert!(stdout.lines().any(|l| l.starts_with(name) && l.contains(" pass ")), "{name} passes:\n{stdout}");
     }
     assert!(!stdout.contains("perturbed-"), "the --full scenarios stay out of the default set:\n{stdout}");
-    assert!(stdout.contains("7 passed, 0 failed"), "{stdout}");
+    assert!(stdout.contains("9 passed, 0 failed"), "{stdout}");
     // Passing runs leave no recordings behind.
     assert_eq!(std::fs::read_dir(&out).unwrap().count(), 0);
 }

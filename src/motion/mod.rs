@@ -225,7 +225,7 @@ pub enum PlannerKind {
     /// The seed's RRT: goal bias 0.2.
     Rrt,
     RrtConnect,
-    /// Asymptotically optimal RRT*, improving until its iteration budget is spent.
+    /// Asymptotically optimal RRT*: improves its path for 3000 iterations, and past them until it has one.
     RrtStar,
 }
 

@@ -56,6 +56,22 @@ impl Nodes {
         }
     }
 
+    /// Every node within `radius` of `q` (squared distance at most `radius^2`), in index order, into `out`:
+    /// what a scan returns, from the k-d tree once there is one.
+    pub fn within(&self, q: &[f64], radius: f64, out: &mut Vec<usize>) {
+        out.clear();
+        let r2 = radius * radius;
+        match &self.index {
+            Some(index) => {
+                index.within(&self.data, self.dof, q, r2, out);
+                out.sort_unstable();
+            }
+            None => out.extend(
+                self.data.chunks_exact(self.dof).enumerate().filter(|(_, p)| sq_dist(p, q) <= r2).map(|(i, _)| i),
+            ),
+        }
+    }
+
     /// The path from the root to node `i`.
     pub fn path_to(&self, mut i: usize) -> Path {
         let mut out = vec![self.get(i).to_vec()];
@@ -114,13 +130,38 @@ impl KdIndex {
         self.nodes.push((u32::MAX, u32::MAX, axis as u8));
     }
 
-    /// The lowest-index point nearest to `q`. Subtrees are visited nearer side first, each with a lower
-    /// bound on its squared distance from the offsets of `q` to the splitting planes on the way down, one per
-    /// axis (Arya and Mount's incremental distance); a subtree is skipped only when its bound is beyond the
-    /// best distance by more than rounding could explain, so ties are still found.
+    /// The lowest-index point nearest to `q`.
     #[inline(always)]
     fn nearest(&self, data: &[f64], dof: usize, q: &[f64]) -> usize {
         let (mut best, mut bd) = (usize::MAX, f64::INFINITY);
+        self.visit(data, dof, q, |i, d| {
+            if d < bd || (d == bd && i < best) {
+                (best, bd) = (i, d);
+            }
+            bd
+        });
+        best
+    }
+
+    /// Every point with squared distance at most `r2` from `q`, in visiting order.
+    fn within(&self, data: &[f64], dof: usize, q: &[f64], r2: f64, out: &mut Vec<usize>) {
+        self.visit(data, dof, q, |i, d| {
+            if d <= r2 {
+                out.push(i);
+            }
+            r2
+        });
+    }
+
+    /// Visits the points that may lie within a squared distance of `q`, giving each to `point` with its
+    /// squared distance; `point` returns the distance that still matters (the best so far, or a radius).
+    /// Subtrees are visited nearer side first, each with a lower bound on its squared distance from the
+    /// offsets of `q` to the splitting planes on the way down, one per axis (Arya and Mount's incremental
+    /// distance); a subtree is skipped only when its bound is beyond that distance by more than rounding could
+    /// explain, so points at exactly that distance are still found.
+    #[inline(always)]
+    fn visit(&self, data: &[f64], dof: usize, q: &[f64], mut point: impl FnMut(usize, f64) -> f64) {
+        let mut limit = f64::INFINITY;
         // Subtrees to visit with their bound; their per-axis offsets side by side in `offsets`.
         let mut stack: Vec<(u32, f64)> = Vec::with_capacity(64);
         let mut offsets: Vec<f64> = Vec::with_capacity(64 * dof);
@@ -129,20 +170,17 @@ impl KdIndex {
         offsets.extend_from_slice(&off);
         // The bound is a sum of squares updated one term at a time; it may exceed the same distance computed
         // directly by a few ulps, never by this much.
-        let beyond = |bound: f64, bd: f64| bound * (1.0 - 1e-9) > bd;
+        let beyond = |bound: f64, limit: f64| bound * (1.0 - 1e-9) > limit;
         while let Some((n, bound)) = stack.pop() {
             let top = offsets.len() - dof;
             off.copy_from_slice(&offsets[top..]);
             offsets.truncate(top);
-            if beyond(bound, bd) {
+            if beyond(bound, limit) {
                 continue;
             }
             let i = n as usize;
             let p = &data[i * dof..(i + 1) * dof];
-            let d: f64 = p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum();
-            if d < bd || (d == bd && i < best) {
-                (best, bd) = (i, d);
-            }
+            limit = point(i, sq_dist(p, q));
             let (left, right, axis) = self.nodes[i];
             let a = axis as usize;
             let diff = q[a] - p[a];
@@ -150,7 +188,7 @@ impl KdIndex {
             if far != u32::MAX {
                 // The far side lies beyond this plane: its offset on this axis is at least |diff|.
                 let far_bound = bound - off[a] * off[a] + diff * diff;
-                if !beyond(far_bound, bd) {
+                if !beyond(far_bound, limit) {
                     stack.push((far, far_bound));
                     offsets.extend_from_slice(&off);
                     let top = offsets.len() - dof;
@@ -162,8 +200,13 @@ impl KdIndex {
                 offsets.extend_from_slice(&off);
             }
         }
-        best
     }
+}
+
+/// The squared distance between two points.
+#[inline(always)]
+fn sq_dist(p: &[f64], q: &[f64]) -> f64 {
+    p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum()
 }
 
 /// The index of the point of `data` (points of `dof` coordinates each) nearest to `q`.
@@ -198,7 +241,8 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    /// The k-d tree returns what a linear scan does (the lowest index among the nearest), on random points
+    /// The k-d tree returns what a linear scan does (the lowest index among the nearest; every node within a
+    /// radius, in index order), on random points
     /// and on points along straight lines (many equal coordinates), in 7 and in 3 dimensions.
     #[test]
     fn the_kd_tree_finds_the_same_nearest_node_as_a_scan() {
@@ -206,6 +250,7 @@ mod tests {
         for dof in [7, 3] {
             let mut nodes = super::Nodes::new(dof);
             let mut q = vec![0.0; dof];
+            let mut within = Vec::new();
             nodes.push(&vec![0.0; dof], u32::MAX);
             for i in 0..3000 {
                 if i % 3 == 0 {
@@ -226,6 +271,13 @@ mod tests {
                     let k = rng.random_range(0..nodes.len());
                     let at = nodes.get(k).to_vec();
                     assert_eq!(nodes.nearest(&at), super::nearest_in(&nodes.data, dof, &at));
+                    // Radius queries: the scan's set, in index order (a radius through a node included).
+                    for r in [0.3, 1.5, super::sq_dist(nodes.get(k), &q).sqrt()] {
+                        let scan: Vec<usize> =
+                            (0..nodes.len()).filter(|&j| super::sq_dist(nodes.get(j), &q) <= r * r).collect();
+                        nodes.within(&q, r, &mut within);
+                        assert_eq!(within, scan, "{dof} joints, {i} nodes, radius {r}");
+                    }
                 }
             }
             assert!(nodes.index.is_some(), "the index was built");

@@ -1,6 +1,7 @@
 //! RRT* (Karaman & Frazzoli, IJRR 2011): every new node picks the cheapest collision-free parent among its
 //! neighbours within a radius that shrinks as `(log n / n)^(1/d)`, and rewires neighbours through itself when
-//! that is shorter. It keeps improving the best path until its iteration budget is spent.
+//! that is shorter; a new node within range of a goal connects to it when that gives a shorter path than the
+//! best so far. It runs `iterations` iterations, and past them (within the query's budget) until it has a path.
 
 use std::time::Instant;
 
@@ -12,7 +13,8 @@ use super::{JointSpace, MotionValidator, Nodes, Path, PlanError, PlanStats, Plan
 pub struct RrtStar {
     pub range: f64,
     pub goal_bias: f64,
-    /// Iterations spent in total (improvement continues after the first solution).
+    /// Iterations spent improving: past them it stops as soon as it has a path (the query's budget still
+    /// bounds the whole search).
     pub iterations: u64,
 }
 
@@ -52,12 +54,18 @@ impl Planner for RrtStar {
         let vol: f64 = space.lower.iter().zip(&space.upper).map(|(l, u)| u - l).product();
         let unit_ball = std::f64::consts::PI.powf(d / 2.0) / libm_gamma(d / 2.0 + 1.0);
         let gamma = 1.1 * 2.0 * (1.0 + 1.0 / d).powf(1.0 / d) * (vol / unit_ball).powf(1.0 / d);
-        let total = self.iterations.min(q.budget.max_iterations);
-        for it in 0..total {
-            stats.iterations = it + 1;
-            if it % 256 == 0 && q.budget.time_limit.is_some_and(|l| t0.elapsed() > l) {
+        let (mut near, mut stack, mut invalid) = (Vec::new(), Vec::new(), Vec::new());
+        let mut timed_out = false;
+        for it in 0..q.budget.max_iterations {
+            // Improvement stops after `iterations`, but only once there is a path to improve.
+            if it >= self.iterations && best.is_some() {
                 break;
             }
+            if it % 256 == 0 && q.budget.time_limit.is_some_and(|l| t0.elapsed() > l) {
+                timed_out = true;
+                break;
+            }
+            stats.iterations = it + 1;
             if rng.random_bool(self.goal_bias) {
                 sample.copy_from_slice(goals[rng.random_range(0..goals.len())]);
             } else {
@@ -70,34 +78,29 @@ impl Planner for RrtStar {
             }
             let count = tree.len() as f64;
             let radius = (gamma * ((count + 1.0).ln() / (count + 1.0)).powf(1.0 / d)).min(self.range);
-            let near: Vec<usize> =
-                (0..tree.len()).filter(|&i| JointSpace::distance(tree.get(i), &new) <= radius).collect();
-            // Cheapest parent.
+            tree.within(&new, radius, &mut near);
+            // Cheapest parent; edges found blocked are not tried again for rewiring.
             let mut parent = n;
             let mut pc = cost[n] + JointSpace::distance(tree.get(n), &new);
-            let mut valid_from: Vec<(usize, bool)> = Vec::with_capacity(near.len());
+            invalid.clear();
             for &i in &near {
                 if i == n {
-                    valid_from.push((i, true));
                     continue;
                 }
                 let c = cost[i] + JointSpace::distance(tree.get(i), &new);
                 if c < pc {
-                    let ok = motion.edge_valid(tree.get(i), &new);
-                    valid_from.push((i, ok));
-                    if ok {
+                    if motion.edge_valid(tree.get(i), &new) {
                         parent = i;
                         pc = c;
+                    } else {
+                        invalid.push(i);
                     }
                 }
             }
-            let k = tree.push(&new, parent as u32);
-            cost.push(pc);
-            children.push(Vec::new());
-            children[parent].push(k as u32);
+            let k = add(&mut tree, &mut cost, &mut children, &new, parent, pc);
             // Rewire.
             for &i in &near {
-                if i == parent {
+                if i == parent || invalid.contains(&i) {
                     continue;
                 }
                 let c = pc + JointSpace::distance(&new, tree.get(i));
@@ -108,19 +111,34 @@ impl Planner for RrtStar {
                     children[k].push(i as u32);
                     let delta = cost[i] - c;
                     // Propagate the saving to the subtree.
-                    let mut stack = vec![i];
+                    stack.clear();
+                    stack.push(i);
                     while let Some(x) = stack.pop() {
                         cost[x] -= delta;
                         stack.extend(children[x].iter().map(|c| *c as usize));
                     }
                 }
             }
-            if goals.iter().any(|g| g.as_slice() == new.as_slice()) && best.is_none_or(|(_, bc)| pc < bc) {
-                best = Some((k, pc));
-            }
             // Costs of goal nodes can drop through rewiring: refresh the best.
             if let Some((b, _)) = best {
                 best = Some((b, cost[b]));
+            }
+            if goals.iter().any(|g| g.as_slice() == new.as_slice()) {
+                if best.is_none_or(|(_, bc)| pc < bc) {
+                    best = Some((k, pc));
+                }
+                continue;
+            }
+            // Connect to a goal within range when that would be the best path so far.
+            for g in &goals {
+                let c = pc + JointSpace::distance(&new, g);
+                if JointSpace::distance(&new, g) <= self.range
+                    && best.is_none_or(|(_, bc)| c < bc)
+                    && motion.edge_valid(&new, g)
+                {
+                    let at = add(&mut tree, &mut cost, &mut children, g, k, c);
+                    best = Some((at, c));
+                }
             }
         }
         stats.nodes = tree.len() as u64;
@@ -134,9 +152,19 @@ impl Planner for RrtStar {
                 stats.path_length = JointSpace::path_length(&path);
                 Ok((path, stats))
             }
+            None if timed_out => Err(PlanError::Timeout),
             None => Err(PlanError::NotFound { iterations: stats.iterations }),
         }
     }
+}
+
+/// Adds `q` to the tree as a child of `parent`, with its path cost.
+fn add(tree: &mut Nodes, cost: &mut Vec<f64>, children: &mut Vec<Vec<u32>>, q: &[f64], parent: usize, c: f64) -> usize {
+    let k = tree.push(q, parent as u32);
+    cost.push(c);
+    children.push(Vec::new());
+    children[parent].push(k as u32);
+    k
 }
 
 /// The gamma function for positive half-integers and integers (all RRT* needs: d/2 + 1).
