@@ -245,3 +245,34 @@ fn a_missing_file_is_named_and_its_reason_given_once() {
     assert!(err.contains("no-such-scene.toml"), "names the file:\n{err}");
     assert_eq!(err.matches("os error 2").count(), 1, "the reason once, not repeated by the error chain:\n{err}");
 }
+
+#[test]
+fn numeric_options_out_of_range_are_a_clear_error() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["--sim-time-limit", "nan"], "--sim-time-limit"),
+        (&["--sim-time-limit=-1"], "--sim-time-limit"),
+        (&["--record-rate", "0"], "--record-rate"),
+        (&["--record-rate", "inf"], "--record-rate"),
+        (&["--shift", "nan"], "--shift"),
+        (&["--turn=-5"], "--turn"),
+        (&["sweep", "--shift", "inf"], "--shift"),
+        (&["bench", "motion", "--resolution", "0"], "--resolution"),
+        (&["bench", "motion", "--resolution", "1e-9"], "--resolution"),
+        (&["bench", "motion", "--resolution", "NaN"], "--resolution"),
+        (&["bench", "motion", "--margin=-0.01"], "--margin"),
+        (&["bench", "motion", "--margin", "nan"], "--margin"),
+        (&["bench", "pddl", "--time-limit", "nan"], "--time-limit"),
+        (&["bench", "pddl", "--time-limit", "0"], "--time-limit"),
+        (&["bench", "sim", "--runs", "0"], "--runs"),
+        (&["bench", "sim", "--steps", "100000000000"], "--steps"),
+        (&["sweep", "--runs", "100000000000"], "--runs"),
+        (&["sweep", "--runs", "0"], "--runs"),
+    ];
+    for (args, option) in cases {
+        let label = args.join(" ");
+        let (code, err) = run(&label, args);
+        assert!(!err.contains("panicked"), "{label}: a panic:\n{err}");
+        assert_eq!(code, Some(2), "{label}: exit code 2 for bad input, got {code:?}:\n{err}");
+        assert!(err.contains(option) && err.contains("out of range"), "{label}: names {option}:\n{err}");
+    }
+}

@@ -27,10 +27,11 @@ pub struct BenchMotionArgs {
     #[arg(long)]
     simplify: bool,
     /// Collision margin added to the robot's spheres while planning (m).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = super::numbers::in_range_f32(0.0..=0.2))]
     margin: f32,
-    /// Edge checking resolution (rad, joint-space length between checks).
-    #[arg(long, default_value_t = 0.03)]
+    /// Edge checking resolution (rad, joint-space length between checks; the independent re-check samples at
+    /// a fifth of it).
+    #[arg(long, default_value_t = 0.03, value_parser = super::numbers::in_range(0.001..=0.5, false))]
     resolution: f64,
     /// One JSON object per problem, then one per scene and one overall.
     #[arg(long)]

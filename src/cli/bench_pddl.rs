@@ -20,7 +20,7 @@ pub struct BenchPddlArgs {
     #[arg(default_value = "../shared/bench/pddl")]
     dirs: Vec<PathBuf>,
     /// Time limit per problem and planner (s).
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = super::numbers::in_range(0.0..=86400.0, true))]
     time_limit: f64,
     /// Fast Downward's driver (fast-downward.py); also found through $FAST_DOWNWARD.
     #[arg(long)]

@@ -19,10 +19,10 @@ pub struct BenchSimArgs {
     #[arg(long, default_value = "scenes/kitchen/scene.toml")]
     scene: PathBuf,
     /// Fresh runs per configuration (the median is reported).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = super::numbers::count(1..=1000))]
     runs: usize,
     /// Steps per run.
-    #[arg(long, default_value_t = 9600)]
+    #[arg(long, default_value_t = 9600, value_parser = super::numbers::count(1..=10_000_000))]
     steps: usize,
     /// Reference figures (a markdown table with "engine | scene | dt | steps/s ..." rows).
     #[arg(long, default_value = "../shared/bench/physics/README.md")]

@@ -6,6 +6,7 @@ mod bench_problems;
 mod bench_sim;
 mod bench_trajopt;
 mod inspect;
+mod numbers;
 mod parallel;
 mod plan;
 mod regress;
@@ -64,16 +65,16 @@ pub struct RunArgs {
     #[arg(long)]
     pub debug: bool,
     /// Stop after this much simulated time (s).
-    #[arg(long, default_value_t = 600.0)]
+    #[arg(long, default_value_t = 600.0, value_parser = numbers::in_range(0.0..=1e6, true))]
     pub sim_time_limit: f64,
     /// Recording rate (frames per second of sim time).
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = numbers::in_range(0.0..=1000.0, true))]
     pub record_rate: f64,
     /// Shift each box's start pose by up to this much along x and y (m), from the seed (as `sweep` does).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = numbers::in_range(0.0..=0.5, false))]
     pub shift: f64,
     /// Turn each box's start pose by up to this much about the vertical (degrees), from the seed.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = numbers::in_range(0.0..=180.0, false))]
     pub turn: f64,
 }
 

@@ -25,9 +25,6 @@ pub fn cancel_flag() -> Arc<AtomicBool> {
 
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut scene = Scene::load(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
-    if !(args.shift >= 0.0 && args.shift.is_finite() && args.turn >= 0.0 && args.turn.is_finite()) {
-        anyhow::bail!("--shift and --turn must be finite and not negative");
-    }
     if args.shift > 0.0 || args.turn > 0.0 {
         scene = scene.perturbed(args.seed, args.shift, args.turn.to_radians());
     }

@@ -27,16 +27,16 @@ pub struct SweepArgs {
     #[arg(long, default_value = "scenes/kitchen/scene.toml")]
     pub scene: PathBuf,
     /// Number of runs.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = super::numbers::count(1..=100_000))]
     pub runs: usize,
     /// Seed of the first run (run i uses seed + i, for its perturbation and its planners).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Largest shift of each box along x and along y (m).
-    #[arg(long, default_value_t = 0.03)]
+    #[arg(long, default_value_t = 0.03, value_parser = super::numbers::in_range(0.0..=0.5, false))]
     pub shift: f64,
     /// Largest turn of each box about the vertical (degrees).
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, value_parser = super::numbers::in_range(0.0..=180.0, false))]
     pub turn: f64,
     /// How joint-space motions are planned.
     #[arg(long, value_enum, default_value = "rrt-connect")]
@@ -121,12 +121,6 @@ fn one_run(base: &Scene, args: &SweepArgs, i: usize, cancel: &AtomicBool) -> any
 }
 
 pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
-    if args.runs == 0 {
-        anyhow::bail!("--runs must be at least 1");
-    }
-    if !(args.shift >= 0.0 && args.shift.is_finite() && args.turn >= 0.0 && args.turn.is_finite()) {
-        anyhow::bail!("--shift and --turn must be finite and not negative");
-    }
     let scene = Scene::load(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
     let cancel = cancel_flag();
     let jobs = super::parallel::workers(args.jobs, args.runs);
