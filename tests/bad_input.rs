@@ -261,6 +261,8 @@ fn numeric_options_out_of_range_are_a_clear_error() {
         (&["bench", "motion", "--resolution", "NaN"], "--resolution"),
         (&["bench", "motion", "--margin=-0.01"], "--margin"),
         (&["bench", "motion", "--margin", "nan"], "--margin"),
+        (&["bench", "motion", "--time-limit", "0"], "--time-limit"),
+        (&["bench", "motion", "--max-iterations", "0"], "--max-iterations"),
         (&["bench", "pddl", "--time-limit", "nan"], "--time-limit"),
         (&["bench", "pddl", "--time-limit", "0"], "--time-limit"),
         (&["bench", "sim", "--runs", "0"], "--runs"),

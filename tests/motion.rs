@@ -511,20 +511,19 @@ fn a_kitchen_query_is_solved_home_to_a_pregrasp_at_the_spam_box() {
     check_path(&checker, &space, &path, &home, &goal, 0.03);
 }
 
-/// `bench motion --repeat` plans each problem again from scratch and must get the same path every time (the
-/// seed drives every choice); its time is the fastest run, never slower than the first.
-#[test]
-fn bench_motion_repeats_give_the_same_paths() {
-    let Some(dir) = Some(root().join("../shared/bench/mbm")).filter(|d| d.exists()) else { return };
-    // The first eight problems of one set.
+/// `bench motion` on the first eight box problems with `args`: the problem rows of its JSON output (None
+/// without ../shared).
+fn bench_motion_rows(tag: &str, args: &[&str]) -> Option<Vec<serde_json::Value>> {
+    let dir = Some(root().join("../shared/bench/mbm")).filter(|d| d.exists())?;
     let mut set: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("box.json")).unwrap()).unwrap();
     set["problems"].as_array_mut().unwrap().truncate(8);
-    let file = std::env::temp_dir().join(format!("kitchen-sim-repeat-{}.json", std::process::id()));
+    let file = std::env::temp_dir().join(format!("kitchen-sim-{tag}-{}.json", std::process::id()));
     std::fs::write(&file, set.to_string()).unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_kitchen-sim"))
         .current_dir(root())
-        .args(["bench", "motion", "--kitchen", "none", "--json", "--repeat", "3"])
+        .args(["bench", "motion", "--kitchen", "none", "--json"])
+        .args(args)
         .arg(&file)
         .output()
         .unwrap();
@@ -537,9 +536,29 @@ fn bench_motion_repeats_give_the_same_paths() {
         .filter(|v: &serde_json::Value| v.get("id").is_some())
         .collect();
     assert!(rows.len() >= 6, "{} problem rows", rows.len());
+    Some(rows)
+}
+
+/// `bench motion --repeat` plans each problem again from scratch and must get the same path every time (the
+/// seed drives every choice); its time is the fastest run, never slower than the first.
+#[test]
+fn bench_motion_repeats_give_the_same_paths() {
+    let Some(rows) = bench_motion_rows("repeat", &["--repeat", "3"]) else { return };
     for r in &rows {
         assert_eq!(r["solved"], true, "{r}");
         assert_eq!(r["repeatable"], true, "{r}");
         assert!(r["plan_us"].as_f64().unwrap() <= r["plan_us_first"].as_f64().unwrap(), "{r}");
+    }
+}
+
+/// `--max-iterations` bounds each planning run: with a budget of two iterations, problems whose straight
+/// line is blocked are not solved (and are not planned again for timing).
+#[test]
+fn bench_motion_stops_at_its_iteration_budget() {
+    let Some(rows) = bench_motion_rows("budget", &["--max-iterations", "2", "--planner", "rrt"]) else { return };
+    let unsolved: Vec<_> = rows.iter().filter(|r| r["valid"] == true && r["solved"] == false).collect();
+    assert!(unsolved.len() >= 4, "{} of {} not solved within 2 iterations", unsolved.len(), rows.len());
+    for r in unsolved {
+        assert_eq!(r["plan_us"], r["plan_us_first"], "{r}");
     }
 }

@@ -6,7 +6,7 @@
 //! by sampling at 5x finer resolution without the planning margin. Per scene and overall: medians and 95th percentiles,
 //! beside the VAMP and OMPL figures of the benchmark's README.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use super::bench_problems::ProblemArgs;
 use super::stats::{groups, percentile, print_json_lines};
@@ -40,6 +40,12 @@ pub struct BenchMotionArgs {
     /// time it by its fastest run: on a shared machine the slower runs measure the neighbours.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=1000))]
     repeat: u32,
+    /// Planning time limit per problem and run (s); a problem not solved within it counts as not solved.
+    #[arg(long, default_value_t = 10.0, value_parser = super::numbers::in_range(0.0..=3600.0, true))]
+    time_limit: f64,
+    /// Planner iterations per problem and run, at most.
+    #[arg(long, default_value_t = 200_000, value_parser = super::numbers::count(1..=100_000_000))]
+    max_iterations: usize,
 }
 
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -91,7 +97,9 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         let motion = MotionValidator::new(checker, a.resolution);
         let mut rng = a.problems.rng(index);
         let goals = vec![p.goal.clone()];
-        let query = Query { start: &p.start, goals: &goals, budget: Budget::default(), record_tree: false };
+        let budget =
+            Budget { max_iterations: a.max_iterations as u64, time_limit: Some(Duration::from_secs_f64(a.time_limit)) };
+        let query = Query { start: &p.start, goals: &goals, budget, record_tree: false };
         let mut planner = a.planner.build(&space);
         checker.reset_counts();
         let t0 = Instant::now();
@@ -101,9 +109,9 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         row.configuration_checks = checker.counts().configurations;
         row.edges = motion.counts().0;
         // The repeats: the same query from scratch (the first run's validator and generator go on to the
-        // simplification below).
+        // simplification below). A problem the first run did not solve has no plan to time again.
         row.repeatable = true;
-        for _ in 1..a.repeat {
+        for _ in 1..if result.is_ok() { a.repeat } else { 1 } {
             let again = MotionValidator::new(checker, a.resolution);
             let mut rng = a.problems.rng(index);
             let mut planner = a.planner.build(&space);
@@ -164,13 +172,15 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         print_json_lines(&rows)?;
     } else {
         println!(
-            "bench motion: planner {}, simplify {}, margin {} m, edge resolution {} rad, seed {}; planning time: \
-             fastest of {} runs per problem",
+            "bench motion: planner {}, simplify {}, margin {} m, edge resolution {} rad, seed {}, budget {} s or {} \
+             iterations; planning time: fastest of {} runs per problem",
             a.planner.to_possible_value_name(),
             a.simplify,
             a.margin,
             a.resolution,
             a.problems.seed,
+            a.time_limit,
+            a.max_iterations,
             a.repeat
         );
         println!(
