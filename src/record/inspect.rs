@@ -185,14 +185,13 @@ pub fn read_mcap(path: impl AsRef<Path>) -> Result<McapSummary, InspectError> {
             s.metadata.insert(m.name, m.metadata);
         }
     }
-    if let Ok(reader) = mcap::read::LinearReader::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into()) {
-        for rec in reader {
-            if let Ok(mcap::records::Record::Header(h)) = rec {
-                s.library = h.library;
-                s.profile = h.profile;
-            }
-            break;
-        }
+    // The header is the first record.
+    if let Ok(mut reader) =
+        mcap::read::LinearReader::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+        && let Some(Ok(mcap::records::Record::Header(h))) = reader.next()
+    {
+        s.library = h.library;
+        s.profile = h.profile;
     }
     let mut counts: BTreeMap<u16, (Arc<mcap::Channel<'_>>, u64)> = BTreeMap::new();
     let mut last = 0u64;
