@@ -2,8 +2,8 @@
 //! kitchen run's own queries (home to each action's pose; their own row, outside the overall figures). Per
 //! problem: validity (start and goal within the current joint limits and collision-free), planning time of the
 //! whole call (the fastest of `--repeat` runs from scratch, which must return the same path; the first runs'
-//! median is printed too), simplification time, path length before and after, configuration checks; every path is re-checked
-//! by sampling at 5x finer resolution without the planning margin. Per scene and overall: medians and 95th percentiles,
+//! median is printed too), simplification time, path length before and after, configuration checks; every
+//! path is re-checked by sampling at 5x finer resolution without the planning margin. Per scene and overall: medians and 95th percentiles,
 //! beside the VAMP and OMPL figures of the benchmark's README.
 
 use std::time::{Duration, Instant};
@@ -74,6 +74,8 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
     let (_, problems) = a.problems.load(a.margin, None)?;
     let mut rows: Vec<Row> = Vec::new();
     let mut check_cost_ns: Vec<f64> = Vec::new();
+    let budget =
+        Budget { max_iterations: a.max_iterations as u64, time_limit: Some(Duration::from_secs_f64(a.time_limit)) };
     for (index, p) in problems.iter().enumerate() {
         let checker = &p.checker;
         let space = JointSpace::new(&checker.robot.limits);
@@ -97,9 +99,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         let motion = MotionValidator::new(checker, a.resolution);
         let mut rng = a.problems.rng(index);
         let goals = vec![p.goal.clone()];
-        let budget =
-            Budget { max_iterations: a.max_iterations as u64, time_limit: Some(Duration::from_secs_f64(a.time_limit)) };
-        let query = Query { start: &p.start, goals: &goals, budget, record_tree: false };
+        let query = Query { start: &p.start, goals: &goals, budget: budget.clone(), record_tree: false };
         let mut planner = a.planner.build(&space);
         checker.reset_counts();
         let t0 = Instant::now();
@@ -111,14 +111,15 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         // The repeats: the same query from scratch (the first run's validator and generator go on to the
         // simplification below). A problem the first run did not solve has no plan to time again.
         row.repeatable = true;
-        for _ in 1..if result.is_ok() { a.repeat } else { 1 } {
+        let runs = if result.is_ok() { a.repeat } else { 1 };
+        for _ in 1..runs {
             let again = MotionValidator::new(checker, a.resolution);
             let mut rng = a.problems.rng(index);
             let mut planner = a.planner.build(&space);
             let t0 = Instant::now();
             let r = planner.solve(&space, &again, &query, &mut rng);
             row.plan_us = row.plan_us.min(t0.elapsed().as_secs_f64() * 1e6);
-            row.repeatable &= r.ok().map(|(p, _)| p) == result.as_ref().ok().map(|(p, _)| p.clone());
+            row.repeatable &= r.ok().map(|(p, _)| p).as_ref() == result.as_ref().ok().map(|(p, _)| p);
         }
         let Ok((path, stats)) = result else {
             rows.push(row);

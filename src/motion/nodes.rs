@@ -215,7 +215,7 @@ fn nearest_in(data: &[f64], dof: usize, q: &[f64]) -> usize {
     let mut best = 0;
     let mut bd = f64::INFINITY;
     for (i, p) in data.chunks_exact(dof).enumerate() {
-        let d: f64 = p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum();
+        let d = sq_dist(p, q);
         if d < bd {
             bd = d;
             best = i;

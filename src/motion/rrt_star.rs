@@ -46,6 +46,8 @@ impl Planner for RrtStar {
         cost.push(0.0);
         children.push(Vec::new());
         let mut stats = PlanStats::default();
+        // Tree nodes at a goal, and the cheapest of them with its cost.
+        let mut at_goal: Vec<usize> = Vec::new();
         let mut best: Option<(usize, f64)> = None;
         let mut sample = vec![0.0; dof];
         let mut new = vec![0.0; dof];
@@ -119,27 +121,19 @@ impl Planner for RrtStar {
                     }
                 }
             }
-            // Costs of goal nodes can drop through rewiring: refresh the best.
-            if let Some((b, _)) = best {
-                best = Some((b, cost[b]));
-            }
             if goals.iter().any(|g| g.as_slice() == new.as_slice()) {
-                if best.is_none_or(|(_, bc)| pc < bc) {
-                    best = Some((k, pc));
-                }
-                continue;
-            }
-            // Connect to a goal within range when that would be the best path so far.
-            for g in &goals {
-                let c = pc + JointSpace::distance(&new, g);
-                if JointSpace::distance(&new, g) <= self.range
-                    && best.is_none_or(|(_, bc)| c < bc)
-                    && motion.edge_valid(&new, g)
-                {
-                    let at = add(&mut tree, &mut cost, &mut children, g, k, c);
-                    best = Some((at, c));
+                at_goal.push(k);
+            } else {
+                // Connect to a goal within range when that would be the best path so far.
+                for g in &goals {
+                    let d = JointSpace::distance(&new, g);
+                    if d <= self.range && best.is_none_or(|(_, bc)| pc + d < bc) && motion.edge_valid(&new, g) {
+                        at_goal.push(add(&mut tree, &mut cost, &mut children, g, k, pc + d));
+                    }
                 }
             }
+            // Rewiring can make any goal node the cheapest.
+            best = at_goal.iter().map(|&g| (g, cost[g])).reduce(|a, b| if b.1 < a.1 { b } else { a });
         }
         stats.nodes = tree.len() as u64;
         if q.record_tree {
