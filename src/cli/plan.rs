@@ -76,6 +76,7 @@ pub fn plan(a: &PlanArgs) -> anyhow::Result<ExitCode> {
         postprocess: !a.no_postprocess,
         improve_evaluations: if a.no_postprocess { 0 } else { a.improve },
         neighborhood_transitions: if a.no_postprocess { 0 } else { a.neighborhood },
+        exclude: Vec::new(),
     };
     let r = pddl::solve(&domain, &problem, &opts)?;
     let total = t0.elapsed();

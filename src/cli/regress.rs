@@ -83,6 +83,18 @@ impl Outcome {
 
 fn run_one(s: &Scenario, out: &Path, cancel: &std::sync::atomic::AtomicBool) -> Outcome {
     let recording = out.join(format!("{}.rrd", s.name));
+    if let Some(expected) = &s.spec.expect.error {
+        // Expected to be refused: the refusal is the outcome.
+        let run = regress::run_scenario(s, Some(&recording), cancel);
+        let f = regress::check::check_refusal(expected, &run);
+        let reason = match &run {
+            Err(e) => e.to_string(),
+            Ok(o) => o.reason.clone(),
+        };
+        let o = Outcome { observed: Ok(Observed { reason, ..Default::default() }), findings: vec![f], recording };
+        let _ = std::fs::remove_file(&o.recording);
+        return o;
+    }
     let observed = regress::run_scenario(s, Some(&recording), cancel).map_err(|e| e.to_string());
     let findings = observed.as_ref().map(|o| regress::check(s, o)).unwrap_or_default();
     let o = Outcome { observed, findings, recording };
@@ -200,6 +212,10 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         println!();
         for (s, o) in scenarios.iter().zip(&results) {
             let Some(Outcome { observed: Ok(obs), recording, .. }) = o else { continue };
+            if s.spec.expect.error.is_some() {
+                println!("bless: {} expects a refusal; left as it is", s.path.display());
+                continue;
+            }
             let _ = std::fs::remove_file(recording);
             let old = std::fs::read_to_string(&s.path).with_context(|| format!("reading {}", s.path.display()))?;
             let new = bless::bless(s, &old, obs)?;

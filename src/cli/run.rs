@@ -28,6 +28,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     if args.shift > 0.0 || args.turn > 0.0 {
         scene = scene.perturbed(args.seed, args.shift, args.turn.to_radians());
     }
+    for w in &scene.warnings {
+        eprintln!("warning: {}: {w}", args.scene.display());
+    }
     let sim = Sim::new(&scene).with_context(|| format!("building the simulation of {}", args.scene.display()))?;
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
     let is_mcap = |p: &std::path::Path| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("mcap"));

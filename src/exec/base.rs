@@ -35,9 +35,10 @@ impl BaseChecker {
         footprint: Rect,
         top: f64,
         drawer_opening: impl Fn(&str) -> f64,
+        object_pose: impl Fn(&str) -> Option<Iso>,
         margin: f64,
     ) -> BaseChecker {
-        let prims = scene.world_primitives(drawer_opening, |o| scene.object(o).map(|s| s.pose.iso()));
+        let prims = scene.world_primitives(drawer_opening, object_pose);
         let mut obstacles = Vec::new();
         for (name, shape, pose) in prims {
             let (lo, hi) = world_aabb(&shape, &pose);
@@ -93,13 +94,20 @@ impl ValidityChecker for BaseChecker {
     }
 }
 
-/// The robot's outline in the base frame: the chassis and the arm's collision spheres at `home`, and the
-/// highest point of the arm.
-pub fn footprint(scene: &Scene, model: &crate::robot::RobotModel, home: &[f64]) -> (Rect, f64) {
+/// A box carried in the hand: its name, pose in the hand frame and full size.
+pub type Carried<'a> = (&'a str, Iso, [f64; 3]);
+
+/// The robot's outline in the base frame: the chassis and the arm's collision spheres at `q` (with the box
+/// it carries), and the highest point of the arm.
+pub fn footprint(scene: &Scene, model: &crate::robot::RobotModel, q: &[f64], carried: Option<Carried<'_>>) -> (Rect, f64) {
     let b = &scene.spec.robot.base;
     let (mut min, mut max) = ([-b.chassis[0] / 2.0, -b.chassis[1] / 2.0], [b.chassis[0] / 2.0, b.chassis[1] / 2.0]);
     let mut top = b.clearance + b.chassis[2];
-    if let Ok(g) = crate::collision::RobotGeometry::new(model, 0.04, None) {
+    if let Ok(mut g) = crate::collision::RobotGeometry::new(model, 0.04, None) {
+        if let Some((name, rel, size)) = carried {
+            g.attach_box(name, crate::robot::HAND_LINK, &rel, [size[0] / 2.0, size[1] / 2.0, size[2] / 2.0]);
+        }
+        let home = q;
         let c = crate::collision::CollisionChecker::new(g, crate::collision::Environment::default(), 0.0);
         for (_, p, r) in c.spheres_at(home) {
             let (x, y, z) = (p.x as f64 + b.mount[0], p.y as f64 + b.mount[1], p.z as f64 + b.mount[2]);
@@ -126,8 +134,10 @@ pub fn parking_candidates(
     }
     let centroid = targets.iter().fold(DVec3::ZERO, |a, p| a + *p) / targets.len() as f64;
     let mut out: Vec<([f64; 3], f64)> = Vec::new();
-    let nx = ((bounds.max[0] - bounds.min[0]) / step).ceil() as usize;
-    let ny = ((bounds.max[1] - bounds.min[1]) / step).ceil() as usize;
+    // At most 160 x 160 grid points, however large the bounds.
+    let step = step.max((bounds.max[0] - bounds.min[0]).max(bounds.max[1] - bounds.min[1]) / 160.0);
+    let nx = ((bounds.max[0] - bounds.min[0]) / step).ceil().clamp(0.0, 160.0) as usize;
+    let ny = ((bounds.max[1] - bounds.min[1]) / step).ceil().clamp(0.0, 160.0) as usize;
     for i in 0..=nx {
         for j in 0..=ny {
             let x = bounds.min[0] + i as f64 * step;

@@ -1,14 +1,20 @@
 //! Execution: the activity plan carried out by the simulated robot, action by action, until the goal holds
 //! physically.
 //!
-//! The [`Executor`] owns the simulation during a run. It parks the base where every manipulation pose is
-//! reachable ([`base`]), then runs one skill per PDDL action ([`skills`]): each is a short sequence of
+//! The [`Executor`] owns the simulation during a run. It binds the domain's actions to skills and its
+//! predicates to perception ([`binding`]), reads the start off the simulation ([`world`]) and plans from what
+//! it sees, with the combinations the scene's geometry rules out left out of the search ([`constraints`]). It
+//! parks the base ([`base`]), then runs one skill per PDDL action ([`skills`]): each is a short sequence of
 //! motion-planning queries ([`planning`]), straight Cartesian moves and gripper commands, executed by the arm's
-//! joint motors tracking time-parameterized trajectories ([`trajectory`]). After every action the monitor reads
-//! the symbolic state off the simulation ([`world`]) and checks the action's effects; on a mismatch it replans
-//! from the perceived state (a bounded number of times). Everything is reported to the recorder.
+//! joint motors tracking time-parameterized trajectories ([`trajectory`]); the base drives again wherever a
+//! manipulation is out of the arm's reach. After every action the monitor reads the symbolic state off the
+//! simulation and checks the action's effects; on a mismatch it replans from the perceived state (a bounded
+//! number of times), and a failure whose reason is geometric becomes a constraint of the replan. Everything
+//! is reported to the recorder.
 
 pub mod base;
+pub mod binding;
+pub mod constraints;
 pub mod grasp;
 pub mod planning;
 mod skills;
@@ -21,17 +27,22 @@ use std::time::Instant;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::math::{DVec3, Iso};
+use crate::math::Iso;
 use crate::motion::PlannerKind;
 use crate::pddl::ast::{Atom, Domain, Literal, Problem, Term};
 use crate::pddl::{self, PlanOptions, PlanOutcome, PlanStep};
-use crate::record::{Event, Level, Outcome, PathKind, Recorder};
+use crate::record::{Event, Level, Outcome, Recorder};
 use crate::robot::RobotModel;
 use crate::scene::Scene;
 use crate::sim::{BodyKind, Sim};
 
-use trajectory::{Limits, Trajectory, time_parameterize};
+use binding::{BoundStep, Fluent, Role, TaskBinding};
+use constraints::Constraint;
 use world::{World, format_facts};
+
+/// The arm folded back over the base, nothing reaching past its root by more than its own base (9 cm): the
+/// pose it drives in unless the scene gives `[robot] tuck`.
+pub const TUCK: [f64; 7] = [0.0, -1.7, 0.0, -2.5, 0.0, 1.0, 0.785];
 
 /// A robot link this close to something it may not touch has touched it (m).
 pub const CONTACT_GAP: f64 = 0.0005;
@@ -170,6 +181,13 @@ pub struct ExecReport {
     /// Arm motions planned in joint space, and how many of them trajectory optimization replaced.
     pub arm_motions: usize,
     pub optimized: usize,
+    /// How often the base drove to another parking pose during the task.
+    pub base_moves: usize,
+    /// Where the perceived start differed from the problem's `:init`.
+    pub start_differences: Vec<String>,
+    /// Combinations the geometry ruled out before planning, and those learned from failures.
+    pub derived_constraints: Vec<String>,
+    pub learned_constraints: Vec<String>,
 }
 
 impl ExecReport {
@@ -217,9 +235,20 @@ impl ExecReport {
             ));
         }
         v.push(format!(
-            "arm motions planned in joint space: {}, replaced by optimized trajectories: {}",
-            self.arm_motions, self.optimized
+            "arm motions planned in joint space: {}, replaced by optimized trajectories: {}; base moves during the task: {}",
+            self.arm_motions, self.optimized, self.base_moves
         ));
+        if !self.start_differences.is_empty() {
+            v.push(format!("the start as perceived differs from the problem's :init in {} facts:", self.start_differences.len()));
+            v.extend(self.start_differences.iter().map(|d| format!("  {d}")));
+        }
+        v.push(format!(
+            "geometric constraints: {} from the scene, {} learned from failures",
+            self.derived_constraints.len(),
+            self.learned_constraints.len()
+        ));
+        v.extend(self.derived_constraints.iter().map(|c| format!("  scene: {c}")));
+        v.extend(self.learned_constraints.iter().map(|c| format!("  learned: {c}")));
         v.push(format!("robot contacts with fixtures or other bodies: {}", self.contacts.len()));
         for c in self.contacts.iter().take(5) {
             v.push(format!(
@@ -277,6 +306,14 @@ pub struct Executor<'a> {
     /// Joint-space arm motions planned, and how many trajectory optimization replaced.
     arm_motions: usize,
     optimized: usize,
+    /// Which skill each action runs, and which predicate is each perceived fact.
+    binding: TaskBinding,
+    /// The arm's configuration for driving.
+    tuck: Vec<f64>,
+    base_moves: usize,
+    /// Constraints from the scene's geometry and from failures, in the order found.
+    derived: Vec<Constraint>,
+    learned: Vec<Constraint>,
 }
 
 impl<'a> Executor<'a> {
@@ -297,16 +334,20 @@ impl<'a> Executor<'a> {
                 pddl::LoadError::Pddl(p) => ExecError::Pddl(p),
                 other => ExecError::Binding(other.to_string()),
             })?;
-        let world = World::new(scene, &domain, &problem)?;
+        let binding = TaskBinding::new(&domain, &spec.actions, &spec.predicates, &scene.path.display().to_string())
+            .map_err(|e| ExecError::Binding(e.to_string()))?;
+        let world = World::new(scene, &domain, &problem, &binding.predicates)?;
+        let at = binding.predicates.get(Fluent::At).map(|(n, _)| n.to_string());
         let robot_place = problem
             .init
             .iter()
-            .find(|a| a.pred == "robot-at")
-            .and_then(|a| match a.args.get(1) {
+            .find(|a| Some(&a.pred) == at.as_ref())
+            .and_then(|a| match a.args.last() {
                 Some(Term::Obj(o)) => Some(o.clone()),
                 _ => None,
             })
             .unwrap_or_else(|| "nowhere".into());
+        let tuck = scene.spec.robot.tuck.clone().unwrap_or_else(|| TUCK.to_vec());
         let model = sim.model().clone();
         let model_for_geometry = model.clone();
         let home = scene.spec.robot.home.clone();
@@ -337,6 +378,11 @@ impl<'a> Executor<'a> {
             queries: Vec::new(),
             arm_motions: 0,
             optimized: 0,
+            binding,
+            tuck,
+            base_moves: 0,
+            derived: Vec::new(),
+            learned: Vec::new(),
         })
     }
 
@@ -423,140 +469,135 @@ impl<'a> Executor<'a> {
 
     // ----- motion execution ---------------------------------------------------------------------------
 
-    fn limits(&self, scale: f64) -> Limits {
-        Limits {
-            velocity: self.model.limits().map(|l| l.velocity * scale).collect(),
-            acceleration: self.model.accel_limits.iter().map(|a| a * scale).collect(),
+    // ----- the run ------------------------------------------------------------------------------------
+
+    /// Plans from `init` without the ground actions the constraints rule out, and binds the plan's steps to
+    /// their skills (checking that every role holds the right kind of scene entity before anything moves).
+    fn plan_from(&mut self, init: Vec<Atom>) -> Result<Vec<BoundStep>, String> {
+        let mut problem = self.problem.clone();
+        problem.init = init;
+        let mut exclude: Vec<pddl::ground::Exclusion> = Vec::new();
+        for c in self.derived.iter().chain(&self.learned) {
+            exclude.extend(c.exclusions(&self.binding, &self.domain));
         }
+        let opts = PlanOptions { exclude, ..Default::default() };
+        let r = pddl::solve(&self.domain, &problem, &opts).map_err(|e| e.to_string())?;
+        let constrained = || {
+            let all: Vec<String> = self.derived.iter().chain(&self.learned).map(|c| c.describe()).collect();
+            if all.is_empty() { String::new() } else { format!(" (with the geometric constraints: {})", all.join("; ")) }
+        };
+        let steps = match r.outcome {
+            PlanOutcome::Solved(steps) => steps,
+            PlanOutcome::Unsolvable(w) => return Err(format!("the task is unsolvable from here{}: {w}", constrained())),
+            PlanOutcome::Limit(w) => return Err(format!("the planner stopped: {w}")),
+        };
+        let bound: Vec<BoundStep> = steps.iter().map(|s| self.binding.bind(s)).collect::<Result<_, _>>()?;
+        for b in &bound {
+            self.check_roles(b)?;
+        }
+        Ok(bound)
     }
 
-    /// Follows a joint path with the motors (timed within `scale` of the limits). Stops early, returning
-    /// `true`, when `stop` says so. Records the planned and executed TCP paths under `name`.
-    fn follow(
-        &mut self,
-        name: &str,
-        path: &[Vec<f64>],
-        scale: f64,
-        stop: Option<&dyn Fn(&Sim) -> bool>,
-    ) -> Result<bool, ExecError> {
-        if path.len() < 2 {
-            return Ok(false);
-        }
-        let traj: Trajectory = time_parameterize(path, &self.limits(scale), 0.15, self.sim.dt());
-        self.follow_trajectory(name, path, traj, stop)
-    }
-
-    /// Follows a dense, smooth path (an optimizer's) timed as one spline motion.
-    fn follow_smooth(&mut self, name: &str, path: &[Vec<f64>], scale: f64) -> Result<bool, ExecError> {
-        if path.len() < 2 {
-            return Ok(false);
-        }
-        let traj = crate::motion::trajectory::time_parameterize_smooth(path, &self.limits(scale), self.sim.dt());
-        self.follow_trajectory(name, path, traj, None)
-    }
-
-    fn follow_trajectory(
-        &mut self,
-        name: &str,
-        path: &[Vec<f64>],
-        traj: Trajectory,
-        stop: Option<&dyn Fn(&Sim) -> bool>,
-    ) -> Result<bool, ExecError> {
-        let root = self.sim.arm_root_pose();
-        let planned: Vec<DVec3> =
-            traj.q.iter().step_by(12).map(|q| (root * self.model.chain.tip_pose(q)).translation).collect();
-        self.rec.set_clock(&self.sim);
-        self.rec.event(Event::Path { name, kind: PathKind::Planned, points: &planned });
-        let mut executed = Vec::new();
-        let (mut q, mut qd) = (vec![0.0; 7], vec![0.0; 7]);
-        let t0 = self.sim.time();
-        let mut stopped = false;
-        let mut k = 0usize;
-        let mut local_max = 0.0f64;
-        let mut local_at = (0usize, 0.0f64);
-        while self.sim.time() - t0 <= traj.duration() {
-            traj.sample(self.sim.time() - t0 + self.sim.dt(), &mut q, &mut qd);
-            self.sim.set_arm_trajectory_point(&q, &qd);
-            self.step()?;
-            let errs: Vec<f64> = self.sim.arm_positions().iter().zip(&q).map(|(a, b)| (a - b).abs()).collect();
-            let (worst, err) =
-                errs.iter().enumerate().fold((0, 0.0f64), |b, (i, e)| if *e > b.1 { (i, *e) } else { b });
-            if err > local_max {
-                local_max = err;
-                local_at = (worst, self.sim.time() - t0);
-            }
-            if k.is_multiple_of(12) {
-                executed.push(self.sim.tcp_pose().translation);
-            }
-            k += 1;
-            if let Some(s) = stop
-                && s(&self.sim)
-            {
-                stopped = true;
-                break;
-            }
-        }
-        tracing::debug!(
-            "{name}: {:.2} s, max joint tracking error {local_max:.4} rad (joint {} at {:.2} s)",
-            traj.duration(),
-            local_at.0 + 1,
-            local_at.1
-        );
-        self.max_tracking = self.max_tracking.max(local_max);
-        self.action_tracking = self.action_tracking.max(local_max);
-        if stopped {
-            // Hold where the arm is now.
-            let now = self.sim.arm_positions();
-            self.sim.set_arm_targets(&now);
-        } else {
-            let end = path.last().expect("non-empty").clone();
-            self.sim.set_arm_targets(&end);
-            // Settle: until the arm is within 2 mrad of the end, at most 0.5 s.
-            for _ in 0..((0.5 / self.sim.dt()) as usize) {
-                let err = self.sim.arm_positions().iter().zip(&end).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-                if err < 2e-3 {
-                    break;
-                }
-                self.step()?;
-            }
-        }
-        executed.push(self.sim.tcp_pose().translation);
-        self.rec.set_clock(&self.sim);
-        self.rec.event(Event::Path { name, kind: PathKind::Executed, points: &executed });
-        Ok(stopped)
-    }
-
-    /// Commands the fingers to an opening and waits until they get there or stall (at most `max_time`).
-    fn gripper(&mut self, opening: f64, max_time: f64) -> Result<(), ExecError> {
-        self.sim.set_gripper_target(opening);
-        let n = (max_time / self.sim.dt()) as usize;
-        let mut still = 0;
-        for _ in 0..n {
-            self.step()?;
-            let f = self.sim.finger_positions();
-            let v = self.sim.finger_velocities();
-            if (f[0] - opening).abs() < 1e-3 && (f[1] - opening).abs() < 1e-3 {
-                break;
-            }
-            still = if v[0].abs() < 2e-4 && v[1].abs() < 2e-4 { still + 1 } else { 0 };
-            if still > 24 {
-                break;
+    /// Whether each role of a step names the kind of scene entity its skill works on.
+    fn check_roles(&self, b: &BoundStep) -> Result<(), String> {
+        let fix = format!("say which parameter plays it under [pddl.actions.{}] in {}", b.step.name, self.scene.path.display());
+        for r in [Role::Object, Role::From, Role::To, Role::Drawer, Role::Handle] {
+            let Some(o) = b.role(r) else { continue };
+            let ok = match r {
+                Role::Object => self.world.items.contains_key(o),
+                Role::Drawer => matches!(
+                    self.world.places.get(o).map(|p| &p.geometry),
+                    Some(world::PlaceGeometry::Container { .. } | world::PlaceGeometry::Handle { .. })
+                ),
+                _ => self.world.places.contains_key(o),
+            };
+            if !ok {
+                let what = if self.world.items.contains_key(o) {
+                    "a movable object"
+                } else if self.world.places.contains_key(o) {
+                    "a place"
+                } else {
+                    "the robot"
+                };
+                let want = match r {
+                    Role::Object => "a movable object",
+                    Role::Drawer => "a drawer",
+                    _ => "a place",
+                };
+                return Err(format!(
+                    "the plan's step {b} puts `{o}` ({what}) in the `{}` role of the {} skill, which needs {want}: {fix}",
+                    r.name(),
+                    b.skill.name()
+                ));
             }
         }
         Ok(())
     }
 
-    // ----- the run ------------------------------------------------------------------------------------
-
-    fn plan_from(&mut self, init: Vec<Atom>) -> Result<Vec<PlanStep>, String> {
-        let mut problem = self.problem.clone();
-        problem.init = init;
-        let r = pddl::solve(&self.domain, &problem, &PlanOptions::default()).map_err(|e| e.to_string())?;
-        match r.outcome {
-            PlanOutcome::Solved(steps) => Ok(steps),
-            PlanOutcome::Unsolvable(w) => Err(format!("the task is unsolvable from here: {w}")),
-            PlanOutcome::Limit(w) => Err(format!("the planner stopped: {w}")),
+    /// Lets the scene come to rest (at least 0.3 s, at most 3 s, until no box moves faster than 1 cm/s).
+    fn settle(&mut self) -> Result<(), ExecError> {
+        self.steps_for(0.3)?;
+        let objects = self.sim.object_names();
+        let moving = |sim: &Sim| objects.iter().any(|o| sim.body_linvel(o).is_ok_and(|v| v.length() > 0.01));
+        for _ in 0..((2.7 / self.sim.dt()) as usize) {
+            if !moving(&self.sim) {
+                break;
+            }
+            self.step()?;
         }
+        Ok(())
+    }
+
+    /// The start as the simulation shows it, compared with the problem's `:init`: each difference, and an
+    /// error for a box the goal needs that rests in no named place.
+    fn perceive_start(&mut self) -> Result<(Vec<Atom>, Vec<String>), String> {
+        let perceived = self.world.perceive(self.scene, &self.sim, &self.robot_place);
+        let fluent = |a: &&Atom| self.binding.predicates.fluent_of(&a.pred).is_some();
+        let given = format_facts(&self.problem.init.iter().filter(fluent).cloned().collect::<Vec<_>>());
+        let seen = format_facts(&perceived.iter().filter(fluent).cloned().collect::<Vec<_>>());
+        let mut diffs = Vec::new();
+        for f in given.iter().filter(|f| !seen.contains(f)) {
+            diffs.push(format!("{f} is in :init but does not hold in the simulation"));
+        }
+        for f in seen.iter().filter(|f| !given.contains(f)) {
+            diffs.push(format!("{f} holds in the simulation but is not in :init"));
+        }
+        // A box in no named place cannot be planned with; that matters when the goal names it.
+        let goal_objects: std::collections::BTreeSet<&str> = self
+            .problem
+            .goal
+            .iter()
+            .flat_map(|l| l.atom.args.iter())
+            .filter_map(|t| match t {
+                Term::Obj(o) => Some(o.as_str()),
+                Term::Var(_) => None,
+            })
+            .collect();
+        for (pddl, obj) in &self.world.items {
+            if self.sim.grasped() == Some(obj.as_str()) || self.world.place_of(self.scene, &self.sim, obj).is_some() {
+                continue;
+            }
+            let at = self.sim.body_pose(obj).map(|p| p.translation).unwrap_or_default();
+            let near: Vec<String> = self
+                .world
+                .nearest_places(self.scene, &self.sim, obj)
+                .iter()
+                .take(3)
+                .map(|(p, d)| format!("{p} ({d:.2} m away)"))
+                .collect();
+            let msg = format!(
+                "{obj} rests at ({:.3}, {:.3}, {:.3}), in no named place (nearest: {}): add a [[place]] that covers that surface to the scene, or start it inside one",
+                at.x,
+                at.y,
+                at.z,
+                if near.is_empty() { "none".to_string() } else { near.join(", ") }
+            );
+            if goal_objects.contains(pddl.as_str()) {
+                return Err(msg);
+            }
+            diffs.push(msg);
+        }
+        Ok((perceived, diffs))
     }
 
     fn goal_holds(&self, facts: &[Atom]) -> bool {
@@ -604,9 +645,31 @@ impl<'a> Executor<'a> {
         let mut actions = Vec::new();
         let mut replans = 0;
         let mut plan_text = Vec::new();
+        let mut start_differences = Vec::new();
+        // Failures seen so far: (ground action, message), for not repeating one that failed the same way.
+        let mut seen_failures: Vec<(String, String)> = Vec::new();
         let result: Result<(bool, String), ExecError> = (|| {
             self.rec.sample(&self.sim, true);
-            let mut plan = match self.plan_from(self.facts.clone()) {
+            self.settle()?;
+            // The start, perceived.
+            let (perceived, diffs) = match self.perceive_start() {
+                Ok(p) => p,
+                Err(e) => return Ok((false, e)),
+            };
+            for d in &diffs {
+                self.log(Level::Warn, &format!("perceived start: {d}"));
+                (self.progress)(&format!("perceived start: {d}"));
+            }
+            start_differences = diffs;
+            self.facts = perceived.clone();
+            // What the geometry rules out.
+            self.derived = constraints::derive(self.scene, &self.world, |o| self.sim.body_pose(o).ok());
+            for c in self.derived.clone() {
+                let text = format!("geometry: {}", c.describe());
+                self.log(Level::Info, &text);
+                (self.progress)(&text);
+            }
+            let mut plan = match self.plan_from(perceived) {
                 Ok(p) => p,
                 Err(e) => return Ok((false, e)),
             };
@@ -614,16 +677,18 @@ impl<'a> Executor<'a> {
             let texts = plan_text.clone();
             self.rec.event(Event::Plan { actions: &texts });
             (self.progress)(&format!("plan: {} actions", plan.len()));
-            self.steps_for(0.3)?;
             // The base: park where the task is reachable, drive there.
             if let Err(e) = self.park() {
+                if let Some(f) = self.fatal.take() {
+                    return Err(f);
+                }
                 return Ok((false, e));
             }
             let mut index = 0usize;
             let mut global = 0usize;
             while index < plan.len() {
                 let step = plan[index].clone();
-                let rest: Vec<PlanStep> = plan[index + 1..].to_vec();
+                let rest: Vec<BoundStep> = plan[index + 1..].to_vec();
                 let t_sim = self.sim.time();
                 let t_wall = Instant::now();
                 self.rec.set_clock(&self.sim);
@@ -638,7 +703,7 @@ impl<'a> Executor<'a> {
                     ok: result.is_ok(),
                     detail: match &result {
                         Ok(d) => d.clone(),
-                        Err(e) => e.clone(),
+                        Err(f) => f.message.clone(),
                     },
                     sim_time: 0.0,
                     wall_time: 0.0,
@@ -658,9 +723,29 @@ impl<'a> Executor<'a> {
                     actions.push(record);
                     return Err(e);
                 }
+                // What a failure teaches the next plan.
+                if let Err(f) = &result {
+                    let mut learned = f.learned.clone();
+                    let key = (text.clone(), f.message.clone());
+                    if learned.is_empty() && seen_failures.contains(&key) {
+                        // The same action failed the same way before: the plan must do without it.
+                        let roles: Vec<(Role, &str)> =
+                            binding::Role::ALL.into_iter().filter_map(|r| step.role(r).map(|o| (r, o))).collect();
+                        learned.push(Constraint::new(step.skill, &roles, format!("failed twice: {}", f.message)));
+                    }
+                    seen_failures.push(key);
+                    for c in learned {
+                        if !self.learned.contains(&c) {
+                            let t = format!("learned: {}", c.describe());
+                            self.log(Level::Warn, &t);
+                            (self.progress)(&t);
+                            self.learned.push(c);
+                        }
+                    }
+                }
                 // Monitor: the effects must hold physically.
                 if result.is_ok() {
-                    self.apply_effects(&step);
+                    self.apply_effects(&step.step);
                 }
                 let perceived = self.world.perceive(self.scene, &self.sim, &self.robot_place);
                 let mismatch = self.mismatch(&perceived);
@@ -718,7 +803,10 @@ impl<'a> Executor<'a> {
                         self.rec.event(Event::Plan { actions: &texts });
                         (self.progress)(&format!("replanned: {} actions", plan.len()));
                     }
-                    Err(e) => return Ok((false, format!("{text} failed and {e}"))),
+                    Err(e) => {
+                        let detail = actions.last().map(|a| a.detail.clone()).unwrap_or_default();
+                        return Ok((false, format!("{text} failed ({detail}) and {e}")));
+                    }
                 }
             }
             // Let everything settle, then check the goal on the physics.
@@ -765,6 +853,10 @@ impl<'a> Executor<'a> {
             state_hash: self.sim.state_hash(),
             arm_motions: self.arm_motions,
             optimized: self.optimized,
+            base_moves: self.base_moves,
+            start_differences,
+            derived_constraints: self.derived.iter().map(|c| c.describe()).collect(),
+            learned_constraints: self.learned.iter().map(|c| c.describe()).collect(),
         }
     }
 

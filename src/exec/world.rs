@@ -2,8 +2,9 @@
 //! places (surface regions, drawer interiors, handles), and perception, which reads the symbolic state off the
 //! simulation (where each box rests, whether the hand holds it, whether a drawer is closed).
 //!
-//! The predicates of the kitchen domain have a fixed physical meaning here: `robot-at`, `hand-empty`,
-//! `holding`, `in`, `full`, `closed` are perceived; any other predicate must be static (given by the problem).
+//! Which domain predicates are the perceived facts (`robot-at`, `hand-empty`, `holding`, `in`, `full`,
+//! `closed`, by whatever names the domain gives them) comes from the task's binding ([`super::binding`]); any
+//! other predicate is static (given by the problem).
 
 use std::collections::BTreeMap;
 
@@ -13,9 +14,7 @@ use crate::scene::{PlaceKind, Scene, ShapeSpec};
 use crate::sim::Sim;
 
 use super::ExecError;
-
-/// The predicates perception maintains.
-pub const PERCEIVED: [&str; 6] = ["robot-at", "hand-empty", "holding", "in", "full", "closed"];
+use super::binding::{Fluent, PredicateBinding};
 
 /// Geometry of a named place.
 #[derive(Clone, Debug)]
@@ -40,14 +39,16 @@ pub struct Place {
 /// PDDL objects bound to scene entities, and the places' geometry.
 #[derive(Clone, Debug)]
 pub struct World {
-    /// The robot's PDDL name.
-    pub robot: String,
+    /// The robot's PDDL name (a domain whose facts do not name the robot needs none).
+    pub robot: Option<String>,
     /// PDDL object -> scene object (movable boxes).
     pub items: BTreeMap<String, String>,
     /// PDDL object -> place.
     pub places: BTreeMap<String, Place>,
-    /// The static facts of the problem (predicates no action changes).
+    /// The static facts of the problem (predicates perception does not read).
     pub static_facts: Vec<Atom>,
+    /// Which domain predicate is each perceived fact.
+    pub predicates: PredicateBinding,
 }
 
 /// World-frame axis-aligned bounds of a primitive at a pose.
@@ -71,14 +72,31 @@ pub fn world_aabb(shape: &ShapeSpec, pose: &Iso) -> (DVec3, DVec3) {
 impl World {
     /// Binds the problem's objects to the scene: `[pddl.bind]` entries first, then objects whose name is a
     /// scene object or place. Fails naming the first object that stays unbound.
-    pub fn new(scene: &Scene, domain: &Domain, problem: &Problem) -> Result<World, ExecError> {
+    pub fn new(
+        scene: &Scene,
+        domain: &Domain,
+        problem: &Problem,
+        predicates: &PredicateBinding,
+    ) -> Result<World, ExecError> {
         let bind = scene.spec.pddl.as_ref().map(|p| p.bind.clone()).unwrap_or_default();
         let mut robot = None;
+        // The robot's type: `robot`, or whatever the perceived facts take as their robot argument.
+        let robot_type = [(Fluent::At, 2), (Fluent::Holding, 2), (Fluent::HandEmpty, 1)]
+            .iter()
+            .find_map(|(f, n)| {
+                let (name, arity) = predicates.get(*f)?;
+                if arity != *n {
+                    return None;
+                }
+                domain.predicate(name)?.params.first().map(|p| p.ty.clone())
+            })
+            .filter(|t| t != "object")
+            .unwrap_or_else(|| "robot".to_string());
         let mut items = BTreeMap::new();
         let mut places = BTreeMap::new();
         for o in &problem.objects {
             let target = bind.get(&o.name).cloned().unwrap_or_else(|| o.name.clone());
-            if target == "robot" || domain.is_subtype(&o.ty, "robot") {
+            if target == "robot" || (!bind.contains_key(&o.name) && domain.is_subtype(&o.ty, &robot_type)) {
                 robot = Some(o.name.clone());
             } else if scene.object(&target).is_some() {
                 items.insert(o.name.clone(), target);
@@ -110,24 +128,17 @@ impl World {
                 )));
             }
         }
-        let robot = robot.ok_or_else(|| ExecError::Binding("the problem has no robot object".into()))?;
-        // Every fluent predicate must be one perception maintains.
-        let mut fluent = std::collections::BTreeSet::new();
-        for a in &domain.actions {
-            for l in &a.eff {
-                fluent.insert(l.atom.pred.clone());
-            }
+        let needs_robot = [Fluent::At, Fluent::Holding].iter().any(|f| predicates.get(*f).is_some_and(|(_, n)| n == 2))
+            || predicates.get(Fluent::HandEmpty).is_some_and(|(_, n)| n == 1);
+        if robot.is_none() && needs_robot {
+            return Err(ExecError::Binding(format!(
+                "{}: the problem has no robot object: declare one of type robot, or bind one with `<name> = \"robot\"` under [pddl.bind] in {}",
+                problem.file,
+                scene.path.display()
+            )));
         }
-        for p in &fluent {
-            if !PERCEIVED.contains(&p.as_str()) {
-                return Err(ExecError::Binding(format!(
-                    "predicate `{p}` changes during the task but has no physical interpretation (perceived: {})",
-                    PERCEIVED.join(", ")
-                )));
-            }
-        }
-        let static_facts = problem.init.iter().filter(|a| !fluent.contains(&a.pred)).cloned().collect();
-        Ok(World { robot, items, places, static_facts })
+        let static_facts = problem.init.iter().filter(|a| predicates.fluent_of(&a.pred).is_none()).cloned().collect();
+        Ok(World { robot, items, places, static_facts, predicates: predicates.clone() })
     }
 
     /// The PDDL name of a scene object.
@@ -179,16 +190,26 @@ impl World {
     /// The symbolic state read off the simulation. `robot_place` is where the last motion left the robot
     /// (perception does not localise the hand among places).
     pub fn perceive(&self, scene: &Scene, sim: &Sim, robot_place: &str) -> Vec<Atom> {
-        let atom = |pred: &str, args: &[&str]| Atom {
-            pred: pred.to_string(),
-            args: args.iter().map(|a| Term::Obj(a.to_string())).collect(),
-            pos: Default::default(),
-        };
         let mut facts = self.static_facts.clone();
-        facts.push(atom("robot-at", &[&self.robot, robot_place]));
+        // A fact of a fluent the domain has, with the robot first where the predicate takes it.
+        let mut push = |f: Fluent, args: &[&str]| {
+            let Some((pred, arity)) = self.predicates.get(f) else { return };
+            let mut all: Vec<&str> = Vec::new();
+            if arity > args.len() {
+                let Some(r) = self.robot.as_deref() else { return };
+                all.push(r);
+            }
+            all.extend_from_slice(args);
+            facts.push(Atom {
+                pred: pred.to_string(),
+                args: all.iter().map(|a| Term::Obj(a.to_string())).collect(),
+                pos: Default::default(),
+            });
+        };
+        push(Fluent::At, &[robot_place]);
         match sim.grasped().and_then(|g| self.item_name(g)) {
-            Some(item) => facts.push(atom("holding", &[&self.robot, item])),
-            None => facts.push(atom("hand-empty", &[&self.robot])),
+            Some(item) => push(Fluent::Holding, &[item]),
+            None => push(Fluent::HandEmpty, &[]),
         }
         let mut full = std::collections::BTreeSet::new();
         for (item, obj) in &self.items {
@@ -196,21 +217,48 @@ impl World {
                 continue;
             }
             if let Some(p) = self.place_of(scene, sim, obj) {
-                facts.push(atom("in", &[item, &p]));
+                push(Fluent::In, &[item, &p]);
                 full.insert(p);
             }
         }
         for p in full {
-            facts.push(atom("full", &[&p]));
+            push(Fluent::Full, &[&p]);
         }
         for (pddl, p) in &self.places {
             if let PlaceGeometry::Container { drawer } = &p.geometry
                 && sim.drawer_closed(drawer).unwrap_or(false)
             {
-                facts.push(atom("closed", &[pddl]));
+                push(Fluent::Closed, &[pddl]);
             }
         }
         facts
+    }
+
+    /// The named places nearest an object, with their distances (m), nearest first.
+    pub fn nearest_places(&self, scene: &Scene, sim: &Sim, object: &str) -> Vec<(String, f64)> {
+        let Ok(pose) = sim.body_pose(object) else { return Vec::new() };
+        let c = pose.translation;
+        let mut v: Vec<(String, f64)> = self
+            .places
+            .iter()
+            .filter_map(|(pddl, p)| {
+                let d = match &p.geometry {
+                    PlaceGeometry::Surface { top, min, max } => {
+                        let q = DVec3::new(c.x.clamp(min[0], max[0]), c.y.clamp(min[1], max[1]), *top);
+                        (c - q).length()
+                    }
+                    PlaceGeometry::Container { drawer } => {
+                        let (f, mn, mx) = Self::drawer_interior(scene, sim, drawer)?;
+                        let l = f.inverse().transform_point(c);
+                        (l - l.clamp(mn, mx)).length()
+                    }
+                    _ => return None,
+                };
+                Some((pddl.clone(), d))
+            })
+            .collect();
+        v.sort_by(|a, b| a.1.total_cmp(&b.1));
+        v
     }
 }
 

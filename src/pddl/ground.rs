@@ -78,6 +78,8 @@ struct Grounder<'a> {
     /// Ground actions found: (schema, binding).
     actions: Vec<(usize, Vec<u32>)>,
     seen_actions: HashSet<(usize, Vec<u32>)>,
+    /// Ground actions left out of the task: (schema, argument pattern; `None` matches any object).
+    excluded: Vec<(usize, Vec<Option<u32>>)>,
     queue: VecDeque<Vec<u32>>,
     /// Binding steps taken; grounding stops when it passes [`MAX_GROUNDING_WORK`].
     work: std::cell::Cell<u64>,
@@ -181,10 +183,17 @@ impl<'a> Grounder<'a> {
             .collect();
         let mut init = HashSet::new();
         for at in &problem.init {
-            let mut key = vec![pred_index[at.pred.as_str()] as u32];
+            // The parser checks files; an initial state built in memory (a perceived one) is checked here.
+            let Some(&p) = pred_index.get(at.pred.as_str()) else {
+                return Err(lit_err(&problem.file, at, format!("`{}` is not a predicate of the domain", at.pred)));
+            };
+            let mut key = vec![p as u32];
             for t in &at.args {
                 match t {
-                    Term::Obj(o) => key.push(obj_index[o.as_str()]),
+                    Term::Obj(o) => match obj_index.get(o.as_str()) {
+                        Some(&i) => key.push(i),
+                        None => return Err(lit_err(&problem.file, at, format!("`{o}` is not an object of the problem"))),
+                    },
                     Term::Var(_) => {
                         return Err(lit_err(&problem.file, at, "variables are not allowed in :init".into()));
                     }
@@ -203,6 +212,7 @@ impl<'a> Grounder<'a> {
             init,
             actions: Vec::new(),
             seen_actions: HashSet::new(),
+            excluded: Vec::new(),
             queue: VecDeque::new(),
             work: std::cell::Cell::new(0),
         })
@@ -360,6 +370,11 @@ impl<'a> Grounder<'a> {
             if !self.seen_actions.insert((si, b.clone())) {
                 continue;
             }
+            if self.excluded.iter().any(|(s, pat)| {
+                *s == si && pat.iter().zip(&b).all(|(p, o)| p.is_none_or(|p| p == *o))
+            }) {
+                continue;
+            }
             let adds: Vec<Vec<u32>> = self.schemas[si]
                 .add
                 .iter()
@@ -469,9 +484,48 @@ fn goal_key(lit: &Literal, g: &Grounder) -> Vec<u32> {
     k
 }
 
+/// A set of ground actions to leave out of a task: an action schema and, per parameter, the object it must be
+/// bound to (`None`: any). This is how constraints from outside the symbolic model (geometry: a box that does
+/// not fit a drawer, a grasp that failed) reach the search without editing the domain.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Exclusion {
+    pub action: String,
+    pub args: Vec<Option<String>>,
+}
+
+impl std::fmt::Display for Exclusion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "({}", self.action)?;
+        for a in &self.args {
+            write!(f, " {}", a.as_deref().unwrap_or("*"))?;
+        }
+        write!(f, ")")
+    }
+}
+
 /// Grounds a problem. Fails only on input the parser could not rule out.
 pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, PddlError> {
+    ground_excluding(domain, problem, &[])
+}
+
+/// Grounds a problem without the ground actions that match one of `excluded` (unknown action or object
+/// names match nothing).
+pub fn ground_excluding(domain: &Domain, problem: &Problem, excluded: &[Exclusion]) -> Result<Task, PddlError> {
     let mut g = Grounder::new(domain, problem)?;
+    for e in excluded {
+        let Some(si) = g.schemas.iter().position(|s| s.name == e.action) else { continue };
+        let pat: Option<Vec<Option<u32>>> = e
+            .args
+            .iter()
+            .map(|a| match a {
+                None => Some(None),
+                Some(o) => g.objects.iter().position(|x| x == o).map(|i| Some(i as u32)),
+            })
+            .collect();
+        if let Some(pat) = pat {
+            g.excluded.push((si, pat));
+        }
+    }
     g.explore();
     if g.exhausted() {
         let widest = g.schemas.iter().max_by_key(|s| s.members.iter().map(|m| m.len() as f64).product::<f64>() as u64);

@@ -140,6 +140,8 @@ pub struct PlanOptions {
     pub improve_evaluations: u64,
     /// Transitions in the plan neighborhood graph searched for shorter plans during post-processing (0: none).
     pub neighborhood_transitions: usize,
+    /// Ground actions left out of the task (constraints from outside the symbolic model).
+    pub exclude: Vec<ground::Exclusion>,
 }
 
 impl Default for PlanOptions {
@@ -151,6 +153,7 @@ impl Default for PlanOptions {
             postprocess: true,
             improve_evaluations: 5000,
             neighborhood_transitions: 100_000,
+            exclude: Vec::new(),
         }
     }
 }
@@ -185,7 +188,7 @@ pub struct PlanResult {
 /// Grounds and solves a parsed problem.
 pub fn solve(domain: &Domain, problem: &Problem, opts: &PlanOptions) -> Result<PlanResult, PddlError> {
     let start = Instant::now();
-    let task = ground::ground(domain, problem)?;
+    let task = ground::ground_excluding(domain, problem, &opts.exclude)?;
     let ground_time = start.elapsed();
     solve_task(&task, opts, ground_time)
 }

@@ -17,6 +17,24 @@ pub struct Finding {
     pub compared: bool,
 }
 
+/// The check of a scenario that expects to be refused up front: `run` is what running it gave.
+pub fn check_refusal(expected: &str, run: &Result<super::Observed, super::RegressError>) -> Finding {
+    match run {
+        Err(e) => {
+            let e = e.to_string();
+            let ok = e.contains(expected);
+            finding("expect.error", format!("{expected:?}"), format!("{e:?}"), ok, String::new())
+        }
+        Ok(o) => finding(
+            "expect.error",
+            format!("{expected:?}"),
+            format!("the run started ({})", if o.success { "success" } else { "failure" }),
+            false,
+            String::new(),
+        ),
+    }
+}
+
 fn finding(field: impl Into<String>, expected: String, actual: String, ok: bool, note: String) -> Finding {
     Finding { field: field.into(), expected, actual, ok, note, compared: true }
 }

@@ -12,6 +12,7 @@
 //! full = false                                # true: only run with `regress --full`
 //!
 //! [expect]
+//! error = "..."                               # or: the run is refused up front with a message containing this
 //! success = true
 //! reason = "..."                              # optional: a substring of the outcome's reason
 //! plan = ["(navigate franka nowhere indigo_drawer_handle)", ...]   # the exact plan, or
@@ -75,6 +76,11 @@ fn default_limit() -> f64 {
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Expect {
+    /// The run must be refused before it starts (a scene, URDF, PDDL or binding error), with a message
+    /// containing this; nothing else is checked then.
+    #[serde(default)]
+    pub error: Option<String>,
+    #[serde(default)]
     pub success: bool,
     #[serde(default)]
     pub reason: Option<String>,

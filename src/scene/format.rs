@@ -171,9 +171,16 @@ pub struct RobotSpec {
     pub urdf: PathBuf,
     /// Arm home configuration (one value per revolute arm joint, in URDF order).
     pub home: Vec<f64>,
+    /// The compact configuration the arm folds into before the base drives (default: the Panda folded back
+    /// over its base, `exec::TUCK`). The parking footprint is the chassis with the arm tucked.
+    #[serde(default)]
+    pub tuck: Option<Vec<f64>>,
     /// Initial opening of each finger (m).
     #[serde(default = "default_gripper")]
     pub gripper: f64,
+    /// Heaviest box the arm may carry (kg; the Panda's rated payload is 3 kg).
+    #[serde(default = "default_payload")]
+    pub payload: f64,
     pub base: BaseSpec,
     #[serde(default)]
     pub motors: MotorSpec,
@@ -181,6 +188,9 @@ pub struct RobotSpec {
 
 fn default_gripper() -> f64 {
     0.04
+}
+fn default_payload() -> f64 {
+    3.0
 }
 
 /// The planar mobile base (virtual x, y and yaw joints) and its footprint.
@@ -471,4 +481,82 @@ pub struct PddlSpec {
     /// PDDL object name -> `"robot"`, an object name, or a place name.
     #[serde(default)]
     pub bind: BTreeMap<String, String>,
+    /// PDDL action name -> the skill it runs and which parameter fills each role (inferred from the action's
+    /// effects where not given; see `exec::binding`).
+    #[serde(default)]
+    pub actions: BTreeMap<String, ActionMapSpec>,
+    /// Which domain predicate is each perceived fact (default: the kitchen domain's names).
+    #[serde(default)]
+    pub predicates: PredicateMapSpec,
+}
+
+/// `[pddl.actions.NAME]`: the skill an action runs and its roles, each a parameter name (with or without `?`).
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActionMapSpec {
+    /// navigate | pick | place | open-drawer | close-drawer
+    pub skill: String,
+    #[serde(default)]
+    pub robot: Option<String>,
+    #[serde(default)]
+    pub object: Option<String>,
+    #[serde(default)]
+    pub from: Option<String>,
+    #[serde(default)]
+    pub to: Option<String>,
+    #[serde(default)]
+    pub drawer: Option<String>,
+    #[serde(default)]
+    pub handle: Option<String>,
+}
+
+impl ActionMapSpec {
+    /// The roles given, with their parameter names.
+    pub fn roles(&self) -> Vec<(crate::exec::binding::Role, &String)> {
+        use crate::exec::binding::Role;
+        [
+            (Role::Robot, &self.robot),
+            (Role::Object, &self.object),
+            (Role::From, &self.from),
+            (Role::To, &self.to),
+            (Role::Drawer, &self.drawer),
+            (Role::Handle, &self.handle),
+        ]
+        .into_iter()
+        .filter_map(|(r, v)| v.as_ref().map(|v| (r, v)))
+        .collect()
+    }
+}
+
+/// `[pddl.predicates]`: the domain's name for each perceived fact.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PredicateMapSpec {
+    #[serde(default, rename = "robot-at")]
+    pub robot_at: Option<String>,
+    #[serde(default, rename = "hand-empty")]
+    pub hand_empty: Option<String>,
+    #[serde(default)]
+    pub holding: Option<String>,
+    #[serde(default, rename = "in")]
+    pub in_: Option<String>,
+    #[serde(default)]
+    pub full: Option<String>,
+    #[serde(default)]
+    pub closed: Option<String>,
+}
+
+impl PredicateMapSpec {
+    /// The name given for a fact's key (`robot-at`, `hand-empty`, `holding`, `in`, `full`, `closed`).
+    pub fn get(&self, key: &str) -> Option<&str> {
+        match key {
+            "robot-at" => self.robot_at.as_deref(),
+            "hand-empty" => self.hand_empty.as_deref(),
+            "holding" => self.holding.as_deref(),
+            "in" => self.in_.as_deref(),
+            "full" => self.full.as_deref(),
+            "closed" => self.closed.as_deref(),
+            _ => None,
+        }
+    }
 }

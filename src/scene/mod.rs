@@ -7,6 +7,7 @@
 //! Loading never panics: TOML syntax and type errors come back with the file, line, column and key from the
 //! `toml` crate; semantic errors (a negative mass, a NaN, an unknown body name) name the file and the field path.
 
+mod check;
 pub mod extend;
 pub mod format;
 mod validate;
@@ -38,6 +39,8 @@ pub struct Scene {
     pub path: PathBuf,
     /// The scene files it extends, nearest first.
     pub bases: Vec<PathBuf>,
+    /// What the geometric check found odd but not wrong (a box that will drop onto its support).
+    pub warnings: Vec<String>,
 }
 
 impl Scene {
@@ -67,7 +70,12 @@ impl Scene {
             field,
             reason,
         })?;
-        Ok(Scene { spec, path, bases })
+        let warnings = check::check(&spec).map_err(|(field, reason)| SceneError::Invalid {
+            path: path.clone(),
+            field,
+            reason,
+        })?;
+        Ok(Scene { spec, path, bases, warnings })
     }
 
     /// Resolves a path written in the scene file (relative to the file's directory).

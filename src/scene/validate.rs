@@ -128,8 +128,18 @@ pub(super) fn validate(s: &SceneSpec) -> Check {
         return fail("robot.home", "must list one value per arm joint");
     }
     finite("robot.home", &r.home)?;
+    if let Some(t) = &r.tuck {
+        if t.len() != r.home.len() {
+            return fail("robot.tuck", format!("must list one value per arm joint, as robot.home does ({})", r.home.len()));
+        }
+        finite("robot.tuck", t)?;
+    }
+    positive("robot.payload", &[r.payload])?;
     non_negative("robot.gripper", r.gripper)?;
     finite("robot.base.start", &r.base.start)?;
+    if r.base.start[..2].iter().any(|v| v.abs() > MAX_EXTENT) {
+        return fail("robot.base.start", format!("coordinates beyond {MAX_EXTENT} m are not plausible"));
+    }
     positive("robot.base.chassis", &r.base.chassis)?;
     non_negative("robot.base.clearance", r.base.clearance)?;
     positive("robot.base.mass", &[r.base.mass])?;
