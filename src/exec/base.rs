@@ -24,6 +24,8 @@ pub struct BaseChecker {
     /// Footprint corners' extent in the base frame (x forward).
     pub footprint: Rect,
     pub obstacles: Vec<(String, Rect)>,
+    /// The floor's fixtures (top within 1 cm of z = 0): a parking pose must stand on them.
+    pub floors: Vec<Rect>,
     pub margin: f64,
 }
 
@@ -40,14 +42,27 @@ impl BaseChecker {
     ) -> BaseChecker {
         let prims = scene.world_primitives(drawer_opening, object_pose);
         let mut obstacles = Vec::new();
+        let mut floors = Vec::new();
         for (name, shape, pose) in prims {
             let (lo, hi) = world_aabb(&shape, &pose);
-            if hi.z <= 0.01 || lo.z >= top {
-                continue; // the floor, or above the robot
+            if hi.z <= 0.01 {
+                if hi.z >= -0.01 {
+                    floors.push(Rect { min: [lo.x, lo.y], max: [hi.x, hi.y] });
+                }
+                continue;
+            }
+            if lo.z >= top {
+                continue; // above the robot
             }
             obstacles.push((name, Rect { min: [lo.x, lo.y], max: [hi.x, hi.y] }));
         }
-        BaseChecker { footprint, obstacles, margin }
+        BaseChecker { footprint, obstacles, floors, margin }
+    }
+
+    /// Whether the base's centre at (x, y) stands on the floor (anywhere, when the scene has no floor).
+    pub fn on_floor(&self, x: f64, y: f64) -> bool {
+        self.floors.is_empty()
+            || self.floors.iter().any(|r| x >= r.min[0] && x <= r.max[0] && y >= r.min[1] && y <= r.max[1])
     }
 
     /// Whether the footprint at (x, y, yaw) overlaps an obstacle (separating axis test, rectangles inflated by
@@ -120,14 +135,16 @@ pub fn footprint(scene: &Scene, model: &crate::robot::RobotModel, q: &[f64], car
     (Rect { min, max }, top)
 }
 
-/// Candidate parking poses, best first: free footprints with the arm's root as close as possible to every
-/// interaction point (the farthest one decides), facing the points' centroid.
+/// Candidate parking poses, best first: free footprints with the shoulder as close as possible to `ideal`
+/// metres from the farthest interaction point (0: as close as possible to every point), facing the points'
+/// centroid.
 pub fn parking_candidates(
     checker: &BaseChecker,
     mount: [f64; 3],
     targets: &[DVec3],
     bounds: Rect,
     step: f64,
+    ideal: f64,
 ) -> Vec<[f64; 3]> {
     if targets.is_empty() {
         return Vec::new();
@@ -142,6 +159,9 @@ pub fn parking_candidates(
         for j in 0..=ny {
             let x = bounds.min[0] + i as f64 * step;
             let y = bounds.min[1] + j as f64 * step;
+            if !checker.on_floor(x, y) {
+                continue;
+            }
             let facing = (centroid.y - y).atan2(centroid.x - x);
             for dyaw in [0.0, 0.25, -0.25, 0.5, -0.5] {
                 let yaw = facing + dyaw;
@@ -155,7 +175,7 @@ pub fn parking_candidates(
                 );
                 let shoulder = root + DVec3::new(0.0, 0.0, 0.333);
                 let worst = targets.iter().map(|p| (*p - shoulder).length()).fold(0.0, f64::max);
-                out.push(([x, y, yaw], worst + 0.05 * dyaw.abs()));
+                out.push(([x, y, yaw], (worst - ideal).abs() + 0.05 * dyaw.abs()));
             }
         }
     }

@@ -311,6 +311,8 @@ pub struct Executor<'a> {
     /// The arm's configuration for driving.
     tuck: Vec<f64>,
     base_moves: usize,
+    /// The held box's orientation when it was picked (its resting orientation).
+    picked_rotation: Option<(String, crate::math::DQuat)>,
     /// Constraints from the scene's geometry and from failures, in the order found.
     derived: Vec<Constraint>,
     learned: Vec<Constraint>,
@@ -381,6 +383,7 @@ impl<'a> Executor<'a> {
             binding,
             tuck,
             base_moves: 0,
+            picked_rotation: None,
             derived: Vec::new(),
             learned: Vec::new(),
         })
@@ -534,6 +537,36 @@ impl<'a> Executor<'a> {
         Ok(())
     }
 
+    /// The boxes that rest in no named place (and are not held), with a message for each that says where
+    /// they are and what is near.
+    fn unplaced(&self) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        for (pddl, obj) in &self.world.items {
+            if self.sim.grasped() == Some(obj.as_str()) || self.world.place_of(self.scene, &self.sim, obj).is_some() {
+                continue;
+            }
+            let at = self.sim.body_pose(obj).map(|p| p.translation).unwrap_or_default();
+            let near: Vec<String> = self
+                .world
+                .nearest_places(self.scene, &self.sim, obj)
+                .iter()
+                .take(3)
+                .map(|(p, d)| format!("{p} ({d:.2} m away)"))
+                .collect();
+            out.push((
+                pddl.clone(),
+                format!(
+                    "{obj} rests at ({:.3}, {:.3}, {:.3}), in no named place (nearest: {}): add a [[place]] that covers that surface to the scene, or start it inside one",
+                    at.x,
+                    at.y,
+                    at.z,
+                    if near.is_empty() { "none".to_string() } else { near.join(", ") }
+                ),
+            ));
+        }
+        out
+    }
+
     /// Lets the scene come to rest (at least 0.3 s, at most 3 s, until no box moves faster than 1 cm/s).
     fn settle(&mut self) -> Result<(), ExecError> {
         self.steps_for(0.3)?;
@@ -573,25 +606,7 @@ impl<'a> Executor<'a> {
                 Term::Var(_) => None,
             })
             .collect();
-        for (pddl, obj) in &self.world.items {
-            if self.sim.grasped() == Some(obj.as_str()) || self.world.place_of(self.scene, &self.sim, obj).is_some() {
-                continue;
-            }
-            let at = self.sim.body_pose(obj).map(|p| p.translation).unwrap_or_default();
-            let near: Vec<String> = self
-                .world
-                .nearest_places(self.scene, &self.sim, obj)
-                .iter()
-                .take(3)
-                .map(|(p, d)| format!("{p} ({d:.2} m away)"))
-                .collect();
-            let msg = format!(
-                "{obj} rests at ({:.3}, {:.3}, {:.3}), in no named place (nearest: {}): add a [[place]] that covers that surface to the scene, or start it inside one",
-                at.x,
-                at.y,
-                at.z,
-                if near.is_empty() { "none".to_string() } else { near.join(", ") }
-            );
+        for (pddl, msg) in self.unplaced() {
             if goal_objects.contains(pddl.as_str()) {
                 return Err(msg);
             }
@@ -805,7 +820,12 @@ impl<'a> Executor<'a> {
                     }
                     Err(e) => {
                         let detail = actions.last().map(|a| a.detail.clone()).unwrap_or_default();
-                        return Ok((false, format!("{text} failed ({detail}) and {e}")));
+                        // A box knocked off every named place explains more than "unsolvable".
+                        let why = match self.unplaced().into_iter().next() {
+                            Some((_, m)) => format!("{e}; {m}"),
+                            None => e,
+                        };
+                        return Ok((false, format!("{text} failed ({detail}) and {why}")));
                     }
                 }
             }

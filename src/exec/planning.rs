@@ -23,6 +23,10 @@ pub const RESOLUTION: f64 = 0.03;
 /// A planner's search tree as edges (for drawing).
 pub type TreeEdges = Vec<(Vec<f64>, Vec<f64>)>;
 
+/// A query's budget: counted, not timed, so a run's outcome does not depend on the machine's load. A goal
+/// the planner cannot reach within it is given up for another (another IK solution, another base pose).
+pub const QUERY_BUDGET: Budget = Budget { max_iterations: 50_000, time_limit: None };
+
 /// Joint-space distance from a start or goal within which the margin may be waived (rad).
 pub const RELAXED_RADIUS: f64 = 0.25;
 
@@ -187,7 +191,7 @@ impl PlanningScene {
         let run = |validity: &dyn ValidityChecker, rng: &mut ChaCha8Rng| {
             let motion = MotionValidator::new(validity, RESOLUTION);
             let goals = vec![goal.to_vec()];
-            let q = Query { start, goals: &goals, budget: Budget::default(), record_tree };
+            let q = Query { start, goals: &goals, budget: QUERY_BUDGET, record_tree };
             let mut planner = kind.build(&self.space);
             let (path, stats) = planner.solve(&self.space, &motion, &q, rng)?;
             let (path, _) = simplify::simplify(&path, &motion, rng, None);

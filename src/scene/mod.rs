@@ -16,6 +16,10 @@ use std::path::{Path, PathBuf};
 
 pub use format::*;
 
+/// How far inside the edge of its support a perturbed box keeps its centre of mass (m): nearer the edge of a
+/// burner's 1 cm disc, a box creeps over the rim and topples within seconds.
+pub const SUPPORT_MARGIN: f64 = 0.03;
+
 /// Why a scene could not be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
@@ -84,19 +88,69 @@ impl Scene {
     }
 
     /// A copy with every box's start pose moved by up to `xy` metres along x and y and turned by up to `yaw`
-    /// radians about the vertical (uniformly, from `seed`), for robustness sweeps. Heights stay: a box still
-    /// rests on what it rested on if the offsets are small against its support.
+    /// radians about the vertical (uniformly, from `seed`), for robustness sweeps. Heights stay, and a box
+    /// keeps its centre of mass over the fixture it rests on (3 cm inside its top face's edge): where the
+    /// offset would take it past the edge, the offset is scaled back until it does not, since a box started
+    /// with its centre beyond its support's edge falls over at t = 0 (a test of the fall, not of the task).
     pub fn perturbed(&self, seed: u64, xy: f64, yaw: f64) -> Scene {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut out = self.clone();
         for o in &mut out.spec.objects {
             // rpy is applied as Rz * Ry * Rx, so adding to the yaw turns the box about the world's z axis.
-            o.pose.xyz[0] += rng.random_range(-xy..=xy);
-            o.pose.xyz[1] += rng.random_range(-xy..=xy);
+            let (x0, y0) = (o.pose.xyz[0], o.pose.xyz[1]);
+            let (dx, dy) = (rng.random_range(-xy..=xy), rng.random_range(-xy..=xy));
             o.pose.rpy[2] += rng.random_range(-yaw..=yaw);
+            let bottom = o.pose.xyz[2] - Self::half_height(o);
+            let support = self.support_under(x0, y0, bottom);
+            let over = |k: f64| support.is_none_or(|f| Self::over_top(f, x0 + k * dx, y0 + k * dy, SUPPORT_MARGIN));
+            let mut k = 1.0;
+            if !over(1.0) {
+                // The largest scale in [0, 1] that keeps the centre over the support (bisection).
+                let (mut lo, mut hi) = (0.0, 1.0);
+                for _ in 0..30 {
+                    let mid = 0.5 * (lo + hi);
+                    if over(mid) { lo = mid } else { hi = mid }
+                }
+                k = lo;
+            }
+            o.pose.xyz[0] = x0 + k * dx;
+            o.pose.xyz[1] = y0 + k * dy;
         }
         out
+    }
+
+    /// Half the vertical extent of a box at its pose.
+    ///
+    /// (A perturbed box keeps its centre of mass [`SUPPORT_MARGIN`] inside its support's edge.)
+    fn half_height(o: &ObjectSpec) -> f64 {
+        let r = o.pose.iso().rotation;
+        let h = crate::math::DVec3::from_array(o.size) * 0.5;
+        let (ax, ay, az) = (r * crate::math::DVec3::X, r * crate::math::DVec3::Y, r * crate::math::DVec3::Z);
+        ax.z.abs() * h.x + ay.z.abs() * h.y + az.z.abs() * h.z
+    }
+
+    /// The upright fixture whose top face is within 5 mm of `bottom` under (x, y).
+    fn support_under(&self, x: f64, y: f64, bottom: f64) -> Option<&FixtureSpec> {
+        self.spec.fixtures.iter().find(|f| {
+            let upright = f.pose.rpy[0].abs() < 1e-6 && f.pose.rpy[1].abs() < 1e-6;
+            let top = f.pose.xyz[2] + f.shape.half_extents()[2];
+            upright && (top - bottom).abs() < 0.005 && Self::over_top(f, x, y, 0.0)
+        })
+    }
+
+    /// Whether (x, y) is over an upright fixture's top face, `margin` inside its edge.
+    fn over_top(f: &FixtureSpec, x: f64, y: f64, margin: f64) -> bool {
+        let (c, s) = (f.pose.rpy[2].cos(), f.pose.rpy[2].sin());
+        let (dx, dy) = (x - f.pose.xyz[0], y - f.pose.xyz[1]);
+        let (lx, ly) = (c * dx + s * dy, -s * dx + c * dy);
+        match f.shape {
+            ShapeSpec::Cylinder { radius, .. } | ShapeSpec::Capsule { radius, .. } => {
+                (lx * lx + ly * ly).sqrt() <= radius - margin
+            }
+            ShapeSpec::Sphere(_) => false,
+            ShapeSpec::Box(b) => lx.abs() <= b[0] / 2.0 - margin && ly.abs() <= b[1] / 2.0 - margin,
+        }
     }
 
     pub fn object(&self, name: &str) -> Option<&ObjectSpec> {

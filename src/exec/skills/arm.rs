@@ -9,7 +9,7 @@ use crate::sim::Sim;
 use super::super::trajectory::{Limits, Trajectory, time_parameterize};
 use super::super::{ExecError, Executor};
 use super::track::{Joints, Until};
-use super::{APPROACH_SPEED, IK_RESTARTS, SkillError, failed};
+use super::{APPROACH_SPEED, Failure, IK_RESTARTS, SkillError, failed};
 use super::super::planning::{PlanningScene, SceneOptions};
 
 impl Executor<'_> {
@@ -127,7 +127,8 @@ impl Executor<'_> {
         }
         let (path, tree) = match planned {
             Ok(p) => p,
-            Err(e) => return failed(format!("no path for {name}: {e}")),
+            // Another goal configuration or base pose may have a path.
+            Err(e) => return Err(SkillError::Failed(Failure::reach(format!("no path for {name}: {e}")))),
         };
         let optimized =
             if self.opts.motion == super::super::MotionKind::Trajopt { self.optimize(&ps, &path, name) } else { None };

@@ -18,12 +18,12 @@ pub(super) const HELD_SHRINK: f64 = 0.013;
 /// How far above a container's rim the carried box comes in before it is lowered (m).
 const CONTAINER_CLEARANCE: f64 = 0.04;
 
-/// A placement the grasp must allow: the place, drawer openings to assume, and the arm's root to check it
-/// from (None: the grasp's own).
+/// A placement the grasp must allow: the place, drawer openings to assume, and the arm's roots to check it
+/// from (any will do; None: the grasp's own).
 pub(super) struct DestCheck {
     pub place: String,
     pub drawers: Vec<(String, f64)>,
-    pub arm_root: Option<Iso>,
+    pub roots: Vec<Option<Iso>>,
 }
 
 /// The largest part of the rectangle (min, max) outside the rectangle (cmin, cmax).
@@ -87,17 +87,23 @@ impl Executor<'_> {
                 let hand = g.tcp * tcp_offset.inverse();
                 let rel = hand.inverse() * pose;
                 self.rng = rng.clone();
-                let ok = self
-                    .choose_placement(
-                        item,
-                        &d.place,
-                        Some(rel),
-                        d.arm_root.or(arm_root),
-                        d.drawers.clone(),
-                        restarts.min(PROBE_RESTARTS),
-                        12,
-                    )
-                    .is_some();
+                let mut ok = false;
+                for root in &d.roots {
+                    ok = self
+                        .choose_placement(
+                            item,
+                            &d.place,
+                            Some(rel),
+                            root.or(arm_root),
+                            d.drawers.clone(),
+                            restarts.min(PROBE_RESTARTS),
+                            12,
+                        )
+                        .is_some();
+                    if ok {
+                        break;
+                    }
+                }
                 rng = self.rng.clone();
                 if !ok {
                     continue;
@@ -142,7 +148,12 @@ impl Executor<'_> {
                 Some(([(lo.x + hi.x) / 2.0, (lo.y + hi.y) / 2.0], [(hi.x - lo.x) / 2.0, (hi.y - lo.y) / 2.0]))
             })
             .collect();
-        let current_rot = item_now.rotation;
+        // The box's resting orientation: as it is, or, once in the hand (whose pose it now follows), as it
+        // stood when it was picked.
+        let current_rot = match &self.picked_rotation {
+            Some((i, r)) if held.is_none() && i == item => *r,
+            _ => item_now.rotation,
+        };
         let mut preplace = PREPLACE;
         let candidates: Vec<Iso> = match &geometry {
             PlaceGeometry::Surface { top, min, max } => placements(*top, *min, *max, size, current_rot, &others),
@@ -281,11 +292,17 @@ impl Executor<'_> {
         let ps_near = self.planning(&near);
         let seed = self.sim.arm_positions();
         let mut rng = self.rng.clone();
+        // The stroke that follows: open from (nearly) closed, close from open.
+        let travel = if opening < 0.5 * d.open_target() { d.open_target() - opening } else { d.limits[0] - opening };
         for g in handle_grasps(center, axis, bar) {
             let Some(pre_q) = ps.ik(&self.model, &g.pregrasp(PREGRASP), &seed, restarts, &mut rng, false) else {
                 continue;
             };
-            if ps_near.cartesian(&self.model, &pre_q, &g.tcp, true).is_some() {
+            let Some(approach) = ps_near.cartesian(&self.model, &pre_q, &g.tcp, true) else { continue };
+            // The arm must be able to make the stroke along the slide axis from the grasp.
+            let at_grasp = approach.last().cloned().unwrap_or_else(|| pre_q.clone());
+            let stroke = Iso::new(g.tcp.translation + axis * travel, g.tcp.rotation);
+            if ps_near.cartesian(&self.model, &at_grasp, &stroke, false).is_some() {
                 self.rng = rng;
                 return Some((g, pre_q));
             }

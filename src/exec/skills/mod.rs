@@ -190,18 +190,36 @@ impl Executor<'_> {
         rest: &[BoundStep],
     ) -> Result<Option<String>, SkillError> {
         let s = skill(step.skill);
-        let prepared = match s.prepare(self, step, rest, &Probe::here()) {
-            Ok(p) => p,
-            Err(f) if f.reach && self.base_can_move() => {
-                tracing::debug!("{step}: {} from here; moving the base", f.message);
-                self.repark(step, rest, &f)?;
-                s.prepare(self, step, rest, &Probe::here())?
+        let name = |p: &Prepared| name.map_or_else(|| format!("to {}", p.what), str::to_string);
+        // From here: the pre-pose, and a path to it (a second IK solution if the first has none).
+        let mut last: Option<Failure> = None;
+        for _ in 0..2 {
+            match s.prepare(self, step, rest, &Probe::here()) {
+                Ok(None) => return Ok(None),
+                Ok(Some(p)) => match self.move_to(&name(&p), &p.q, &SceneOptions::default()) {
+                    Ok(()) => {
+                        self.pending = Some(p.pending);
+                        return Ok(Some(p.what));
+                    }
+                    Err(SkillError::Failed(f)) if f.reach => last = Some(f),
+                    Err(e) => return Err(e),
+                },
+                Err(f) if f.reach => {
+                    last = Some(f);
+                    break;
+                }
+                Err(f) => return Err(f.into()),
             }
-            Err(f) => return Err(f.into()),
-        };
-        let Some(p) = prepared else { return Ok(None) };
-        let name = name.map_or_else(|| format!("to {}", p.what), str::to_string);
-        self.move_to(&name, &p.q, &SceneOptions::default())?;
+        }
+        let why = last.unwrap_or_else(|| Failure::reach(format!("{step} cannot be prepared")));
+        if !self.base_can_move() {
+            return Err(why.into());
+        }
+        // From another base pose.
+        tracing::debug!("{step}: {} from here; moving the base", why.message);
+        self.repark(step, rest, &why)?;
+        let Some(p) = s.prepare(self, step, rest, &Probe::here())? else { return Ok(None) };
+        self.move_to(&name(&p), &p.q, &SceneOptions::default())?;
         self.pending = Some(p.pending);
         Ok(Some(p.what))
     }

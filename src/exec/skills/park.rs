@@ -24,6 +24,8 @@ use super::{Failure, PROBE_RESTARTS, Probe, SkillError, skill};
 
 /// Parking candidates probed for one manipulation.
 const REPARK_CANDIDATES: usize = 40;
+/// How far from the shoulder the hand works best when the base parks for one manipulation (m).
+const WORKING_DISTANCE: f64 = 0.55;
 
 impl Executor<'_> {
     /// Chooses a parking pose from which every grasp, placement and handle pose of the task is reachable,
@@ -95,7 +97,7 @@ impl Executor<'_> {
             min: [(lo[0] - 0.8).max(tlo[0] - 3.0), (lo[1] - 0.8).max(tlo[1] - 3.0)],
             max: [(hi[0] + 0.8).min(thi[0] + 3.0), (hi[1] + 0.8).min(thi[1] + 3.0)],
         };
-        let candidates = parking_candidates(&park_checker, b.mount, &targets, bounds, 0.05);
+        let candidates = parking_candidates(&park_checker, b.mount, &targets, bounds, 0.05, 0.0);
         let mut best: Option<([f64; 3], usize)> = None;
         let needed = self.probe_count();
         for c in candidates.iter().take(60) {
@@ -192,7 +194,7 @@ impl Executor<'_> {
         };
         let dests: Vec<Option<String>> = items.iter().map(|(p, _)| goal_place(p)).collect();
         for ((_, item), dest) in items.iter().zip(&dests) {
-            let check = dest.as_ref().map(|d| DestCheck { place: d.clone(), drawers: open.to_vec(), arm_root: None });
+            let check = dest.as_ref().map(|d| DestCheck { place: d.clone(), drawers: open.to_vec(), roots: vec![None] });
             let found = self.choose_grasp(item, Some(root), PROBE_RESTARTS, check.as_ref());
             tracing::trace!("  grasp {item}: {}", found.as_ref().map_or("none".to_string(), |g| g.0.kind.to_string()));
             if let Some((g, _)) = found {
@@ -316,15 +318,25 @@ impl Executor<'_> {
         }
     }
 
-    /// The arm's root from which a later placement into `place` will be made: `from` (None: where the base
-    /// is now) when the place is within the arm's reach of it, else the best free parking pose near the place.
-    pub(super) fn placement_root(&self, place: &str, from: Option<Iso>) -> Option<Iso> {
-        let center = self.place_center(place)?;
+    /// The arm's roots from which a later placement into `place` may be made: `from` (None: where the base
+    /// is now) when the place is within the arm's reach of it, and the best free parking pose near the place.
+    pub(super) fn placement_roots(&self, place: &str, from: Option<Iso>) -> Vec<Option<Iso>> {
+        let Some(center) = self.place_center(place) else { return vec![from] };
         let root = from.unwrap_or_else(|| self.sim.arm_root_pose());
         let shoulder = root.translation + DVec3::new(0.0, 0.0, 0.333);
+        let mut out = Vec::new();
         if (center - shoulder).length() <= 0.9 {
-            return from;
+            out.push(from);
         }
+        out.extend(self.parking_root_near(center).map(Some));
+        if out.is_empty() {
+            out.push(from);
+        }
+        out
+    }
+
+    /// The arm's root at the best free parking pose (arm tucked) near a point.
+    fn parking_root_near(&self, center: DVec3) -> Option<Iso> {
         let mount = self.scene.spec.robot.base.mount;
         let tuck = self.tuck.clone();
         let (fp, top) = footprint(self.scene, &self.model, &tuck, None);
@@ -337,7 +349,7 @@ impl Executor<'_> {
             0.03,
         );
         let bounds = Rect { min: [center.x - 1.2, center.y - 1.2], max: [center.x + 1.2, center.y + 1.2] };
-        let c = parking_candidates(&checker, mount, &[center], bounds, 0.05).into_iter().next()?;
+        let c = parking_candidates(&checker, mount, &[center], bounds, 0.05, WORKING_DISTANCE).into_iter().next()?;
         Some(base_iso(c) * Iso::from_translation(DVec3::from_array(mount)))
     }
 
@@ -401,11 +413,18 @@ impl Executor<'_> {
             BaseChecker::new(self.scene, fp, top, |d| self.sim.drawer_position(d).unwrap_or(0.0), object_pose, 0.03);
         let mount = self.scene.spec.robot.base.mount;
         let bounds = Rect { min: [target.x - 1.2, target.y - 1.2], max: [target.x + 1.2, target.y + 1.2] };
-        let candidates = parking_candidates(&park_checker, mount, &[target], bounds, 0.05);
+        let candidates = parking_candidates(&park_checker, mount, &[target], bounds, 0.05, WORKING_DISTANCE);
         let mut chosen = None;
-        let mut tried = 0;
-        for c in candidates.iter().take(REPARK_CANDIDATES) {
-            tried += 1;
+        let mut tried: Vec<[f64; 3]> = Vec::new();
+        for c in &candidates {
+            if tried.len() >= REPARK_CANDIDATES {
+                break;
+            }
+            // Spread the probes: none within 10 cm and 0.3 rad of one already tried.
+            if tried.iter().any(|t| (t[0] - c[0]).hypot(t[1] - c[1]) < 0.1 && crate::math::wrap_angle(t[2] - c[2]).abs() < 0.3) {
+                continue;
+            }
+            tried.push(*c);
             let root = base_iso(*c) * Iso::from_translation(DVec3::from_array(mount));
             // The arm as it drives must be free there too.
             let ps = self.planning(&SceneOptions { arm_root: Some(root), ..Default::default() });
@@ -413,15 +432,20 @@ impl Executor<'_> {
                 continue;
             }
             let probe = Probe { arm_root: Some(root), restarts: PROBE_RESTARTS, drawers: Vec::new() };
-            if matches!(s.prepare(self, step, rest, &probe), Ok(Some(_))) {
+            let ok = matches!(s.prepare(self, step, rest, &probe), Ok(Some(_)));
+            tracing::debug!("repark candidate ({:.2}, {:.2}, {:.2}) for {step}: {ok}", c[0], c[1], c[2]);
+            if ok {
                 chosen = Some(*c);
                 break;
             }
         }
         let Some(goal) = chosen else {
             let msg = format!(
-                "{}: out of reach from every parking pose tried ({tried} free poses within 1.2 m of {:.2}, {:.2})",
-                why.message, target.x, target.y
+                "{}: out of reach from every parking pose tried ({} free poses within 1.2 m of ({:.2}, {:.2}))",
+                why.message,
+                tried.len(),
+                target.x,
+                target.y
             );
             return Err(learned(why.clone(), msg).into());
         };

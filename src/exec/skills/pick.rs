@@ -48,8 +48,8 @@ impl Skill for Pick {
         // placement will be made from (here, or near the destination when it is beyond the arm's reach).
         let dest = Executor::destination(object, rest).map(|place| {
             let drawers = ex.assumed_open_drawers(&place);
-            let arm_root = ex.placement_root(&place, probe.arm_root);
-            DestCheck { place, drawers, arm_root }
+            let roots = ex.placement_roots(&place, probe.arm_root);
+            DestCheck { place, drawers, roots }
         });
         match ex.choose_grasp(&item, probe.arm_root, probe.restarts, dest.as_ref()) {
             Some((g, q)) => Ok(Some(Prepared {
@@ -109,6 +109,9 @@ impl Skill for Pick {
                 "the fingers closed without gripping {item} (left {}, right {})",
                 touching[0], touching[1]
             ));
+        }
+        if let Ok(p) = ex.sim.body_pose(&item) {
+            ex.picked_rotation = Some((item.clone(), p.rotation));
         }
         if let Err(e) = ex.sim.attach(&item) {
             return failed(e.to_string());
