@@ -24,6 +24,11 @@ pub struct BaseChecker {
     /// Footprint corners' extent in the base frame (x forward).
     pub footprint: Rect,
     pub obstacles: Vec<(String, Rect)>,
+    /// The obstacles' heights (lowest, highest), in the same order.
+    pub heights: Vec<(f64, f64)>,
+    /// With [`BaseChecker::with_spheres`]: the chassis (its outline and top) and the arm's spheres (centre
+    /// in the base frame, radius) are checked one by one, in 3D, wherever the whole outline meets something.
+    pub detail: Option<(Rect, f64, Vec<(DVec3, f64)>)>,
     /// The floor's fixtures (top within 1 cm of z = 0): a parking pose must stand on them.
     pub floors: Vec<Rect>,
     pub margin: f64,
@@ -42,6 +47,7 @@ impl BaseChecker {
     ) -> BaseChecker {
         let prims = scene.world_primitives(drawer_opening, object_pose);
         let mut obstacles = Vec::new();
+        let mut heights = Vec::new();
         let mut floors = Vec::new();
         for (name, shape, pose) in prims {
             let (lo, hi) = world_aabb(&shape, &pose);
@@ -55,8 +61,39 @@ impl BaseChecker {
                 continue; // above the robot
             }
             obstacles.push((name, Rect { min: [lo.x, lo.y], max: [hi.x, hi.y] }));
+            heights.push((lo.z, hi.z));
         }
-        BaseChecker { footprint, obstacles, floors, margin }
+        BaseChecker { footprint, obstacles, heights, detail: None, floors, margin }
+    }
+
+    /// Checks the chassis and each of the arm's (and a carried box's) spheres in 3D where the outline meets
+    /// an obstacle: an arm folded over a counter's top does not collide with the counter below it.
+    pub fn with_spheres(mut self, scene: &Scene, spheres: Vec<(DVec3, f64)>) -> BaseChecker {
+        let b = &scene.spec.robot.base;
+        let chassis = Rect { min: [-b.chassis[0] / 2.0, -b.chassis[1] / 2.0], max: [b.chassis[0] / 2.0, b.chassis[1] / 2.0] };
+        self.detail = Some((chassis, b.clearance + b.chassis[2], spheres));
+        self
+    }
+
+    /// Whether a rectangle in the base frame at (x, y, yaw) overlaps an obstacle rectangle grown by `m`
+    /// (separating axis test).
+    fn overlaps(f: &Rect, x: f64, y: f64, yaw: f64, r: &Rect, m: f64) -> bool {
+        let (c, s) = (yaw.cos(), yaw.sin());
+        let corners: [[f64; 2]; 4] = [[f.min[0], f.min[1]], [f.max[0], f.min[1]], [f.max[0], f.max[1]], [f.min[0], f.max[1]]]
+            .map(|p| [x + c * p[0] - s * p[1], y + s * p[0] + c * p[1]]);
+        let (rmin, rmax) = ([r.min[0] - m, r.min[1] - m], [r.max[0] + m, r.max[1] + m]);
+        if (0..2).any(|k| corners.iter().all(|p| p[k] < rmin[k]) || corners.iter().all(|p| p[k] > rmax[k])) {
+            return false;
+        }
+        let rc = [[rmin[0], rmin[1]], [rmax[0], rmin[1]], [rmax[0], rmax[1]], [rmin[0], rmax[1]]];
+        for (ax, lo, hi) in [([c, s], f.min[0], f.max[0]), ([-s, c], f.min[1], f.max[1])] {
+            let o = ax[0] * x + ax[1] * y;
+            let proj = rc.map(|p| ax[0] * p[0] + ax[1] * p[1] - o);
+            if proj.iter().all(|v| *v < lo) || proj.iter().all(|v| *v > hi) {
+                return false;
+            }
+        }
+        true
     }
 
     /// Whether the base's centre at (x, y) stands on the floor (anywhere, when the scene has no floor).
@@ -68,34 +105,24 @@ impl BaseChecker {
     /// Whether the footprint at (x, y, yaw) overlaps an obstacle (separating axis test, rectangles inflated by
     /// the margin).
     pub fn collides(&self, x: f64, y: f64, yaw: f64) -> Option<&str> {
-        let (c, s) = (yaw.cos(), yaw.sin());
-        let f = &self.footprint;
-        let corners: Vec<[f64; 2]> =
-            [[f.min[0], f.min[1]], [f.max[0], f.min[1]], [f.max[0], f.max[1]], [f.min[0], f.max[1]]]
-                .iter()
-                .map(|p| [x + c * p[0] - s * p[1], y + s * p[0] + c * p[1]])
-                .collect();
         let m = self.margin;
-        for (name, r) in &self.obstacles {
-            let (rmin, rmax) = ([r.min[0] - m, r.min[1] - m], [r.max[0] + m, r.max[1] + m]);
-            // World axes.
-            let sep_world =
-                (0..2).any(|k| corners.iter().all(|p| p[k] < rmin[k]) || corners.iter().all(|p| p[k] > rmax[k]));
-            if sep_world {
+        let (c, s) = (yaw.cos(), yaw.sin());
+        for ((name, r), (zlo, zhi)) in self.obstacles.iter().zip(&self.heights) {
+            if !Self::overlaps(&self.footprint, x, y, yaw, r, m) {
                 continue;
             }
-            // Footprint axes.
-            let rc = [[rmin[0], rmin[1]], [rmax[0], rmin[1]], [rmax[0], rmax[1]], [rmin[0], rmax[1]]];
-            let mut sep = false;
-            for (ax, lo, hi) in [([c, s], f.min[0], f.max[0]), ([-s, c], f.min[1], f.max[1])] {
-                let o = ax[0] * x + ax[1] * y;
-                let proj: Vec<f64> = rc.iter().map(|p| ax[0] * p[0] + ax[1] * p[1] - o).collect();
-                if proj.iter().all(|v| *v < lo) || proj.iter().all(|v| *v > hi) {
-                    sep = true;
-                    break;
-                }
+            let Some((chassis, top, spheres)) = &self.detail else { return Some(name) };
+            if *zlo < *top && Self::overlaps(chassis, x, y, yaw, r, m) {
+                return Some(name);
             }
-            if !sep {
+            let hit = spheres.iter().any(|(p, rad)| {
+                let w = [x + c * p.x - s * p.y, y + s * p.x + c * p.y];
+                let dx = (r.min[0] - m - w[0]).max(0.0).max(w[0] - r.max[0] - m);
+                let dy = (r.min[1] - m - w[1]).max(0.0).max(w[1] - r.max[1] - m);
+                let dz = (zlo - m - p.z).max(0.0).max(p.z - zhi - m);
+                dx * dx + dy * dy + dz * dz < rad * rad
+            });
+            if hit {
                 return Some(name);
             }
         }
@@ -115,6 +142,18 @@ pub type Carried<'a> = (&'a str, Iso, [f64; 3]);
 /// The robot's outline in the base frame: the chassis and the arm's collision spheres at `q` (with the box
 /// it carries), and the highest point of the arm.
 pub fn footprint(scene: &Scene, model: &crate::robot::RobotModel, q: &[f64], carried: Option<Carried<'_>>) -> (Rect, f64) {
+    let (r, top, _) = footprint_spheres(scene, model, q, carried);
+    (r, top)
+}
+
+/// [`footprint`], and the spheres it is made of (centre in the base frame, radius).
+pub fn footprint_spheres(
+    scene: &Scene,
+    model: &crate::robot::RobotModel,
+    q: &[f64],
+    carried: Option<Carried<'_>>,
+) -> (Rect, f64, Vec<(DVec3, f64)>) {
+    let mut spheres = Vec::new();
     let b = &scene.spec.robot.base;
     let (mut min, mut max) = ([-b.chassis[0] / 2.0, -b.chassis[1] / 2.0], [b.chassis[0] / 2.0, b.chassis[1] / 2.0]);
     let mut top = b.clearance + b.chassis[2];
@@ -130,9 +169,10 @@ pub fn footprint(scene: &Scene, model: &crate::robot::RobotModel, q: &[f64], car
             min = [min[0].min(x - r), min[1].min(y - r)];
             max = [max[0].max(x + r), max[1].max(y + r)];
             top = top.max(z + r);
+            spheres.push((DVec3::new(x, y, z), r));
         }
     }
-    (Rect { min, max }, top)
+    (Rect { min, max }, top, spheres)
 }
 
 /// Candidate parking poses, best first: free footprints with the shoulder as close as possible to `ideal`

@@ -257,6 +257,27 @@ impl TaskBinding {
                 )));
             }
         }
+        // Every predicate an action changes must be one perception reads, or the monitor could not check it.
+        for a in &domain.actions {
+            for l in &a.eff {
+                if predicates.fluent_of(&l.atom.pred).is_none() {
+                    // The likeliest meaning: a perceived fact the domain has no predicate for, of this arity.
+                    let arity = l.atom.args.len();
+                    let guess = Fluent::ALL
+                        .into_iter()
+                        .find(|f| predicates.get(*f).is_none() && f.arities().contains(&arity))
+                        .map(|f| format!(" (e.g. `{} = \"{}\"`)", f.key(), l.atom.pred))
+                        .unwrap_or_default();
+                    return Err(BindingError(format!(
+                        "{file}: the action `{}` changes `{}`, which has no physical meaning here (perceived: {}): name it under [pddl.predicates] as one of {}{guess}, or make it static",
+                        a.name,
+                        l.atom.pred,
+                        predicates.describe(),
+                        Fluent::ALL.map(|f| f.key()).join(", "),
+                    )));
+                }
+            }
+        }
         let mut bound = BTreeMap::new();
         for a in &domain.actions {
             let b = Self::bind_action(a, actions.get(&a.name), &predicates, file)?;
@@ -272,22 +293,6 @@ impl TaskBinding {
                 }
             }
             bound.insert(a.name.clone(), b);
-        }
-        // Every predicate an action changes must be one perception reads, or the monitor could not check it.
-        for a in &domain.actions {
-            for l in &a.eff {
-                if predicates.fluent_of(&l.atom.pred).is_none() {
-                    return Err(BindingError(format!(
-                        "{file}: the action `{}` changes `{}`, which has no physical meaning here (perceived: {}): name it under [pddl.predicates] as one of {} (e.g. `{} = \"{}\"`), or make it static",
-                        a.name,
-                        l.atom.pred,
-                        predicates.describe(),
-                        Fluent::ALL.map(|f| f.key()).join(", "),
-                        Fluent::In.key(),
-                        l.atom.pred
-                    )));
-                }
-            }
         }
         Ok(TaskBinding { actions: bound, predicates })
     }
@@ -460,6 +465,13 @@ impl TaskBinding {
             }
         }
         Ok(ActionBinding { action: a.name.clone(), skill, roles: idx })
+    }
+
+    /// The parameter type of a role of an action, if bound.
+    pub fn role_type<'d>(&self, domain: &'d Domain, action: &str, r: Role) -> Option<(&'d str, &'d str)> {
+        let b = self.actions.get(action)?;
+        let p = &domain.action(action)?.params[b.param(r)?];
+        Some((p.name.as_str(), p.ty.as_str()))
     }
 
     /// A plan step with its roles filled in.

@@ -339,6 +339,7 @@ impl<'a> Executor<'a> {
         let binding = TaskBinding::new(&domain, &spec.actions, &spec.predicates, &scene.path.display().to_string())
             .map_err(|e| ExecError::Binding(e.to_string()))?;
         let world = World::new(scene, &domain, &problem, &binding.predicates)?;
+        Self::check_role_types(scene, &domain, &problem, &binding, &world)?;
         let at = binding.predicates.get(Fluent::At).map(|(n, _)| n.to_string());
         let robot_place = problem
             .init
@@ -387,6 +388,44 @@ impl<'a> Executor<'a> {
             derived: Vec::new(),
             learned: Vec::new(),
         })
+    }
+
+    /// Each role's parameter type must admit scene entities of the kind the skill works on: a box for the
+    /// object, a place for where it goes. Refused when the task loads, before the robot moves.
+    fn check_role_types(
+        scene: &Scene,
+        domain: &Domain,
+        problem: &Problem,
+        binding: &TaskBinding,
+        world: &World,
+    ) -> Result<(), ExecError> {
+        for (action, b) in &binding.actions {
+            for r in [Role::Object, Role::From, Role::To, Role::Drawer, Role::Handle] {
+                let Some((param, ty)) = binding.role_type(domain, action, r) else { continue };
+                let of_type: Vec<&str> = problem
+                    .objects
+                    .iter()
+                    .chain(&domain.constants)
+                    .filter(|o| domain.is_subtype(&o.ty, ty))
+                    .map(|o| o.name.as_str())
+                    .collect();
+                let fits = |o: &&str| match r {
+                    Role::Object => world.items.contains_key(*o),
+                    _ => world.places.contains_key(*o),
+                };
+                if !of_type.is_empty() && !of_type.iter().any(fits) {
+                    let want = if r == Role::Object { "a movable object" } else { "a place" };
+                    return Err(ExecError::Binding(format!(
+                        "{}: the `{}` role of `{action}` ({} skill) is ?{param} - {ty}, and no {ty} is {want} ({}): name the right parameter under [pddl.actions.{action}]",
+                        scene.path.display(),
+                        r.name(),
+                        b.skill.name(),
+                        of_type.join(", ")
+                    )));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The simulation (for inspection after the run).

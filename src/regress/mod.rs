@@ -75,7 +75,7 @@ pub struct Observed {
     pub reason: String,
     pub plan: Vec<String>,
     /// Whether the plan is valid for the scene's problem (checked by the PDDL validator; `None` when the run
-    /// replanned from a perceived state).
+    /// replanned, or planned from a perceived start that differs from the problem's).
     pub plan_valid: Option<bool>,
     pub replans: usize,
     pub sim_time: f64,
@@ -143,7 +143,10 @@ pub fn run_scenario(s: &Scenario, recording: Option<&Path>, cancel: &AtomicBool)
         |_| {},
         |ex, report| {
             let (domain, problem) = ex.pddl();
-            let plan_valid = (report.replans == 0).then(|| plan_is_valid(domain, problem, &report.plan));
+            // The plan is the problem's own only when the run neither replanned nor found the start other
+            // than the problem says.
+            let own = report.replans == 0 && report.start_differences.is_empty();
+            let plan_valid = own.then(|| plan_is_valid(domain, problem, &report.plan));
             (plan_valid, ex.into_sim())
         },
     )

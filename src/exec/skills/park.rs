@@ -11,7 +11,7 @@ use crate::sim::Sim;
 
 use rand_chacha::ChaCha8Rng;
 
-use super::super::base::{BaseChecker, Rect, base_iso, footprint, parking_candidates, plan_path};
+use super::super::base::{BaseChecker, Rect, base_iso, footprint, footprint_spheres, parking_candidates, plan_path};
 use super::super::binding::{BoundStep, Fluent, Role};
 use super::super::constraints::Constraint;
 use super::super::planning::SceneOptions;
@@ -119,6 +119,11 @@ impl Executor<'_> {
         let Some((goal, reached)) = best else {
             return Err("no free parking pose for the base near the task".into());
         };
+        if reached <= 1 {
+            // Only the tucked arm fits there: nothing is gained by driving; each manipulation parks for itself.
+            self.log(Level::Info, "no parking pose reaches any of the task's manipulations from one spot; the base parks for each");
+            return Ok(());
+        }
         if reached < needed {
             self.log(
                 Level::Info,
@@ -405,12 +410,13 @@ impl Executor<'_> {
         }
         let carry = self.sim.arm_positions();
         let carried = self.carried();
-        let (fp, top) =
-            footprint(self.scene, &self.model, &carry, carried.as_ref().map(|(n, r, s)| (n.as_str(), *r, *s)));
+        let (fp, top, spheres) =
+            footprint_spheres(self.scene, &self.model, &carry, carried.as_ref().map(|(n, r, s)| (n.as_str(), *r, *s)));
         let grasped = self.sim.grasped().map(str::to_string);
         let object_pose = |o: &str| if grasped.as_deref() == Some(o) { None } else { self.sim.body_pose(o).ok() };
         let park_checker =
-            BaseChecker::new(self.scene, fp, top, |d| self.sim.drawer_position(d).unwrap_or(0.0), object_pose, 0.03);
+            BaseChecker::new(self.scene, fp, top, |d| self.sim.drawer_position(d).unwrap_or(0.0), object_pose, 0.03)
+                .with_spheres(self.scene, spheres.clone());
         let mount = self.scene.spec.robot.base.mount;
         let bounds = Rect { min: [target.x - 1.2, target.y - 1.2], max: [target.x + 1.2, target.y + 1.2] };
         let candidates = parking_candidates(&park_checker, mount, &[target], bounds, 0.05, WORKING_DISTANCE);
@@ -460,6 +466,7 @@ impl Executor<'_> {
                 |o| if grasped.as_deref() == Some(o) { None } else { self.sim.body_pose(o).ok() },
                 margin,
             )
+            .with_spheres(self.scene, spheres.clone())
         };
         let mut drive_checker = drive_checker(0.02);
         if drive_checker.collides(start[0], start[1], start[2]).is_some() {

@@ -117,10 +117,21 @@ impl Skill for Pick {
             return failed(e.to_string());
         }
         ex.sim.hold_fingers();
-        let lift_to = Iso::new(ex.tcp_world().translation + DVec3::Z * LIFT, ex.tcp_world().rotation);
+        // Lift: straight up, or up and back along the approach, whichever is free of everything but the
+        // support the box leaves; straight up unchecked if neither is (the box may graze its support).
+        let tcp = ex.tcp_world();
+        let back = -(tcp.rotation * DVec3::Z);
         let support = holder.and_then(|h| ex.support_of(h)).unwrap_or_default();
         let lift = SceneOptions { exclude: vec![support], ..Default::default() };
-        ex.straight(&format!("lift {item}"), &lift_to, &lift, false, None)?;
+        let ps = ex.planning(&lift);
+        let start = ex.sim.arm_positions();
+        let free = [DVec3::Z, (DVec3::Z + back * 0.7).normalize()]
+            .into_iter()
+            .map(|d| Iso::new(tcp.translation + d * LIFT, tcp.rotation))
+            .find(|t| ps.cartesian(&ex.model, &start, t, true).is_some());
+        let checked = free.is_some();
+        let lift_to = free.unwrap_or_else(|| Iso::new(tcp.translation + DVec3::Z * LIFT, tcp.rotation));
+        ex.straight(&format!("lift {item}"), &lift_to, &lift, checked, None)?;
         if ex.opts.inject == Some(Fault::SlipAfterPick) && !ex.fault_fired {
             ex.fault_fired = true;
             ex.log(Level::Warn, &format!("injected fault: {item} slips out of the hand"));

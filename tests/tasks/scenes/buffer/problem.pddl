@@ -1,5 +1,5 @@
-; The boxes' goals swapped: the spam box onto the burner, the sugar box onto the countertop. Each goal place
-; is occupied by the other box, so one of them must wait somewhere: only the spam box fits the drawer.
+; Each box's goal place is occupied by the other box: one of them must wait somewhere. The PDDL allows the
+; drawer for either; the geometry rules out the sugar box (17.5 cm tall in an 8.5 cm drawer).
 (define (problem swapped-goals)
   (:domain kitchen)
   (:objects
@@ -12,10 +12,10 @@
   (:init
     (robot-at franka nowhere)
     (hand-empty franka)
-    (in sugar_box burner) (full burner)
-    (in spam_box countertop) (full countertop)
+    (in spam_box burner) (full burner)
+    (in sugar_box countertop) (full countertop)
     (closed indigo_drawer)
     (handle-of indigo_drawer_handle indigo_drawer))
   (:goal (and
-    (in sugar_box countertop)
-    (in spam_box burner))))
+    (in sugar_box burner)
+    (in spam_box countertop))))

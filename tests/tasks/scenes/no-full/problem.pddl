@@ -1,4 +1,6 @@
-(define (problem move-boxes-no-full)
+; The seed's task: the sugar box from the burner to the countertop, the spam box from the countertop into the
+; drawer, and the drawer closed at the end. The robot starts "nowhere" (its start pose).
+(define (problem move-boxes)
   (:domain kitchen-no-full)
   (:objects
     franka - robot
@@ -9,6 +11,7 @@
     sugar_box spam_box - item)
   (:init
     (robot-at franka nowhere)
+    (hand-empty franka)
     (in sugar_box burner)
     (in spam_box countertop)
     (closed indigo_drawer)

@@ -1,0 +1,46 @@
+; The kitchen domain saying `carrying` for `holding`, and a scene that does not say so: refused when the task
+; loads, naming the predicate and how to map it.
+; The kitchen task as a planning domain, written for kitchen-sim from the seed report's description: a robot
+; that is near one place at a time and holds at most one item; items rest in item holders (surfaces and
+; drawers), one item per holder; a drawer is opened and closed through its handle, and nothing can be taken
+; from or put into a closed holder. The actions are the report's: navigate, open-drawer, close-drawer,
+; pick-up, place.
+(define (domain kitchen-carrying)
+  (:requirements :strips :typing :negative-preconditions :equality)
+  (:types
+    robot place item - object
+    item_holder handle - place
+    surface drawer - item_holder)
+  (:predicates
+    (robot-at ?r - robot ?p - place)
+    (hand-empty ?r - robot)
+    (carrying ?r - robot ?i - item)
+    (in ?i - item ?h - item_holder)
+    (full ?h - item_holder)
+    (closed ?h - item_holder)
+    (handle-of ?m - handle ?d - drawer))
+
+  (:action navigate
+    :parameters (?r - robot ?from - place ?to - place)
+    :precondition (and (robot-at ?r ?from) (not (robot-at ?r ?to)) (not (= ?from ?to)))
+    :effect (and (not (robot-at ?r ?from)) (robot-at ?r ?to)))
+
+  (:action open-drawer
+    :parameters (?r - robot ?d - drawer ?m - handle)
+    :precondition (and (robot-at ?r ?m) (hand-empty ?r) (handle-of ?m ?d) (closed ?d))
+    :effect (not (closed ?d)))
+
+  (:action close-drawer
+    :parameters (?r - robot ?d - drawer ?m - handle)
+    :precondition (and (robot-at ?r ?m) (hand-empty ?r) (handle-of ?m ?d) (not (closed ?d)))
+    :effect (closed ?d))
+
+  (:action pick-up
+    :parameters (?r - robot ?i - item ?h - item_holder)
+    :precondition (and (robot-at ?r ?h) (hand-empty ?r) (in ?i ?h) (not (closed ?h)))
+    :effect (and (not (hand-empty ?r)) (carrying ?r ?i) (not (in ?i ?h)) (not (full ?h))))
+
+  (:action place
+    :parameters (?r - robot ?i - item ?h - item_holder)
+    :precondition (and (robot-at ?r ?h) (carrying ?r ?i) (not (closed ?h)) (not (full ?h)))
+    :effect (and (hand-empty ?r) (not (carrying ?r ?i)) (in ?i ?h) (full ?h))))
