@@ -410,3 +410,44 @@ fn plan_and_validate_commands_print_ipc_plans_and_use_distinct_exit_codes() {
     let err = String::from_utf8_lossy(&b.stderr);
     assert!(err.contains("broken.pddl:3:") && err.contains("unknown predicate `q`"), "{err}");
 }
+
+#[test]
+fn excluded_ground_actions_are_left_out_and_the_planner_goes_around_them() {
+    use kitchen_sim::pddl::ground::Exclusion;
+    let (d, p) =
+        pddl::load(&root().join("scenes/kitchen/domain.pddl"), &root().join("scenes/kitchen/problem.pddl")).unwrap();
+    // The spam box may not go into the drawer: the goal needs it there, so the task becomes unsolvable.
+    let no_drawer =
+        Exclusion { action: "place".into(), args: vec![None, Some("spam_box".into()), Some("indigo_drawer".into())] };
+    assert_eq!(no_drawer.to_string(), "(place * spam_box indigo_drawer)");
+    let opts = PlanOptions { exclude: vec![no_drawer], ..Default::default() };
+    let r = pddl::solve(&d, &p, &opts).unwrap();
+    assert!(matches!(r.outcome, PlanOutcome::Unsolvable(_)), "{:?}", r.outcome);
+    // Without the direct move from the countertop to the drawer, the plan takes another way round, still valid.
+    let no_direct = Exclusion {
+        action: "navigate".into(),
+        args: vec![None, Some("countertop".into()), Some("indigo_drawer".into())],
+    };
+    let r = pddl::solve(&d, &p, &PlanOptions { exclude: vec![no_direct], ..Default::default() }).unwrap();
+    let PlanOutcome::Solved(steps) = r.outcome else { panic!("not solved: {:?}", r.outcome) };
+    validate::validate(&d, &p, &steps).unwrap();
+    assert!(
+        !steps.iter().any(|s| s.name == "navigate" && s.args[1] == "countertop" && s.args[2] == "indigo_drawer"),
+        "{steps:?}"
+    );
+    // An unknown action or object matches nothing.
+    let none = Exclusion { action: "fly".into(), args: vec![] };
+    let r = pddl::solve(&d, &p, &PlanOptions { exclude: vec![none], ..Default::default() }).unwrap();
+    assert!(matches!(r.outcome, PlanOutcome::Solved(ref s) if s.len() == 12));
+}
+
+#[test]
+fn an_initial_state_built_in_memory_with_an_unknown_predicate_is_an_error_not_a_panic() {
+    let (d, mut p) =
+        pddl::load(&root().join("scenes/kitchen/domain.pddl"), &root().join("scenes/kitchen/problem.pddl")).unwrap();
+    let mut bogus = p.init[0].clone();
+    bogus.pred = "levitating".into();
+    p.init.push(bogus);
+    let e = pddl::solve(&d, &p, &PlanOptions::default()).unwrap_err();
+    assert!(e.message.contains("`levitating` is not a predicate of the domain"), "{e}");
+}

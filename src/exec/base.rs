@@ -70,7 +70,8 @@ impl BaseChecker {
     /// an obstacle: an arm folded over a counter's top does not collide with the counter below it.
     pub fn with_spheres(mut self, scene: &Scene, spheres: Vec<(DVec3, f64)>) -> BaseChecker {
         let b = &scene.spec.robot.base;
-        let chassis = Rect { min: [-b.chassis[0] / 2.0, -b.chassis[1] / 2.0], max: [b.chassis[0] / 2.0, b.chassis[1] / 2.0] };
+        let chassis =
+            Rect { min: [-b.chassis[0] / 2.0, -b.chassis[1] / 2.0], max: [b.chassis[0] / 2.0, b.chassis[1] / 2.0] };
         self.detail = Some((chassis, b.clearance + b.chassis[2], spheres));
         self
     }
@@ -79,8 +80,9 @@ impl BaseChecker {
     /// (separating axis test).
     fn overlaps(f: &Rect, x: f64, y: f64, yaw: f64, r: &Rect, m: f64) -> bool {
         let (c, s) = (yaw.cos(), yaw.sin());
-        let corners: [[f64; 2]; 4] = [[f.min[0], f.min[1]], [f.max[0], f.min[1]], [f.max[0], f.max[1]], [f.min[0], f.max[1]]]
-            .map(|p| [x + c * p[0] - s * p[1], y + s * p[0] + c * p[1]]);
+        let corners: [[f64; 2]; 4] =
+            [[f.min[0], f.min[1]], [f.max[0], f.min[1]], [f.max[0], f.max[1]], [f.min[0], f.max[1]]]
+                .map(|p| [x + c * p[0] - s * p[1], y + s * p[0] + c * p[1]]);
         let (rmin, rmax) = ([r.min[0] - m, r.min[1] - m], [r.max[0] + m, r.max[1] + m]);
         if (0..2).any(|k| corners.iter().all(|p| p[k] < rmin[k]) || corners.iter().all(|p| p[k] > rmax[k])) {
             return false;
@@ -141,7 +143,12 @@ pub type Carried<'a> = (&'a str, Iso, [f64; 3]);
 
 /// The robot's outline in the base frame: the chassis and the arm's collision spheres at `q` (with the box
 /// it carries), and the highest point of the arm.
-pub fn footprint(scene: &Scene, model: &crate::robot::RobotModel, q: &[f64], carried: Option<Carried<'_>>) -> (Rect, f64) {
+pub fn footprint(
+    scene: &Scene,
+    model: &crate::robot::RobotModel,
+    q: &[f64],
+    carried: Option<Carried<'_>>,
+) -> (Rect, f64) {
     let (r, top, _) = footprint_spheres(scene, model, q, carried);
     (r, top)
 }

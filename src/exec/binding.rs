@@ -178,7 +178,9 @@ impl PredicateBinding {
     pub fn describe(&self) -> String {
         Fluent::ALL
             .iter()
-            .filter_map(|f| self.get(*f).map(|(n, _)| if n == f.key() { n.to_string() } else { format!("{n} ({})", f.key()) }))
+            .filter_map(|f| {
+                self.get(*f).map(|(n, _)| if n == f.key() { n.to_string() } else { format!("{n} ({})", f.key()) })
+            })
             .collect::<Vec<_>>()
             .join(", ")
     }
@@ -222,7 +224,8 @@ impl BoundStep {
 
     /// The object in a role, or a message naming the missing role.
     pub fn require(&self, r: Role) -> Result<&str, String> {
-        self.role(r).ok_or_else(|| format!("{} has no `{}` role for its {} skill", self.step, r.name(), self.skill.name()))
+        self.role(r)
+            .ok_or_else(|| format!("{} has no `{}` role for its {} skill", self.step, r.name(), self.skill.name()))
     }
 }
 
@@ -366,9 +369,15 @@ impl TaskBinding {
 
     /// The skill an action's effects show, with the roles read off them.
     fn infer(a: &Action, preds: &PredicateBinding) -> Option<(SkillId, BTreeMap<Role, String>)> {
-        let adds = |f: Fluent, pos: usize| a.eff.iter().filter(|l| l.positive).find_map(|l| Self::fluent_arg(l, preds, f, pos));
-        let dels = |f: Fluent, pos: usize| a.eff.iter().filter(|l| !l.positive).find_map(|l| Self::fluent_arg(l, preds, f, pos));
-        let pre = |f: Fluent, pos: usize| a.pre.iter().filter(|l| l.positive).find_map(|l| Self::fluent_arg(l, preds, f, pos));
+        let adds = |f: Fluent, pos: usize| {
+            a.eff.iter().filter(|l| l.positive).find_map(|l| Self::fluent_arg(l, preds, f, pos))
+        };
+        let dels = |f: Fluent, pos: usize| {
+            a.eff.iter().filter(|l| !l.positive).find_map(|l| Self::fluent_arg(l, preds, f, pos))
+        };
+        let pre = |f: Fluent, pos: usize| {
+            a.pre.iter().filter(|l| l.positive).find_map(|l| Self::fluent_arg(l, preds, f, pos))
+        };
         let robot = a.eff.iter().chain(&a.pre).find_map(|l| Self::robot_arg(l, preds));
         let mut roles = BTreeMap::new();
         let mut put = |r: Role, v: Option<&str>| {
@@ -420,7 +429,10 @@ impl TaskBinding {
         let inferred = Self::infer(a, preds);
         let skill = match spec {
             Some(s) => SkillId::from_name(&s.skill).ok_or_else(|| {
-                BindingError(format!("{file}: {table} skill = \"{}\": there is no such skill (skills: {skills})", s.skill))
+                BindingError(format!(
+                    "{file}: {table} skill = \"{}\": there is no such skill (skills: {skills})",
+                    s.skill
+                ))
             })?,
             None => match &inferred {
                 Some((s, _)) => *s,
@@ -476,11 +488,13 @@ impl TaskBinding {
 
     /// A plan step with its roles filled in.
     pub fn bind(&self, step: &PlanStep) -> Result<BoundStep, String> {
-        let b = self.actions.get(&step.name).ok_or_else(|| format!("{step}: the domain has no action `{}`", step.name))?;
+        let b =
+            self.actions.get(&step.name).ok_or_else(|| format!("{step}: the domain has no action `{}`", step.name))?;
         let mut args: [Option<String>; 6] = Default::default();
         for r in Role::ALL {
             if let Some(i) = b.param(r) {
-                args[r.index()] = Some(step.args.get(i).cloned().ok_or_else(|| format!("{step} has too few arguments"))?);
+                args[r.index()] =
+                    Some(step.args.get(i).cloned().ok_or_else(|| format!("{step} has too few arguments"))?);
             }
         }
         Ok(BoundStep { step: step.clone(), skill: b.skill, args })
@@ -488,7 +502,12 @@ impl TaskBinding {
 
     /// The action and roles of a skill, for building exclusions: the actions that run `skill`, each with the
     /// argument pattern that puts `fill` objects in their roles.
-    pub fn patterns(&self, domain: &Domain, skill: SkillId, fill: &[(Role, &str)]) -> Vec<crate::pddl::ground::Exclusion> {
+    pub fn patterns(
+        &self,
+        domain: &Domain,
+        skill: SkillId,
+        fill: &[(Role, &str)],
+    ) -> Vec<crate::pddl::ground::Exclusion> {
         let mut out = Vec::new();
         for b in self.actions.values().filter(|b| b.skill == skill) {
             let Some(a) = domain.action(&b.action) else { continue };
@@ -505,5 +524,86 @@ impl TaskBinding {
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pddl::parse::parse_domain;
+
+    const RENAMED: &str = "(define (domain d) (:requirements :strips :typing)
+      (:types robot place item - object)
+      (:predicates (robot-at ?r - robot ?p - place) (hand-empty ?r - robot) (holding ?r - robot ?i - item)
+                   (in ?i - item ?p - place) (closed ?p - place))
+      (:action go :parameters (?to - place ?r - robot ?from - place)
+        :precondition (robot-at ?r ?from) :effect (and (not (robot-at ?r ?from)) (robot-at ?r ?to)))
+      (:action grab :parameters (?p - place ?i - item ?r - robot)
+        :precondition (and (robot-at ?r ?p) (in ?i ?p) (hand-empty ?r))
+        :effect (and (holding ?r ?i) (not (in ?i ?p)) (not (hand-empty ?r))))
+      (:action drop :parameters (?r - robot ?i - item ?p - place)
+        :precondition (and (robot-at ?r ?p) (holding ?r ?i))
+        :effect (and (in ?i ?p) (not (holding ?r ?i)) (hand-empty ?r)))
+      (:action unlatch :parameters (?r - robot ?d - place) :precondition (closed ?d) :effect (not (closed ?d))))";
+
+    fn bind(text: &str, actions: &BTreeMap<String, ActionMapSpec>) -> Result<TaskBinding, BindingError> {
+        let d = parse_domain(text, "d.pddl").unwrap();
+        TaskBinding::new(&d, actions, &PredicateMapSpec::default(), "scene.toml")
+    }
+
+    #[test]
+    fn skills_and_roles_are_read_off_the_effects_whatever_the_names_and_order() {
+        let b = bind(RENAMED, &BTreeMap::new()).unwrap();
+        let step = |s: &str| b.bind(&PlanStep::from_operator_name(s)).unwrap();
+        let go = step("go kitchen franka hall");
+        assert_eq!(go.skill, SkillId::Navigate);
+        assert_eq!(
+            (go.role(Role::To), go.role(Role::From), go.role(Role::Robot)),
+            (Some("kitchen"), Some("hall"), Some("franka"))
+        );
+        let grab = step("grab shelf cup franka");
+        assert_eq!(grab.skill, SkillId::Pick);
+        assert_eq!((grab.role(Role::Object), grab.role(Role::From)), (Some("cup"), Some("shelf")));
+        let drop = step("drop franka cup table");
+        assert_eq!(drop.skill, SkillId::Place);
+        assert_eq!((drop.role(Role::Object), drop.role(Role::To)), (Some("cup"), Some("table")));
+        assert_eq!(step("unlatch franka box").skill, SkillId::OpenDrawer);
+    }
+
+    #[test]
+    fn the_scene_overrides_and_mistakes_are_named() {
+        let mut m = BTreeMap::new();
+        m.insert(
+            "grab".to_string(),
+            ActionMapSpec { skill: "pick".into(), object: Some("?nope".into()), ..Default::default() },
+        );
+        let e = bind(RENAMED, &m).unwrap_err().to_string();
+        assert!(e.contains("[pddl.actions.grab] object = \"?nope\": the action has no parameter ?nope"), "{e}");
+        let mut m = BTreeMap::new();
+        m.insert("grab".to_string(), ActionMapSpec { skill: "teleport".into(), ..Default::default() });
+        let e = bind(RENAMED, &m).unwrap_err().to_string();
+        assert!(e.contains("there is no such skill (skills: navigate, pick, place, open-drawer, close-drawer)"), "{e}");
+        let mut m = BTreeMap::new();
+        m.insert("fly".to_string(), ActionMapSpec { skill: "pick".into(), ..Default::default() });
+        let e = bind(RENAMED, &m).unwrap_err().to_string();
+        assert!(e.contains("the domain has no action `fly`"), "{e}");
+        // A wrong arity for a perceived fact.
+        let bad = RENAMED
+            .replace("(closed ?p - place))", "(closed ?p - place ?q - place))")
+            .replace("(closed ?d)", "(closed ?d ?d)");
+        let e = bind(&bad, &BTreeMap::new()).unwrap_err().to_string();
+        assert!(
+            e.contains("the predicate `closed` is read as `closed` facts, which take 1 argument(s), but it has 2"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn exclusions_follow_the_roles_to_the_parameters() {
+        let d = parse_domain(RENAMED, "d.pddl").unwrap();
+        let b = bind(RENAMED, &BTreeMap::new()).unwrap();
+        let e = b.patterns(&d, SkillId::Pick, &[(Role::Object, "cup")]);
+        assert_eq!(e.len(), 1);
+        assert_eq!(e[0].to_string(), "(grab * cup *)");
     }
 }

@@ -239,7 +239,10 @@ impl ExecReport {
             self.arm_motions, self.optimized, self.base_moves
         ));
         if !self.start_differences.is_empty() {
-            v.push(format!("the start as perceived differs from the problem's :init in {} facts:", self.start_differences.len()));
+            v.push(format!(
+                "the start as perceived differs from the problem's :init in {} facts:",
+                self.start_differences.len()
+            ));
             v.extend(self.start_differences.iter().map(|d| format!("  {d}")));
         }
         v.push(format!(
@@ -526,11 +529,17 @@ impl<'a> Executor<'a> {
         let r = pddl::solve(&self.domain, &problem, &opts).map_err(|e| e.to_string())?;
         let constrained = || {
             let all: Vec<String> = self.derived.iter().chain(&self.learned).map(|c| c.describe()).collect();
-            if all.is_empty() { String::new() } else { format!(" (with the geometric constraints: {})", all.join("; ")) }
+            if all.is_empty() {
+                String::new()
+            } else {
+                format!(" (with the geometric constraints: {})", all.join("; "))
+            }
         };
         let steps = match r.outcome {
             PlanOutcome::Solved(steps) => steps,
-            PlanOutcome::Unsolvable(w) => return Err(format!("the task is unsolvable from here{}: {w}", constrained())),
+            PlanOutcome::Unsolvable(w) => {
+                return Err(format!("the task is unsolvable from here{}: {w}", constrained()));
+            }
             PlanOutcome::Limit(w) => return Err(format!("the planner stopped: {w}")),
         };
         let bound: Vec<BoundStep> = steps.iter().map(|s| self.binding.bind(s)).collect::<Result<_, _>>()?;
@@ -542,7 +551,11 @@ impl<'a> Executor<'a> {
 
     /// Whether each role of a step names the kind of scene entity its skill works on.
     fn check_roles(&self, b: &BoundStep) -> Result<(), String> {
-        let fix = format!("say which parameter plays it under [pddl.actions.{}] in {}", b.step.name, self.scene.path.display());
+        let fix = format!(
+            "say which parameter plays it under [pddl.actions.{}] in {}",
+            b.step.name,
+            self.scene.path.display()
+        );
         for r in [Role::Object, Role::From, Role::To, Role::Drawer, Role::Handle] {
             let Some(o) = b.role(r) else { continue };
             let ok = match r {

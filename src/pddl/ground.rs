@@ -192,7 +192,9 @@ impl<'a> Grounder<'a> {
                 match t {
                     Term::Obj(o) => match obj_index.get(o.as_str()) {
                         Some(&i) => key.push(i),
-                        None => return Err(lit_err(&problem.file, at, format!("`{o}` is not an object of the problem"))),
+                        None => {
+                            return Err(lit_err(&problem.file, at, format!("`{o}` is not an object of the problem")));
+                        }
                     },
                     Term::Var(_) => {
                         return Err(lit_err(&problem.file, at, "variables are not allowed in :init".into()));
@@ -370,9 +372,11 @@ impl<'a> Grounder<'a> {
             if !self.seen_actions.insert((si, b.clone())) {
                 continue;
             }
-            if self.excluded.iter().any(|(s, pat)| {
-                *s == si && pat.iter().zip(&b).all(|(p, o)| p.is_none_or(|p| p == *o))
-            }) {
+            if self
+                .excluded
+                .iter()
+                .any(|(s, pat)| *s == si && pat.iter().zip(&b).all(|(p, o)| p.is_none_or(|p| p == *o)))
+            {
                 continue;
             }
             let adds: Vec<Vec<u32>> = self.schemas[si]

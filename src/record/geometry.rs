@@ -105,7 +105,7 @@ impl SceneGeometry {
                 name: o.name.clone(),
                 source: Source::Object(o.name.clone()),
                 pose: o.pose.iso(),
-                geometry: vec![Geometry { shape: ShapeSpec::Box(o.size), local: Iso::IDENTITY, color: o.color }],
+                geometry: vec![Geometry { shape: o.solid(), local: Iso::IDENTITY, color: o.color }],
             });
         }
         let urdf = sim.robot_urdf();

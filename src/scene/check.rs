@@ -74,13 +74,16 @@ fn drawer_parts(s: &SceneSpec, opening: impl Fn(&super::format::DrawerSpec) -> f
         for p in &d.parts {
             out.push((d.name.clone(), solid(format!("drawer[{}]", d.name), &p.shape, frame * p.pose.iso())));
         }
-        out.push((d.name.clone(), solid(format!("drawer[{}].handle", d.name), &d.handle.shape, frame * d.handle.pose.iso())));
+        out.push((
+            d.name.clone(),
+            solid(format!("drawer[{}].handle", d.name), &d.handle.shape, frame * d.handle.pose.iso()),
+        ));
     }
     out
 }
 
 fn objects(s: &SceneSpec) -> Vec<Solid> {
-    s.objects.iter().map(|o| solid(format!("object[{}]", o.name), &ShapeSpec::Box(o.size), o.pose.iso())).collect()
+    s.objects.iter().map(|o| solid(format!("object[{}]", o.name), &o.solid(), o.pose.iso())).collect()
 }
 
 fn clash(field: &str, a: &str, b: &str, d: f64, fix: &str) -> (String, String) {
@@ -96,18 +99,28 @@ pub(super) fn check(s: &SceneSpec) -> Result<Vec<String>, (String, String)> {
     let chassis = solid(
         "robot.base".into(),
         &ShapeSpec::Box(b.chassis),
-        Iso::new(DVec3::new(b.start[0], b.start[1], b.clearance + b.chassis[2] / 2.0), DQuat::from_rotation_z(b.start[2])),
+        Iso::new(
+            DVec3::new(b.start[0], b.start[1], b.clearance + b.chassis[2] / 2.0),
+            DQuat::from_rotation_z(b.start[2]),
+        ),
     );
     let start_drawers = drawer_parts(s, |d| d.open);
     for other in fixed.iter().chain(start_drawers.iter().map(|(_, p)| p)) {
         let d = depth(&chassis, other);
         if d > TOUCH {
-            return Err(clash("robot.base.start", "the robot's base", &other.label, d, "start the base in free floor space"));
+            return Err(clash(
+                "robot.base.start",
+                "the robot's base",
+                &other.label,
+                d,
+                "start the base in free floor space",
+            ));
         }
     }
     // Drawers against fixtures, closed, at the start and fully open.
     for d in &s.drawers {
-        for (what, opening) in [("closed", d.limits[0]), ("at its start opening", d.open), ("fully open", d.limits[1])] {
+        for (what, opening) in [("closed", d.limits[0]), ("at its start opening", d.open), ("fully open", d.limits[1])]
+        {
             let parts = drawer_parts(s, |x| if x.name == d.name { opening } else { x.open });
             for (_, p) in parts.iter().filter(|(n, _)| *n == d.name) {
                 for f in &fixed {
@@ -133,12 +146,24 @@ pub(super) fn check(s: &SceneSpec) -> Result<Vec<String>, (String, String)> {
         let field = o.label.clone() + ".pose";
         let d = depth(&chassis, o);
         if d > TOUCH {
-            return Err(clash("robot.base.start", "the robot's base", &o.label, d, "start the base clear of the boxes"));
+            return Err(clash(
+                "robot.base.start",
+                "the robot's base",
+                &o.label,
+                d,
+                "start the base clear of the boxes",
+            ));
         }
         for other in fixed.iter().chain(start_drawers.iter().map(|(_, p)| p)).chain(boxes[..i].iter()) {
             let d = depth(o, other);
             if d > TOUCH {
-                return Err(clash(&field, &o.label, &other.label, d, "move or raise the box so it rests on the surface"));
+                return Err(clash(
+                    &field,
+                    &o.label,
+                    &other.label,
+                    d,
+                    "move or raise the box so it rests on the surface",
+                ));
             }
         }
         // Floating: nothing within FLOAT under the box's lowest point.
@@ -154,8 +179,12 @@ pub(super) fn check(s: &SceneSpec) -> Result<Vec<String>, (String, String)> {
             );
             lowest = lowest.min(pose.transform_point(c).z);
         }
-        let lifted = solid(String::new(), &ShapeSpec::Box(spec.size), Iso::new(pose.translation - DVec3::Z * FLOAT, pose.rotation));
-        let supported = fixed.iter().chain(start_drawers.iter().map(|(_, p)| p)).chain(boxes.iter().filter(|b| b.label != o.label)).any(|other| depth(&lifted, other) > 0.0)
+        let lifted = solid(String::new(), &spec.solid(), Iso::new(pose.translation - DVec3::Z * FLOAT, pose.rotation));
+        let supported = fixed
+            .iter()
+            .chain(start_drawers.iter().map(|(_, p)| p))
+            .chain(boxes.iter().filter(|b| b.label != o.label))
+            .any(|other| depth(&lifted, other) > 0.0)
             || lowest <= FLOAT;
         if !supported {
             warnings.push(format!(

@@ -12,7 +12,8 @@
 //!
 //! Rules: top-level tables (`[sim]`, `[robot]`, `[pddl]`, ...) merge key by key, recursively; the entries of
 //! `[[fixture]]`, `[[drawer]]`, `[[object]]` and `[[place]]` merge by `name` (a given field replaces the base's
-//! field whole; a new name adds an entry); any other value replaces the base's. Paths written in the base scene
+//! field whole, and an object's `size` and `shape` replace each other; a new name adds an entry); any other
+//! value replaces the base's. Paths written in the base scene
 //! keep pointing where they pointed. Chains of `extends` are followed up to a depth of 8.
 
 use std::path::{Path, PathBuf};
@@ -112,6 +113,14 @@ fn merge_top(base: &mut Table, over: Table, path: &Path) -> Result<(), SceneErro
                 };
                 match list.iter_mut().find(|x| x.get("name").and_then(|n| n.as_str()) == Some(name.as_str())) {
                     Some(Value::Table(existing)) => {
+                        // An object's `size` (a box) and `shape` are alternatives: giving one drops the other.
+                        if k == "object" {
+                            for (a, b) in [("size", "shape"), ("shape", "size")] {
+                                if e.contains_key(a) {
+                                    existing.remove(b);
+                                }
+                            }
+                        }
                         for (f, fv) in e {
                             existing.insert(f, fv);
                         }

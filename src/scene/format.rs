@@ -414,13 +414,18 @@ impl DrawerSpec {
     }
 }
 
-/// A dynamic box the robot can move.
+/// A dynamic object the robot can move: a box (`size`) or a cylinder (`shape = { cylinder = { radius, length } }`,
+/// a can or a bottle, its axis along the object frame's z).
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObjectSpec {
     pub name: String,
-    /// Full edge lengths `[x, y, z]` in the object frame.
+    /// Full edge lengths `[x, y, z]` in the object frame; for a cylinder, its bounding box (filled in on load).
+    #[serde(default)]
     pub size: [f64; 3],
+    /// The solid, when it is not the box `size`: `{ cylinder = { radius = .., length = .. } }` or `{ box = .. }`.
+    #[serde(default)]
+    pub shape: Option<ShapeSpec>,
     pub mass: f64,
     #[serde(default = "default_object_friction")]
     pub friction: f64,
@@ -428,6 +433,18 @@ pub struct ObjectSpec {
     pub pose: PoseSpec,
     #[serde(default = "default_object_color")]
     pub color: [f64; 3],
+}
+
+impl ObjectSpec {
+    /// The object's solid.
+    pub fn solid(&self) -> ShapeSpec {
+        self.shape.unwrap_or(ShapeSpec::Box(self.size))
+    }
+
+    /// Whether it is round about its z axis (grasps come from any direction around it).
+    pub fn is_round(&self) -> bool {
+        matches!(self.shape, Some(ShapeSpec::Cylinder { .. }))
+    }
 }
 
 fn default_object_friction() -> f64 {

@@ -69,16 +69,19 @@ impl Scene {
                 message: format!("{} (in the scene as extended from {})", e.to_string().trim_end(), bases[0].display()),
             })?
         };
+        let mut spec = spec;
+        validate::normalize(&mut spec).map_err(|(field, reason)| SceneError::Invalid {
+            path: path.clone(),
+            field: field.clone(),
+            reason: reason.clone(),
+        })?;
         validate::validate(&spec).map_err(|(field, reason)| SceneError::Invalid {
             path: path.clone(),
             field,
             reason,
         })?;
-        let warnings = check::check(&spec).map_err(|(field, reason)| SceneError::Invalid {
-            path: path.clone(),
-            field,
-            reason,
-        })?;
+        let warnings =
+            check::check(&spec).map_err(|(field, reason)| SceneError::Invalid { path: path.clone(), field, reason })?;
         Ok(Scene { spec, path, bases, warnings })
     }
 
@@ -191,7 +194,7 @@ impl Scene {
         }
         for o in &self.spec.objects {
             if let Some(pose) = object_pose(&o.name) {
-                out.push((o.name.clone(), ShapeSpec::Box(o.size), pose));
+                out.push((o.name.clone(), o.solid(), pose));
             }
         }
         out

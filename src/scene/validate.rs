@@ -97,6 +97,34 @@ const MAX_FIXTURES: usize = 2000;
 const MAX_OBJECTS: usize = 200;
 const MAX_DRAWERS: usize = 50;
 
+/// Fills in what follows from what the file gave: a cylinder object's bounding box as its `size`.
+pub(super) fn normalize(s: &mut SceneSpec) -> Check {
+    for o in &mut s.objects {
+        let p = format!("object[{}]", o.name);
+        match o.shape {
+            None if o.size == [0.0; 3] => {
+                return fail(
+                    format!("{p}.size"),
+                    "missing: give `size = [x, y, z]` for a box, or `shape = { cylinder = { radius = .., length = .. } }`",
+                );
+            }
+            None => {}
+            Some(sh) => {
+                if o.size != [0.0; 3] {
+                    return fail(format!("{p}.shape"), "give `size` (a box) or `shape`, not both");
+                }
+                shape(&format!("{p}.shape"), &sh)?;
+                o.size = match sh {
+                    ShapeSpec::Box(b) => b,
+                    ShapeSpec::Cylinder { radius, length } => [2.0 * radius, 2.0 * radius, length],
+                    _ => return fail(format!("{p}.shape"), "objects are boxes or cylinders"),
+                };
+            }
+        }
+    }
+    Ok(())
+}
+
 pub(super) fn validate(s: &SceneSpec) -> Check {
     for (field, n, max) in [
         ("fixture", s.fixtures.len(), MAX_FIXTURES),
@@ -130,7 +158,10 @@ pub(super) fn validate(s: &SceneSpec) -> Check {
     finite("robot.home", &r.home)?;
     if let Some(t) = &r.tuck {
         if t.len() != r.home.len() {
-            return fail("robot.tuck", format!("must list one value per arm joint, as robot.home does ({})", r.home.len()));
+            return fail(
+                "robot.tuck",
+                format!("must list one value per arm joint, as robot.home does ({})", r.home.len()),
+            );
         }
         finite("robot.tuck", t)?;
     }

@@ -98,8 +98,9 @@ pub(super) fn build(scene: &Scene) -> Result<Sim, SimError> {
         let pose = o.pose.iso();
         let body =
             world.insert_body(RigidBodyBuilder::dynamic().pose(pose.to_pose()).ccd_enabled(false).can_sleep(false));
-        let [x, y, z] = o.size;
-        let co = ColliderBuilder::cuboid(x as f32 / 2.0, y as f32 / 2.0, z as f32 / 2.0)
+        let solid = o.solid();
+        let co = shape_collider(&solid)
+            .position(shape_fix(&solid).to_pose())
             .mass(o.mass as f32)
             .friction(o.friction as f32)
             .collision_groups(groups(GROUP_OBJECT));

@@ -6,11 +6,11 @@ use crate::math::{DVec3, Iso};
 use crate::record::{Event, Level, PathKind};
 use crate::sim::Sim;
 
+use super::super::planning::{PlanningScene, SceneOptions};
 use super::super::trajectory::{Limits, Trajectory, time_parameterize};
 use super::super::{ExecError, Executor};
 use super::track::{Joints, Until};
 use super::{APPROACH_SPEED, Failure, IK_RESTARTS, SkillError, failed};
-use super::super::planning::{PlanningScene, SceneOptions};
 
 impl Executor<'_> {
     pub(super) fn limits(&self, scale: f64) -> Limits {
@@ -269,7 +269,6 @@ impl Executor<'_> {
             None => failed("no way to back the hand away"),
         }
     }
-
 
     pub(super) fn optimize(&mut self, ps: &PlanningScene, path: &[Vec<f64>], name: &str) -> Option<Vec<Vec<f64>>> {
         // Seeded by the planner's simplified path; kept only if the independent check finds it free.

@@ -66,6 +66,11 @@ impl Executor<'_> {
         let seed = self.sim.arm_positions();
         let mut rng = self.rng.clone();
         let mut grasps = box_grasps(&pose, size, lo.z);
+        if self.scene.object(item).is_some_and(|o| o.is_round()) {
+            // Round about its axis: the same grasps turned an eighth of a turn, too.
+            let turned = pose * Iso::from_rotation(crate::math::DQuat::from_rotation_z(std::f64::consts::FRAC_PI_4));
+            grasps.extend(box_grasps(&turned, size, lo.z));
+        }
         // Prefer approaches that come from the robot's side.
         let root = ps.arm_root.translation;
         grasps.sort_by(|a, b| {
@@ -310,5 +315,4 @@ impl Executor<'_> {
         self.rng = rng;
         None
     }
-
 }

@@ -68,10 +68,10 @@ impl Skill for Drawer {
         if ex.sim.grasped().is_some() {
             return failed("the hand is not empty");
         }
-        if !matches!(&ex.pending, Some(Pending::Handle { drawer: d, .. }) if *d == drawer) {
-            ex.approach(Some(&format!("in front of {drawer}'s handle")), step, rest)?;
-        }
-        let Some(Pending::Handle { grasp, .. }) = ex.pending.take() else {
+        let name = format!("in front of {drawer}'s handle");
+        let Pending::Handle { grasp, .. } =
+            ex.prepared_for(step, rest, &name, |p| matches!(p, Pending::Handle { drawer: d, .. } if *d == drawer))?
+        else {
             return failed(format!("no grasp of {drawer}'s handle was prepared"));
         };
         let handle = spec.handle.name.clone();

@@ -224,13 +224,35 @@ impl Executor<'_> {
         Ok(Some(p.what))
     }
 
+    /// The manipulation `navigate` prepared for `step`, or, when it prepared none for it, one prepared and
+    /// approached now (`name` names the move).
+    fn prepared_for(
+        &mut self,
+        step: &BoundStep,
+        rest: &[BoundStep],
+        name: &str,
+        is_for: impl Fn(&Pending) -> bool,
+    ) -> Result<Pending, SkillError> {
+        if !self.pending.as_ref().is_some_and(&is_for) {
+            self.approach(Some(name), step, rest)?;
+        }
+        match self.pending.take() {
+            Some(p) if is_for(&p) => Ok(p),
+            _ => failed(format!("nothing was prepared for {step}")),
+        }
+    }
+
     fn planning(&self, opts: &SceneOptions) -> PlanningScene {
         PlanningScene::new(self.scene, &self.sim, &self.geometry, opts)
     }
 
     /// The scene object a PDDL item is bound to.
     fn item_of(&self, pddl: &str) -> Result<String, Failure> {
-        self.world.items.get(pddl).cloned().ok_or_else(|| Failure::new(format!("`{pddl}` is not bound to a movable object")))
+        self.world
+            .items
+            .get(pddl)
+            .cloned()
+            .ok_or_else(|| Failure::new(format!("`{pddl}` is not bound to a movable object")))
     }
 
     /// The drawer of a PDDL place (a drawer's interior or its handle).

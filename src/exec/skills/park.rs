@@ -121,7 +121,10 @@ impl Executor<'_> {
         };
         if reached <= 1 {
             // Only the tucked arm fits there: nothing is gained by driving; each manipulation parks for itself.
-            self.log(Level::Info, "no parking pose reaches any of the task's manipulations from one spot; the base parks for each");
+            self.log(
+                Level::Info,
+                "no parking pose reaches any of the task's manipulations from one spot; the base parks for each",
+            );
             return Ok(());
         }
         if reached < needed {
@@ -199,7 +202,8 @@ impl Executor<'_> {
         };
         let dests: Vec<Option<String>> = items.iter().map(|(p, _)| goal_place(p)).collect();
         for ((_, item), dest) in items.iter().zip(&dests) {
-            let check = dest.as_ref().map(|d| DestCheck { place: d.clone(), drawers: open.to_vec(), roots: vec![None] });
+            let check =
+                dest.as_ref().map(|d| DestCheck { place: d.clone(), drawers: open.to_vec(), roots: vec![None] });
             let found = self.choose_grasp(item, Some(root), PROBE_RESTARTS, check.as_ref());
             tracing::trace!("  grasp {item}: {}", found.as_ref().map_or("none".to_string(), |g| g.0.kind.to_string()));
             if let Some((g, _)) = found {
@@ -266,7 +270,9 @@ impl Executor<'_> {
             let p = s.base_pose();
             (p[0] - end[0]).abs() < 0.003 && (p[1] - end[1]).abs() < 0.003 && (p[2] - end[2]).abs() < 0.005
         };
-        let executed = self.track(&traj, Joints::Base, Until { overrun: 1.0, arrived: Some(&arrived), ..Default::default() })?.executed;
+        let executed = self
+            .track(&traj, Joints::Base, Until { overrun: 1.0, arrived: Some(&arrived), ..Default::default() })?
+            .executed;
         self.rec.set_clock(&self.sim);
         self.rec.event(crate::record::Event::Path {
             name: "base",
@@ -307,8 +313,10 @@ impl Executor<'_> {
             None => self.sim.drawer_position(drawer).ok()?,
         };
         Some(
-            (d.frame.iso() * Iso::from_translation(DVec3::from_array(d.axis).normalize() * opening) * d.handle.pose.iso())
-                .translation,
+            (d.frame.iso()
+                * Iso::from_translation(DVec3::from_array(d.axis).normalize() * opening)
+                * d.handle.pose.iso())
+            .translation,
         )
     }
 
@@ -427,7 +435,10 @@ impl Executor<'_> {
                 break;
             }
             // Spread the probes: none within 10 cm and 0.3 rad of one already tried.
-            if tried.iter().any(|t| (t[0] - c[0]).hypot(t[1] - c[1]) < 0.1 && crate::math::wrap_angle(t[2] - c[2]).abs() < 0.3) {
+            if tried
+                .iter()
+                .any(|t| (t[0] - c[0]).hypot(t[1] - c[1]) < 0.1 && crate::math::wrap_angle(t[2] - c[2]).abs() < 0.3)
+            {
                 continue;
             }
             tried.push(*c);
@@ -473,7 +484,8 @@ impl Executor<'_> {
             drive_checker.margin = 0.0;
         }
         if let Some(o) = drive_checker.collides(start[0], start[1], start[2]) {
-            let msg = format!("{}: the base cannot leave where it stands: with the arm folded it touches {o}", why.message);
+            let msg =
+                format!("{}: the base cannot leave where it stands: with the arm folded it touches {o}", why.message);
             return Err(Failure::new(msg).into());
         }
         let lo = [start[0].min(goal[0]) - 1.5, start[1].min(goal[1]) - 1.5];

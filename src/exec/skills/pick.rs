@@ -7,9 +7,9 @@ use crate::math::{DVec3, Iso};
 use crate::record::Level;
 
 use super::super::binding::{BoundStep, Role, SkillId};
+use super::super::constraints::Constraint;
 use super::super::planning::SceneOptions;
 use super::super::{Executor, Fault};
-use super::super::constraints::Constraint;
 use super::choose::DestCheck;
 use super::{Failure, Pending, Prepared, Probe, Skill, SkillResult, failed};
 
@@ -62,9 +62,11 @@ impl Skill for Pick {
                 let why = ex.no_grasp(&item);
                 Err(match dest {
                     // No way of holding it lets it into its destination: the plan must put it elsewhere.
-                    Some(d) if misfit => {
-                        Failure::new(why.clone()).learning(Constraint::new(SkillId::Place, &[(Role::Object, object), (Role::To, &d.place)], why))
-                    }
+                    Some(d) if misfit => Failure::new(why.clone()).learning(Constraint::new(
+                        SkillId::Place,
+                        &[(Role::Object, object), (Role::To, &d.place)],
+                        why,
+                    )),
                     _ => Failure::reach(why),
                 })
             }
@@ -78,10 +80,10 @@ impl Skill for Pick {
         if ex.sim.grasped().is_some() {
             return failed("the hand is not empty");
         }
-        if !matches!(&ex.pending, Some(Pending::Pick { item: i, .. }) if *i == item) {
-            ex.approach(Some(&format!("to the pre-grasp of {item}")), step, rest)?;
-        }
-        let Some(Pending::Pick { grasp, .. }) = ex.pending.take() else {
+        let name = format!("to the pre-grasp of {item}");
+        let Pending::Pick { grasp, .. } =
+            ex.prepared_for(step, rest, &name, |p| matches!(p, Pending::Pick { item: i, .. } if *i == item))?
+        else {
             return failed(format!("no grasp of {item} was prepared"));
         };
         ex.allowed.bodies = vec![item.clone()];

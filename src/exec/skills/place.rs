@@ -51,8 +51,11 @@ impl Skill for Place {
                 let misfit = ex.placement_note.is_some();
                 let why = ex.no_spot(&item, to);
                 Err(if misfit {
-                    Failure::new(why.clone())
-                        .learning(Constraint::new(SkillId::Place, &[(Role::Object, object), (Role::To, to)], why))
+                    Failure::new(why.clone()).learning(Constraint::new(
+                        SkillId::Place,
+                        &[(Role::Object, object), (Role::To, to)],
+                        why,
+                    ))
                 } else {
                     Failure::reach(why)
                 })
@@ -66,10 +69,10 @@ impl Skill for Place {
         if ex.sim.grasped() != Some(item.as_str()) {
             return failed(format!("{item} is not in the hand"));
         }
-        if !matches!(&ex.pending, Some(Pending::Place { item: i, .. }) if *i == item) {
-            ex.approach(Some(&format!("above a spot for {item}")), step, rest)?;
-        }
-        let Some(Pending::Place { tcp, support, .. }) = ex.pending.take() else {
+        let name = format!("above a spot for {item}");
+        let Pending::Place { tcp, support, .. } =
+            ex.prepared_for(step, rest, &name, |p| matches!(p, Pending::Place { item: i, .. } if *i == item))?
+        else {
             return failed(format!("no spot for {item} was prepared"));
         };
         let near = SceneOptions { exclude: vec![support.clone()], ..Default::default() };
