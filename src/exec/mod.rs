@@ -304,6 +304,10 @@ pub struct Executor<'a> {
     geometry: crate::collision::RobotGeometry,
     /// Why the last placement search found nothing, when there is more to say than "no spot".
     placement_note: Option<String>,
+    /// What blocked the last grasp or placement search from where the base stands (or, with `explain`, from
+    /// the base pose probed).
+    blocked_note: Option<String>,
+    explain: bool,
     /// The planning queries posed so far (with `collect_queries`).
     queries: Vec<MotionQuery>,
     /// Joint-space arm motions planned, and how many trajectory optimization replaced.
@@ -381,6 +385,8 @@ impl<'a> Executor<'a> {
             fatal: None,
             geometry: planning::PlanningScene::robot_geometry(scene, &model_for_geometry),
             placement_note: None,
+            blocked_note: None,
+            explain: false,
             queries: Vec::new(),
             arm_motions: 0,
             optimized: 0,

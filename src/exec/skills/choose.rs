@@ -80,6 +80,7 @@ impl Executor<'_> {
             score(b).total_cmp(&score(a))
         });
         let tcp_offset = self.sim_tcp_offset();
+        let first = grasps.first().map(|g| g.tcp);
         for g in grasps {
             let Some(pre_q) = ps.ik(&self.model, &g.pregrasp(PREGRASP), &seed, restarts, &mut rng, false) else {
                 continue;
@@ -118,6 +119,9 @@ impl Executor<'_> {
             return Some((g, pre_q));
         }
         self.rng = rng;
+        if arm_root.is_none() || self.explain {
+            self.blocked_note = first.and_then(|t| self.blocker(&ps_near, &t));
+        }
         None
     }
 
@@ -248,22 +252,46 @@ impl Executor<'_> {
             candidates.len()
         );
         self.rng = rng;
+        if (arm_root.is_none() || self.explain)
+            && let Some(pose) = candidates.first()
+        {
+            self.blocked_note = self.blocker(&ps_near, &(*pose * item_to_tcp));
+        }
         None
+    }
+
+    /// What keeps the arm from a TCP pose that it can reach kinematically: the first contact of an IK
+    /// solution found without collision checking (from a fixed seed, so messages do not change the run).
+    fn blocker(&self, ps: &super::super::planning::PlanningScene, tcp: &Iso) -> Option<String> {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed_b10c);
+        let opts = crate::motion::ik::IkOptions { restarts: 4, ..Default::default() };
+        let target = ps.to_root(tcp);
+        let seed = self.sim.arm_positions();
+        let sol = crate::motion::ik::solve_ik(&self.model.chain, &target, &seed, &opts, &mut rng, None).ok()?;
+        ps.tight.contact(&sol.q).map(|c| format!("blocked: {c}"))
+    }
+
+    /// " (blocked: ...)" when the last search from here found what blocks it.
+    fn blocked(&mut self) -> String {
+        self.blocked_note.take().map(|b| format!(" ({b})")).unwrap_or_default()
     }
 
     /// Why `choose_grasp` found nothing, for messages.
     pub(super) fn no_grasp(&mut self, item: &str) -> String {
+        let blocked = self.blocked();
         match self.placement_note.take() {
             Some(why) => format!("no grasp of {item} lets it be put where the plan takes it: {why}"),
-            None => format!("no reachable grasp of {item}"),
+            None => format!("no reachable grasp of {item}{blocked}"),
         }
     }
 
     /// Why `choose_placement` found nothing, for messages.
     pub(super) fn no_spot(&mut self, item: &str, place: &str) -> String {
+        let blocked = self.blocked();
         match self.placement_note.take() {
             Some(why) => format!("{item} does not fit in {place}: {why}"),
-            None => format!("no reachable free spot for {item} in {place}"),
+            None => format!("no reachable free spot for {item} in {place}{blocked}"),
         }
     }
 

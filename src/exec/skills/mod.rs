@@ -166,6 +166,7 @@ impl Executor<'_> {
     /// Runs one plan step's skill. A failure carries what the replan must avoid.
     pub(super) fn perform(&mut self, step: &BoundStep, rest: &[BoundStep]) -> Result<String, Failure> {
         self.placement_note = None;
+        self.blocked_note = None;
         let s = skill(step.skill);
         tracing::debug!("{step}: the {} skill", s.id().name());
         let r = s.run(self, step, rest);

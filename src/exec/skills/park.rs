@@ -457,8 +457,21 @@ impl Executor<'_> {
             }
         }
         let Some(goal) = chosen else {
+            // What blocks the hand from the best of them, when it can reach at all.
+            let mut blocked = String::new();
+            if let Some(c) = tried.first() {
+                let root = base_iso(*c) * Iso::from_translation(DVec3::from_array(mount));
+                self.explain = true;
+                let probe = Probe { arm_root: Some(root), restarts: PROBE_RESTARTS, drawers: Vec::new() };
+                if let Err(f) = s.prepare(self, step, rest, &probe)
+                    && let Some(i) = f.message.find(" (blocked: ")
+                {
+                    blocked = format!("; from the nearest{}", &f.message[i..]);
+                }
+                self.explain = false;
+            }
             let msg = format!(
-                "{}: out of reach from every parking pose tried ({} free poses within 1.2 m of ({:.2}, {:.2}))",
+                "{}: out of reach from every parking pose tried ({} free poses within 1.2 m of ({:.2}, {:.2})){blocked}",
                 why.message,
                 tried.len(),
                 target.x,
