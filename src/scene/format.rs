@@ -13,7 +13,9 @@
 //! [robot]
 //! urdf = "../../assets/franka_panda/panda.urdf"   # relative to this file
 //! home = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+//! tuck = [0.0, -1.7, 0.0, -2.5, 0.0, 1.0, 0.785]  # optional: the arm folded for driving (this is the default)
 //! gripper = 0.04             # initial finger opening per finger (m)
+//! payload = 3.0              # heaviest box the arm picks up (kg; default 3)
 //! [robot.base]               # a planar mobile base: x, y, yaw joints
 //! start = [2.0, 0.0, 3.14159]
 //! chassis = [0.6, 0.5, 0.5]  # full size of the collision footprint box
@@ -54,6 +56,11 @@
 //! size = [0.038, 0.089, 0.175]
 //! mass = 0.514
 //! pose = { xyz = [-0.185, 0.665, 0.9975] }
+//! [[object]]                 # or a cylinder (a can), its axis along the object's z
+//! name = "soup_can"
+//! shape = { cylinder = { radius = 0.033, length = 0.1 } }
+//! mass = 0.35
+//! pose = { xyz = [0.2, 1.3, 0.977] }
 //!
 //! [[place]]                  # named places that PDDL objects bind to
 //! name = "countertop"
@@ -68,6 +75,11 @@
 //! franka = "robot"
 //! sugar_box = "sugar_box"
 //! countertop = "countertop"
+//! [pddl.actions.fetch]       # optional: the skill an action runs and its roles (inferred from its effects
+//! skill = "pick"             #   where not given; see exec::binding)
+//! object = "?thing"
+//! [pddl.predicates]          # optional: the domain's names for the perceived facts
+//! holding = "carrying"
 //! ```
 
 use std::collections::BTreeMap;
