@@ -107,14 +107,24 @@ pub fn derive(scene: &Scene, world: &World, object_pose: impl Fn(&str) -> Option
                     let Some(d) = scene.drawer(drawer) else { continue };
                     let (mn, mx) = (DVec3::from_array(d.interior.min), DVec3::from_array(d.interior.max));
                     let inside = (mx - mn).abs();
-                    // Placements turn a box about the vertical only: its height stays.
-                    if ext.z > inside.z + 0.005 {
+                    // Placements turn a box about the vertical, or tip it a quarter turn about the axis the
+                    // fingers hold (one no wider than the gripper opens), within the drawer's walls.
+                    let size = spec.size;
+                    let tips = (0..3).any(|f| {
+                        size[f] <= MAX_GRASP_WIDTH
+                            && (0..3).any(|v| {
+                                v != f
+                                    && size[v] <= inside.z
+                                    && fits(size[f], size[3 - f - v], inside.x, inside.y, 0.01)
+                            })
+                    });
+                    if ext.z > inside.z + 0.005 && !tips {
                         out.push(Constraint::new(
                             SkillId::Place,
                             &[(Role::Object, pddl), (Role::To, place)],
                             format!("{obj} is {:.3} m tall and {drawer} holds {:.3} m", ext.z, inside.z),
                         ));
-                    } else if !fits(ext.x, ext.y, inside.x, inside.y, 0.01) {
+                    } else if !fits(ext.x, ext.y, inside.x, inside.y, 0.01) && !tips {
                         out.push(Constraint::new(
                             SkillId::Place,
                             &[(Role::Object, pddl), (Role::To, place)],

@@ -2,7 +2,9 @@
 //! approach is a free straight line (and, held that way, whose next placement is possible), a free
 //! placement in a surface region or a drawer, and a grasp of a drawer's handle.
 
-use crate::math::{DVec3, Iso};
+use std::f64::consts::FRAC_PI_2;
+
+use crate::math::{DQuat, DVec3, Iso};
 
 use super::super::Executor;
 use super::super::grasp::{Grasp, PREGRASP, box_grasps, handle_grasps, placements};
@@ -83,11 +85,14 @@ impl Executor<'_> {
         let first = grasps.first().map(|g| g.tcp);
         for g in grasps {
             let Some(pre_q) = ps.ik(&self.model, &g.pregrasp(PREGRASP), &seed, restarts, &mut rng, false) else {
+                tracing::trace!("  {} grasp approaching {:?}: no pre-grasp", g.kind, g.approach);
                 continue;
             };
             if ps_near.cartesian(&self.model, &pre_q, &g.tcp, true).is_none() {
+                tracing::trace!("  {} grasp approaching {:?}: no free approach", g.kind, g.approach);
                 continue;
             }
+            tracing::trace!("  {} grasp approaching {:?}: checking its placement", g.kind, g.approach);
             // Held this way, can the box be put down where the plan takes it?
             if let Some(d) = dest {
                 let hand = g.tcp * tcp_offset.inverse();
@@ -163,55 +168,41 @@ impl Executor<'_> {
             Some((i, r)) if held.is_none() && i == item => *r,
             _ => item_now.rotation,
         };
+        // Placements keep the box as it stands, turned about the vertical; failing that, tipped a quarter turn
+        // about the fingers' axis (the hand turns with it), so a box too tall one way may lie down to fit.
+        let fingers = (current_rot * (hand_rel.rotation.inverse() * DVec3::Y)).normalize();
+        let tipped = [FRAC_PI_2, -FRAC_PI_2].map(|a| (DQuat::from_axis_angle(fingers, a) * current_rot).normalize());
         let mut preplace = PREPLACE;
-        let candidates: Vec<Iso> = match &geometry {
-            PlaceGeometry::Surface { top, min, max } => placements(*top, *min, *max, size, current_rot, &others),
-            PlaceGeometry::Container { drawer } => {
-                let d = self.scene.drawer(drawer)?;
-                let opening = drawers
-                    .iter()
-                    .find(|(n, _)| n == drawer)
-                    .map(|(_, o)| *o)
-                    .unwrap_or_else(|| self.sim.drawer_position(drawer).unwrap_or(0.0));
-                let axis = DVec3::from_array(d.axis).normalize();
-                let frame = d.frame.iso() * Iso::from_translation(axis * opening);
-                let (mn, mx) = (DVec3::from_array(d.interior.min), DVec3::from_array(d.interior.max));
-                // The interior's floor in the world (the drawer frame is not rotated about x or y here).
-                let lo = frame.transform_point(mn);
-                let hi = frame.transform_point(mx);
-                let floor = lo.z.min(hi.z);
-                // A box taller than the drawer would jam it against the counter when it closes.
-                let (blo, bhi) = world_aabb(&crate::scene::ShapeSpec::Box(size), &Iso::from_rotation(current_rot));
-                if bhi.z - blo.z > (hi.z - lo.z).abs() + 0.005 {
-                    self.placement_note = Some(format!(
-                        "{item} is {:.3} m tall and {drawer} holds {:.3} m",
-                        bhi.z - blo.z,
-                        (hi.z - lo.z).abs()
-                    ));
-                    return None;
-                }
-                let (mut min, mut max) = ([lo.x.min(hi.x), lo.y.min(hi.y)], [lo.x.max(hi.x), lo.y.max(hi.y)]);
-                // Only the part no fixture covers can be reached from above.
-                for f in &self.scene.spec.fixtures {
-                    let (flo, fhi) = world_aabb(&f.shape, &f.pose.iso());
-                    if flo.z > floor
-                        && flo.z < floor + 0.4
-                        && fhi.x > min[0]
-                        && flo.x < max[0]
-                        && fhi.y > min[1]
-                        && flo.y < max[1]
-                    {
-                        (min, max) = uncovered(min, max, [flo.x, flo.y], [fhi.x, fhi.y]);
-                    }
-                }
-                // Come in from above the drawer's walls and front panel, with room to spare.
-                let top =
-                    d.parts.iter().map(|p| world_aabb(&p.shape, &(frame * p.pose.iso())).1.z).fold(floor, f64::max);
-                preplace = preplace.max(top - floor + CONTAINER_CLEARANCE);
-                placements(floor, min, max, size, current_rot, &others)
-            }
-            _ => return None,
+        let (mut candidates, too_tall) = match self.placements_in(
+            item,
+            &geometry,
+            drawers.as_slice(),
+            size,
+            current_rot,
+            &others,
+            0.005,
+            &mut preplace,
+        ) {
+            Ok(c) => (c, None),
+            Err(note) => (Vec::new(), Some(note)),
         };
+        // A tipped box must be within the drawer's walls; the two ways of tipping it alternate.
+        let ways: Vec<Vec<Iso>> = tipped
+            .iter()
+            .map(|r| {
+                self.placements_in(item, &geometry, drawers.as_slice(), size, *r, &others, 0.0, &mut preplace)
+                    .unwrap_or_default()
+            })
+            .collect();
+        for i in 0..ways.iter().map(Vec::len).max().unwrap_or(0) {
+            candidates.extend(ways.iter().filter_map(|w| w.get(i)));
+        }
+        if candidates.is_empty() {
+            if let Some(note) = too_tall {
+                self.placement_note = Some(note);
+            }
+            return None;
+        }
         let opts = SceneOptions {
             opening: None,
             arm_root,
@@ -238,6 +229,7 @@ impl Executor<'_> {
             let tcp = *pose * item_to_tcp;
             let pre = Iso::new(tcp.translation + DVec3::Z * preplace, tcp.rotation);
             let Some(pre_q) = ps.ik(&self.model, &pre, &seed, restarts, &mut rng, false) else {
+                tracing::trace!("  no IK above {:?} (approach {:?})", pre.translation, tcp.rotation * DVec3::Z);
                 no_ik += 1;
                 continue;
             };
@@ -245,6 +237,12 @@ impl Executor<'_> {
                 self.rng = rng;
                 return Some((tcp, pre_q, support));
             }
+            tracing::trace!(
+                "  no free descent to {:?} (approach {:?}): {:?}",
+                tcp.translation,
+                tcp.rotation * DVec3::Z,
+                ps_near.tight.contact(&ps_near.space.clamp(&pre_q))
+            );
             no_line += 1;
         }
         tracing::debug!(
@@ -258,6 +256,70 @@ impl Executor<'_> {
             self.blocked_note = self.blocker(&ps_near, &(*pose * item_to_tcp));
         }
         None
+    }
+
+    /// Candidate resting poses of a box of `size` turned `rot` in a place (a surface region, or a drawer's
+    /// uncovered interior as it is or will be open); `Err` with the reason when it is too tall for the drawer.
+    /// Raises `preplace` to clear a drawer's walls.
+    #[allow(clippy::too_many_arguments)]
+    fn placements_in(
+        &self,
+        item: &str,
+        geometry: &PlaceGeometry,
+        drawers: &[(String, f64)],
+        size: [f64; 3],
+        current_rot: DQuat,
+        others: &[([f64; 2], [f64; 2])],
+        slack: f64,
+        preplace: &mut f64,
+    ) -> Result<Vec<Iso>, String> {
+        Ok(match geometry {
+            PlaceGeometry::Surface { top, min, max } => placements(*top, *min, *max, size, current_rot, others),
+            PlaceGeometry::Container { drawer } => {
+                let Some(d) = self.scene.drawer(drawer) else { return Ok(Vec::new()) };
+                let opening = drawers
+                    .iter()
+                    .find(|(n, _)| n == drawer)
+                    .map(|(_, o)| *o)
+                    .unwrap_or_else(|| self.sim.drawer_position(drawer).unwrap_or(0.0));
+                let axis = DVec3::from_array(d.axis).normalize();
+                let frame = d.frame.iso() * Iso::from_translation(axis * opening);
+                let (mn, mx) = (DVec3::from_array(d.interior.min), DVec3::from_array(d.interior.max));
+                // The interior's floor in the world (the drawer frame is not rotated about x or y here).
+                let lo = frame.transform_point(mn);
+                let hi = frame.transform_point(mx);
+                let floor = lo.z.min(hi.z);
+                // A box taller than the drawer would jam it against the counter when it closes.
+                let (blo, bhi) = world_aabb(&crate::scene::ShapeSpec::Box(size), &Iso::from_rotation(current_rot));
+                if bhi.z - blo.z > (hi.z - lo.z).abs() + slack {
+                    return Err(format!(
+                        "{item} is {:.3} m tall and {drawer} holds {:.3} m",
+                        bhi.z - blo.z,
+                        (hi.z - lo.z).abs()
+                    ));
+                }
+                let (mut min, mut max) = ([lo.x.min(hi.x), lo.y.min(hi.y)], [lo.x.max(hi.x), lo.y.max(hi.y)]);
+                // Only the part no fixture covers can be reached from above.
+                for f in &self.scene.spec.fixtures {
+                    let (flo, fhi) = world_aabb(&f.shape, &f.pose.iso());
+                    if flo.z > floor
+                        && flo.z < floor + 0.4
+                        && fhi.x > min[0]
+                        && flo.x < max[0]
+                        && fhi.y > min[1]
+                        && flo.y < max[1]
+                    {
+                        (min, max) = uncovered(min, max, [flo.x, flo.y], [fhi.x, fhi.y]);
+                    }
+                }
+                // Come in from above the drawer's walls and front panel, with room to spare.
+                let top =
+                    d.parts.iter().map(|p| world_aabb(&p.shape, &(frame * p.pose.iso())).1.z).fold(floor, f64::max);
+                *preplace = preplace.max(top - floor + CONTAINER_CLEARANCE);
+                placements(floor, min, max, size, current_rot, others)
+            }
+            _ => Vec::new(),
+        })
     }
 
     /// What keeps the arm from a TCP pose that it can reach kinematically: the first contact of an IK
@@ -334,7 +396,8 @@ impl Executor<'_> {
             let Some(approach) = ps_near.cartesian(&self.model, &pre_q, &g.tcp, true) else { continue };
             // The arm must be able to make the stroke along the slide axis from the grasp.
             let at_grasp = approach.last().cloned().unwrap_or_else(|| pre_q.clone());
-            let stroke = Iso::new(g.tcp.translation + axis * travel, g.tcp.rotation);
+            // (3 cm longer than the drawer travels: the arm starts it from where the squeeze left the hand.)
+            let stroke = Iso::new(g.tcp.translation + axis * (travel + 0.03 * travel.signum()), g.tcp.rotation);
             if ps_near.cartesian(&self.model, &at_grasp, &stroke, false).is_some() {
                 self.rng = rng;
                 return Some((g, pre_q));
