@@ -213,9 +213,6 @@ impl Executor<'_> {
             }
         }
         let why = last.unwrap_or_else(|| Failure::reach(format!("{step} cannot be prepared")));
-        if !self.base_can_move() {
-            return Err(why.into());
-        }
         // From another base pose.
         tracing::debug!("{step}: {} from here; moving the base", why.message);
         self.repark(step, rest, &why)?;

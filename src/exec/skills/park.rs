@@ -282,11 +282,6 @@ impl Executor<'_> {
         Ok(())
     }
 
-    /// Whether the base may drive during the task.
-    pub(super) fn base_can_move(&self) -> bool {
-        true
-    }
-
     /// The middle of a place, where the hand works in it (a drawer's interior as when open).
     pub(super) fn place_center(&self, place: &str) -> Option<DVec3> {
         match &self.world.places.get(place)?.geometry {
