@@ -76,28 +76,6 @@ impl BaseChecker {
         self
     }
 
-    /// Whether a rectangle in the base frame at (x, y, yaw) overlaps an obstacle rectangle grown by `m`
-    /// (separating axis test).
-    fn overlaps(f: &Rect, x: f64, y: f64, yaw: f64, r: &Rect, m: f64) -> bool {
-        let (c, s) = (yaw.cos(), yaw.sin());
-        let corners: [[f64; 2]; 4] =
-            [[f.min[0], f.min[1]], [f.max[0], f.min[1]], [f.max[0], f.max[1]], [f.min[0], f.max[1]]]
-                .map(|p| [x + c * p[0] - s * p[1], y + s * p[0] + c * p[1]]);
-        let (rmin, rmax) = ([r.min[0] - m, r.min[1] - m], [r.max[0] + m, r.max[1] + m]);
-        if (0..2).any(|k| corners.iter().all(|p| p[k] < rmin[k]) || corners.iter().all(|p| p[k] > rmax[k])) {
-            return false;
-        }
-        let rc = [[rmin[0], rmin[1]], [rmax[0], rmin[1]], [rmax[0], rmax[1]], [rmin[0], rmax[1]]];
-        for (ax, lo, hi) in [([c, s], f.min[0], f.max[0]), ([-s, c], f.min[1], f.max[1])] {
-            let o = ax[0] * x + ax[1] * y;
-            let proj = rc.map(|p| ax[0] * p[0] + ax[1] * p[1] - o);
-            if proj.iter().all(|v| *v < lo) || proj.iter().all(|v| *v > hi) {
-                return false;
-            }
-        }
-        true
-    }
-
     /// Whether the base's centre at (x, y) stands on the floor (anywhere, when the scene has no floor).
     pub fn on_floor(&self, x: f64, y: f64) -> bool {
         self.floors.is_empty()
@@ -109,12 +87,14 @@ impl BaseChecker {
     pub fn collides(&self, x: f64, y: f64, yaw: f64) -> Option<&str> {
         let m = self.margin;
         let (c, s) = (yaw.cos(), yaw.sin());
+        let outline = Placed::new(&self.footprint, x, y, c, s);
+        let chassis = self.detail.as_ref().map(|(r, _, _)| Placed::new(r, x, y, c, s));
         for ((name, r), (zlo, zhi)) in self.obstacles.iter().zip(&self.heights) {
-            if !Self::overlaps(&self.footprint, x, y, yaw, r, m) {
+            if !outline.overlaps(r, m) {
                 continue;
             }
-            let Some((chassis, top, spheres)) = &self.detail else { return Some(name) };
-            if *zlo < *top && Self::overlaps(chassis, x, y, yaw, r, m) {
+            let (Some((_, top, spheres)), Some(chassis)) = (&self.detail, &chassis) else { return Some(name) };
+            if *zlo < *top && chassis.overlaps(r, m) {
                 return Some(name);
             }
             let hit = spheres.iter().any(|(p, rad)| {
@@ -132,6 +112,36 @@ impl BaseChecker {
     }
 }
 
+/// A rectangle of the base frame placed at a base pose: its corners in the world, and its own axes with the
+/// rectangle's extent along each (for the separating axis test).
+struct Placed {
+    corners: [[f64; 2]; 4],
+    axes: [([f64; 2], f64, f64, f64); 2],
+}
+
+impl Placed {
+    fn new(f: &Rect, x: f64, y: f64, c: f64, s: f64) -> Placed {
+        let corners = [[f.min[0], f.min[1]], [f.max[0], f.min[1]], [f.max[0], f.max[1]], [f.min[0], f.max[1]]]
+            .map(|p| [x + c * p[0] - s * p[1], y + s * p[0] + c * p[1]]);
+        let axis = |ax: [f64; 2], lo: f64, hi: f64| (ax, ax[0] * x + ax[1] * y, lo, hi);
+        Placed { corners, axes: [axis([c, s], f.min[0], f.max[0]), axis([-s, c], f.min[1], f.max[1])] }
+    }
+
+    /// Whether it overlaps an axis-aligned world rectangle grown by `m`.
+    fn overlaps(&self, r: &Rect, m: f64) -> bool {
+        let (rmin, rmax) = ([r.min[0] - m, r.min[1] - m], [r.max[0] + m, r.max[1] + m]);
+        let k = &self.corners;
+        if (0..2).any(|d| k.iter().all(|p| p[d] < rmin[d]) || k.iter().all(|p| p[d] > rmax[d])) {
+            return false;
+        }
+        let rc = [[rmin[0], rmin[1]], [rmax[0], rmin[1]], [rmax[0], rmax[1]], [rmin[0], rmax[1]]];
+        self.axes.iter().all(|(ax, o, lo, hi)| {
+            let proj = rc.map(|p| ax[0] * p[0] + ax[1] * p[1] - o);
+            !(proj.iter().all(|v| v < lo) || proj.iter().all(|v| v > hi))
+        })
+    }
+}
+
 impl ValidityChecker for BaseChecker {
     fn is_valid(&self, q: &[f64]) -> bool {
         self.collides(q[0], q[1], q[2]).is_none()
@@ -142,21 +152,22 @@ impl ValidityChecker for BaseChecker {
 pub type Carried<'a> = (&'a str, Iso, [f64; 3]);
 
 /// The robot's outline in the base frame: the chassis and the arm's collision spheres at `q` (with the box
-/// it carries), and the highest point of the arm.
+/// it carries), and the highest point of the arm. `robot` is the run's collision model; its chassis link is
+/// left out (the chassis rectangle stands for it).
 pub fn footprint(
     scene: &Scene,
-    model: &crate::robot::RobotModel,
+    robot: &crate::collision::RobotGeometry,
     q: &[f64],
     carried: Option<Carried<'_>>,
 ) -> (Rect, f64) {
-    let (r, top, _) = footprint_spheres(scene, model, q, carried);
+    let (r, top, _) = footprint_spheres(scene, robot, q, carried);
     (r, top)
 }
 
 /// [`footprint`], and the spheres it is made of (centre in the base frame, radius).
 pub fn footprint_spheres(
     scene: &Scene,
-    model: &crate::robot::RobotModel,
+    robot: &crate::collision::RobotGeometry,
     q: &[f64],
     carried: Option<Carried<'_>>,
 ) -> (Rect, f64, Vec<(DVec3, f64)>) {
@@ -164,20 +175,21 @@ pub fn footprint_spheres(
     let b = &scene.spec.robot.base;
     let (mut min, mut max) = ([-b.chassis[0] / 2.0, -b.chassis[1] / 2.0], [b.chassis[0] / 2.0, b.chassis[1] / 2.0]);
     let mut top = b.clearance + b.chassis[2];
-    if let Ok(mut g) = crate::collision::RobotGeometry::new(model, 0.04, None) {
-        if let Some((name, rel, size)) = carried {
-            g.attach_box(name, crate::robot::HAND_LINK, &rel, [size[0] / 2.0, size[1] / 2.0, size[2] / 2.0]);
+    let mut g = robot.clone();
+    if let Some((name, rel, size)) = carried {
+        g.attach_box(name, crate::robot::HAND_LINK, &rel, [size[0] / 2.0, size[1] / 2.0, size[2] / 2.0]);
+    }
+    let c = crate::collision::CollisionChecker::new(g, crate::collision::Environment::default(), 0.0);
+    for (link, p, r) in c.spheres_at(q) {
+        if link == crate::robot::base::BASE_LINK {
+            continue;
         }
-        let home = q;
-        let c = crate::collision::CollisionChecker::new(g, crate::collision::Environment::default(), 0.0);
-        for (_, p, r) in c.spheres_at(home) {
-            let (x, y, z) = (p.x as f64 + b.mount[0], p.y as f64 + b.mount[1], p.z as f64 + b.mount[2]);
-            let r = r as f64;
-            min = [min[0].min(x - r), min[1].min(y - r)];
-            max = [max[0].max(x + r), max[1].max(y + r)];
-            top = top.max(z + r);
-            spheres.push((DVec3::new(x, y, z), r));
-        }
+        let (x, y, z) = (p.x as f64 + b.mount[0], p.y as f64 + b.mount[1], p.z as f64 + b.mount[2]);
+        let r = r as f64;
+        min = [min[0].min(x - r), min[1].min(y - r)];
+        max = [max[0].max(x + r), max[1].max(y + r)];
+        top = top.max(z + r);
+        spheres.push((DVec3::new(x, y, z), r));
     }
     (Rect { min, max }, top, spheres)
 }

@@ -450,8 +450,11 @@ impl TaskBinding {
             _ => BTreeMap::new(),
         };
         if let Some(s) = spec {
-            for (r, v) in s.roles() {
-                roles.insert(r, v.trim_start_matches('?').to_string());
+            for (name, v) in s.roles() {
+                // The spec's fields are the roles, by name.
+                if let Some(r) = Role::ALL.into_iter().find(|r| r.name() == name) {
+                    roles.insert(r, v.trim_start_matches('?').to_string());
+                }
             }
         }
         let mut idx = [None; 6];

@@ -304,10 +304,8 @@ pub struct Executor<'a> {
     geometry: crate::collision::RobotGeometry,
     /// Why the last placement search found nothing, when there is more to say than "no spot".
     placement_note: Option<String>,
-    /// What blocked the last grasp or placement search from where the base stands (or, with `explain`, from
-    /// the base pose probed).
+    /// What blocked the last grasp or placement search that was asked to explain itself.
     blocked_note: Option<String>,
-    explain: bool,
     /// The planning queries posed so far (with `collect_queries`).
     queries: Vec<MotionQuery>,
     /// Joint-space arm motions planned, and how many trajectory optimization replaced.
@@ -386,7 +384,6 @@ impl<'a> Executor<'a> {
             geometry: planning::PlanningScene::robot_geometry(scene, &model_for_geometry),
             placement_note: None,
             blocked_note: None,
-            explain: false,
             queries: Vec::new(),
             arm_motions: 0,
             optimized: 0,

@@ -51,22 +51,9 @@ pub struct World {
     pub predicates: PredicateBinding,
 }
 
-/// World-frame axis-aligned bounds of a primitive at a pose.
+/// World-frame axis-aligned bounds of a primitive at a pose ([`ShapeSpec::world_aabb`]).
 pub fn world_aabb(shape: &ShapeSpec, pose: &Iso) -> (DVec3, DVec3) {
-    let h = DVec3::from_array(shape.half_extents());
-    let mut lo = DVec3::splat(f64::INFINITY);
-    let mut hi = DVec3::splat(f64::NEG_INFINITY);
-    for i in 0..8 {
-        let c = DVec3::new(
-            if i & 1 == 0 { -h.x } else { h.x },
-            if i & 2 == 0 { -h.y } else { h.y },
-            if i & 4 == 0 { -h.z } else { h.z },
-        );
-        let p = pose.transform_point(c);
-        lo = lo.min(p);
-        hi = hi.max(p);
-    }
-    (lo, hi)
+    shape.world_aabb(pose)
 }
 
 impl World {

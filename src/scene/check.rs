@@ -5,7 +5,7 @@
 
 use parry3d::math::{Pose, Rotation, Vector};
 use parry3d::query;
-use parry3d::shape::{Ball, Capsule, Cuboid, Cylinder, SharedShape};
+use parry3d::shape::SharedShape;
 
 use super::format::{SceneSpec, ShapeSpec};
 use crate::math::{DQuat, DVec3, Iso};
@@ -23,27 +23,8 @@ struct Solid {
     pose: Pose,
 }
 
-fn shape_of(s: &ShapeSpec) -> (SharedShape, Iso) {
-    match *s {
-        ShapeSpec::Box(b) => (
-            SharedShape::new(Cuboid::new(Vector::new(b[0] as f32 / 2.0, b[1] as f32 / 2.0, b[2] as f32 / 2.0))),
-            Iso::IDENTITY,
-        ),
-        // parry's cylinders and capsules run along y, ours along z.
-        ShapeSpec::Cylinder { radius, length } => (
-            SharedShape::new(Cylinder::new(length as f32 / 2.0, radius as f32)),
-            Iso::from_rotation(DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2)),
-        ),
-        ShapeSpec::Capsule { radius, length } => (
-            SharedShape::new(Capsule::new_y(length as f32 / 2.0, radius as f32)),
-            Iso::from_rotation(DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2)),
-        ),
-        ShapeSpec::Sphere(r) => (SharedShape::new(Ball::new(r as f32)), Iso::IDENTITY),
-    }
-}
-
 fn solid(label: String, s: &ShapeSpec, pose: Iso) -> Solid {
-    let (shape, local) = shape_of(s);
+    let (shape, local) = s.parry_shape();
     let p = pose * local;
     let t = p.translation.as_vec3();
     let r = p.rotation.as_quat();
@@ -169,16 +150,7 @@ pub(super) fn check(s: &SceneSpec) -> Result<Vec<String>, (String, String)> {
         // Floating: nothing within FLOAT under the box's lowest point.
         let spec = &s.objects[i];
         let pose = spec.pose.iso();
-        let h = DVec3::from_array(spec.size) * 0.5;
-        let mut lowest = f64::INFINITY;
-        for k in 0..8 {
-            let c = DVec3::new(
-                if k & 1 == 0 { -h.x } else { h.x },
-                if k & 2 == 0 { -h.y } else { h.y },
-                if k & 4 == 0 { -h.z } else { h.z },
-            );
-            lowest = lowest.min(pose.transform_point(c).z);
-        }
+        let lowest = ShapeSpec::Box(spec.size).world_aabb(&pose).0.z;
         let lifted = solid(String::new(), &spec.solid(), Iso::new(pose.translation - DVec3::Z * FLOAT, pose.rotation));
         let supported = fixed
             .iter()

@@ -165,6 +165,41 @@ pub enum ShapeSpec {
 }
 
 impl ShapeSpec {
+    /// World-frame axis-aligned bounds (lowest and highest corner) of the shape's local bounding box at `pose`.
+    pub fn world_aabb(&self, pose: &crate::math::Iso) -> (crate::math::DVec3, crate::math::DVec3) {
+        use crate::math::DVec3;
+        let h = DVec3::from_array(self.half_extents());
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for i in 0..8 {
+            let c = DVec3::new(
+                if i & 1 == 0 { -h.x } else { h.x },
+                if i & 2 == 0 { -h.y } else { h.y },
+                if i & 4 == 0 { -h.z } else { h.z },
+            );
+            let p = pose.transform_point(c);
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+        (lo, hi)
+    }
+
+    /// The shape as a parry solid, with the local pose that turns parry's convention (cylinders along y)
+    /// into ours (along z). The simulation's colliders and the scene's geometric checks both use it.
+    pub fn parry_shape(&self) -> (parry3d::shape::SharedShape, crate::math::Iso) {
+        use parry3d::shape::SharedShape;
+        let (shape, local) = match *self {
+            ShapeSpec::Box([x, y, z]) => (SharedShape::cuboid(x as f32 / 2.0, y as f32 / 2.0, z as f32 / 2.0), None),
+            ShapeSpec::Cylinder { radius, length } => (
+                SharedShape::cylinder(length as f32 / 2.0, radius as f32),
+                Some(crate::math::DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2)),
+            ),
+            ShapeSpec::Capsule { radius, length } => (SharedShape::capsule_z(length as f32 / 2.0, radius as f32), None),
+            ShapeSpec::Sphere(r) => (SharedShape::ball(r as f32), None),
+        };
+        (shape, local.map_or(crate::math::Iso::IDENTITY, crate::math::Iso::from_rotation))
+    }
+
     /// Half extents of the shape's local axis-aligned bounding box.
     pub fn half_extents(&self) -> [f64; 3] {
         match *self {
@@ -540,16 +575,15 @@ pub struct ActionMapSpec {
 }
 
 impl ActionMapSpec {
-    /// The roles given, with their parameter names.
-    pub fn roles(&self) -> Vec<(crate::exec::binding::Role, &String)> {
-        use crate::exec::binding::Role;
+    /// The roles given, by their names in the file (`object`, `from`, ...), with their parameter names.
+    pub fn roles(&self) -> Vec<(&'static str, &String)> {
         [
-            (Role::Robot, &self.robot),
-            (Role::Object, &self.object),
-            (Role::From, &self.from),
-            (Role::To, &self.to),
-            (Role::Drawer, &self.drawer),
-            (Role::Handle, &self.handle),
+            ("robot", &self.robot),
+            ("object", &self.object),
+            ("from", &self.from),
+            ("to", &self.to),
+            ("drawer", &self.drawer),
+            ("handle", &self.handle),
         ]
         .into_iter()
         .filter_map(|(r, v)| v.as_ref().map(|v| (r, v)))

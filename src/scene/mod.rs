@@ -127,10 +127,8 @@ impl Scene {
     ///
     /// (A perturbed box keeps its centre of mass [`SUPPORT_MARGIN`] inside its support's edge.)
     fn half_height(o: &ObjectSpec) -> f64 {
-        let r = o.pose.iso().rotation;
-        let h = crate::math::DVec3::from_array(o.size) * 0.5;
-        let (ax, ay, az) = (r * crate::math::DVec3::X, r * crate::math::DVec3::Y, r * crate::math::DVec3::Z);
-        ax.z.abs() * h.x + ay.z.abs() * h.y + az.z.abs() * h.z
+        let (lo, hi) = ShapeSpec::Box(o.size).world_aabb(&o.pose.iso());
+        0.5 * (hi.z - lo.z)
     }
 
     /// The upright fixture whose top face is within 5 mm of `bottom` under (x, y).

@@ -27,24 +27,14 @@ pub const GROUP_OBJECT: Group = Group::GROUP_4;
 const FINGER_FRICTION: f32 = 1.5;
 const ROBOT_FRICTION: f32 = 0.6;
 
+/// A collider of a scene primitive ([`ShapeSpec::parry_shape`]); place it with [`shape_fix`].
 pub(super) fn shape_collider(s: &ShapeSpec) -> ColliderBuilder {
-    match *s {
-        ShapeSpec::Box([x, y, z]) => ColliderBuilder::cuboid(x as f32 / 2.0, y as f32 / 2.0, z as f32 / 2.0),
-        // rapier's cylinders run along y: rotate them to the scene's z-up convention.
-        ShapeSpec::Cylinder { radius, length } => ColliderBuilder::cylinder(length as f32 / 2.0, radius as f32),
-        ShapeSpec::Capsule { radius, length } => ColliderBuilder::capsule_z(length as f32 / 2.0, radius as f32),
-        ShapeSpec::Sphere(r) => ColliderBuilder::ball(r as f32),
-    }
+    ColliderBuilder::new(s.parry_shape().0)
 }
 
 /// The local rotation that makes a rapier primitive follow the scene's z-axis convention.
 pub(super) fn shape_fix(s: &ShapeSpec) -> Iso {
-    match s {
-        ShapeSpec::Cylinder { .. } => {
-            Iso::from_rotation(crate::math::DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2))
-        }
-        _ => Iso::IDENTITY,
-    }
+    s.parry_shape().1
 }
 
 /// Interaction groups: robot links never collide with each other (the multibody's self-contacts are off anyway,

@@ -10,7 +10,7 @@ use super::super::Executor;
 use super::super::grasp::{Grasp, PREGRASP, box_grasps, handle_grasps, placements};
 use super::super::planning::SceneOptions;
 use super::super::world::{PlaceGeometry, world_aabb};
-use super::PROBE_RESTARTS;
+use super::{PROBE_RESTARTS, Probe};
 
 /// Pre-placement height above the resting pose (m).
 const PREPLACE: f64 = 0.08;
@@ -45,18 +45,16 @@ fn uncovered(min: [f64; 2], max: [f64; 2], cmin: [f64; 2], cmax: [f64; 2]) -> ([
         .expect("four parts")
 }
 
-/// IK restarts for the skills' own queries and for probing parking poses.
-
 impl Executor<'_> {
     /// A grasp of `item` whose pre-grasp has a collision-free IK solution and whose approach is a free
     /// straight line; returns it with the pre-grasp configuration.
     pub(super) fn choose_grasp(
         &mut self,
         item: &str,
-        arm_root: Option<Iso>,
-        restarts: usize,
+        probe: &Probe,
         dest: Option<&DestCheck>,
     ) -> Option<(Grasp, Vec<f64>)> {
+        let (arm_root, restarts) = (probe.arm_root, probe.restarts);
         let pose = self.sim.body_pose(item).ok()?;
         let size = self.sim.object_size(item).ok()?;
         let (lo, _) = world_aabb(&crate::scene::ShapeSpec::Box(size), &pose);
@@ -100,17 +98,13 @@ impl Executor<'_> {
                 self.rng = rng.clone();
                 let mut ok = false;
                 for root in &d.roots {
-                    ok = self
-                        .choose_placement(
-                            item,
-                            &d.place,
-                            Some(rel),
-                            root.or(arm_root),
-                            d.drawers.clone(),
-                            restarts.min(PROBE_RESTARTS),
-                            12,
-                        )
-                        .is_some();
+                    let at = Probe {
+                        arm_root: root.or(arm_root),
+                        restarts: restarts.min(PROBE_RESTARTS),
+                        drawers: d.drawers.clone(),
+                        explain: false,
+                    };
+                    ok = self.choose_placement(item, &d.place, Some(rel), &at, 12).is_some();
                     if ok {
                         break;
                     }
@@ -124,7 +118,7 @@ impl Executor<'_> {
             return Some((g, pre_q));
         }
         self.rng = rng;
-        if arm_root.is_none() || self.explain {
+        if probe.explain {
             self.blocked_note = first.and_then(|t| self.blocker(&ps_near, &t));
         }
         None
@@ -132,17 +126,15 @@ impl Executor<'_> {
 
     /// Where to put the held `item` in `place`: the TCP pose of a free placement whose pre-placement has a
     /// collision-free IK solution and whose descent is a free straight line.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn choose_placement(
         &mut self,
         item: &str,
         place: &str,
         held: Option<Iso>,
-        arm_root: Option<Iso>,
-        drawers: Vec<(String, f64)>,
-        restarts: usize,
+        probe: &Probe,
         tries: usize,
     ) -> Option<(Iso, Vec<f64>, String)> {
+        let (arm_root, restarts, drawers) = (probe.arm_root, probe.restarts, &probe.drawers);
         let size = self.sim.object_size(item).ok()?;
         // The item in the hand frame (given, or as it is held now) and the TCP in the item's frame.
         let tcp_offset = self.sim_tcp_offset();
@@ -190,8 +182,7 @@ impl Executor<'_> {
         let ways: Vec<Vec<Iso>> = tipped
             .iter()
             .map(|r| {
-                self.placements_in(item, &geometry, drawers.as_slice(), size, *r, &others, 0.0, &mut preplace)
-                    .unwrap_or_default()
+                self.placements_in(item, &geometry, drawers, size, *r, &others, 0.0, &mut preplace).unwrap_or_default()
             })
             .collect();
         for i in 0..ways.iter().map(Vec::len).max().unwrap_or(0) {
@@ -215,7 +206,7 @@ impl Executor<'_> {
         let near = SceneOptions {
             opening: None,
             arm_root,
-            drawers,
+            drawers: drawers.clone(),
             held: Some((item.to_string(), hand_rel)),
             held_shrink: HELD_SHRINK,
             ..Default::default()
@@ -250,7 +241,7 @@ impl Executor<'_> {
             candidates.len()
         );
         self.rng = rng;
-        if (arm_root.is_none() || self.explain)
+        if probe.explain
             && let Some(pose) = candidates.first()
         {
             self.blocked_note = self.blocker(&ps_near, &(*pose * item_to_tcp));
@@ -357,13 +348,15 @@ impl Executor<'_> {
         }
     }
 
+    /// A grasp of a drawer's handle (at `opening`, or where it is) whose pre-grasp has a collision-free IK
+    /// solution, whose approach is free and from which the arm can make the drawer's stroke.
     pub(super) fn handle_grasp(
         &mut self,
         drawer: &str,
         opening: Option<f64>,
-        arm_root: Option<Iso>,
-        restarts: usize,
+        probe: &Probe,
     ) -> Option<(Grasp, Vec<f64>)> {
+        let (arm_root, restarts) = (probe.arm_root, probe.restarts);
         let d = self.scene.drawer(drawer)?.clone();
         let now = self.sim.drawer_position(drawer).ok()?;
         let opening = opening.unwrap_or(now);

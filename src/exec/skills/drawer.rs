@@ -51,7 +51,7 @@ impl Skill for Drawer {
         if ex.sim.grasped().is_some() {
             return Err(Failure::new("the hand is not empty"));
         }
-        match ex.handle_grasp(&drawer, None, probe.arm_root, probe.restarts) {
+        match ex.handle_grasp(&drawer, None, probe) {
             Some((g, q)) => Ok(Some(Prepared {
                 what: format!("in front of {drawer}'s handle"),
                 pending: Pending::Handle { drawer, grasp: g },

@@ -100,18 +100,26 @@ pub(super) struct Prepared {
     pub what: String,
 }
 
-/// Where a preparation is computed: the arm's root (None: where the base has it now), IK restarts, and
-/// drawer openings to assume instead of the simulated ones.
+/// Where a grasp, placement or handle grasp is looked for: the arm's root (None: where the base has it now),
+/// IK restarts, drawer openings to assume instead of the simulated ones, and whether a search that finds
+/// nothing should say what blocks the hand.
 #[derive(Clone, Debug, Default)]
 pub(super) struct Probe {
     pub arm_root: Option<Iso>,
     pub restarts: usize,
     pub drawers: Vec<(String, f64)>,
+    pub explain: bool,
 }
 
 impl Probe {
+    /// From where the base stands, for the move that follows.
     fn here() -> Probe {
-        Probe { restarts: IK_RESTARTS, ..Default::default() }
+        Probe { restarts: IK_RESTARTS, explain: true, ..Default::default() }
+    }
+
+    /// From a hypothetical parking pose (the arm's root there).
+    fn at(root: Iso) -> Probe {
+        Probe { arm_root: Some(root), restarts: PROBE_RESTARTS, ..Default::default() }
     }
 }
 
@@ -191,35 +199,46 @@ impl Executor<'_> {
         rest: &[BoundStep],
     ) -> Result<Option<String>, SkillError> {
         let s = skill(step.skill);
-        let name = |p: &Prepared| name.map_or_else(|| format!("to {}", p.what), str::to_string);
-        // From here: the pre-pose, and a path to it (a second IK solution if the first has none).
-        let mut last: Option<Failure> = None;
-        for _ in 0..2 {
-            match s.prepare(self, step, rest, &Probe::here()) {
-                Ok(None) => return Ok(None),
-                Ok(Some(p)) => match self.move_to(&name(&p), &p.q, &SceneOptions::default()) {
-                    Ok(()) => {
-                        self.pending = Some(p.pending);
-                        return Ok(Some(p.what));
-                    }
-                    Err(SkillError::Failed(f)) if f.reach => last = Some(f),
-                    Err(e) => return Err(e),
-                },
-                Err(f) if f.reach => {
-                    last = Some(f);
-                    break;
-                }
-                Err(f) => return Err(f.into()),
-            }
-        }
-        let why = last.unwrap_or_else(|| Failure::reach(format!("{step} cannot be prepared")));
-        // From another base pose.
+        // From here (a second IK goal if the first has no path), else from another base pose.
+        let why = match self.prepare_and_move(s, name, step, rest, 2)? {
+            Ok(what) => return Ok(what),
+            Err(why) => why,
+        };
         tracing::debug!("{step}: {} from here; moving the base", why.message);
         self.repark(step, rest, &why)?;
-        let Some(p) = s.prepare(self, step, rest, &Probe::here())? else { return Ok(None) };
-        self.move_to(&name(&p), &p.q, &SceneOptions::default())?;
-        self.pending = Some(p.pending);
-        Ok(Some(p.what))
+        self.prepare_and_move(s, name, step, rest, 1)?.map_err(SkillError::Failed)
+    }
+
+    /// Prepares `step` from where the base stands and moves the arm to its pre-pose, trying up to `attempts`
+    /// preparations while the path planner finds no path. The inner `Err` is a failure of reach (another base
+    /// pose may help); the outer one anything else.
+    fn prepare_and_move(
+        &mut self,
+        s: &dyn Skill,
+        name: Option<&str>,
+        step: &BoundStep,
+        rest: &[BoundStep],
+        attempts: usize,
+    ) -> Result<Result<Option<String>, Failure>, SkillError> {
+        let mut last = Failure::reach(format!("{step} cannot be prepared"));
+        for _ in 0..attempts {
+            let p = match s.prepare(self, step, rest, &Probe::here()) {
+                Ok(None) => return Ok(Ok(None)),
+                Ok(Some(p)) => p,
+                Err(f) if f.reach => return Ok(Err(f)),
+                Err(f) => return Err(f.into()),
+            };
+            let name = name.map_or_else(|| format!("to {}", p.what), str::to_string);
+            match self.move_to(&name, &p.q, &SceneOptions::default()) {
+                Ok(()) => {
+                    self.pending = Some(p.pending);
+                    return Ok(Ok(Some(p.what)));
+                }
+                Err(SkillError::Failed(f)) if f.reach => last = f,
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(Err(last))
     }
 
     /// The manipulation `navigate` prepared for `step`, or, when it prepared none for it, one prepared and

@@ -6,6 +6,7 @@
 //! drives there along a collision-free path around the fixtures, the boxes and open drawers.
 
 use crate::math::{DVec3, Iso};
+use crate::pddl::ast::Term;
 use crate::record::Level;
 use crate::sim::Sim;
 
@@ -20,7 +21,7 @@ use super::super::world::PlaceGeometry;
 use super::super::{ExecError, Executor};
 use super::choose::DestCheck;
 use super::track::{Joints, Until};
-use super::{Failure, PROBE_RESTARTS, Probe, SkillError, skill};
+use super::{Failure, Probe, SkillError, skill};
 
 /// Parking candidates probed for one manipulation.
 const REPARK_CANDIDATES: usize = 40;
@@ -33,7 +34,7 @@ impl Executor<'_> {
     pub(in crate::exec) fn park(&mut self) -> Result<(), String> {
         let b = self.scene.spec.robot.base.clone();
         let tuck = self.tuck.clone();
-        let (fp, top) = footprint(self.scene, &self.model, &tuck, None);
+        let (fp, top) = footprint(self.scene, &self.geometry, &tuck, None);
         let open_drawers: Vec<(String, f64)> = self
             .scene
             .spec
@@ -47,7 +48,7 @@ impl Executor<'_> {
             fp,
             top,
             move |d| od.iter().find(|(n, _)| n == d).map(|(_, o)| *o).unwrap_or(0.0),
-            |o| self.scene.object(o).map(|s| s.pose.iso()),
+            |o| self.sim.body_pose(o).ok(),
             0.03,
         );
         // Interaction points: the boxes, the handles (closed and open), the goal places.
@@ -58,33 +59,16 @@ impl Executor<'_> {
             }
         }
         for d in &self.scene.spec.drawers {
-            let axis = DVec3::from_array(d.axis).normalize();
             for o in [0.0, d.open_target()] {
-                targets.push((d.frame.iso() * Iso::from_translation(axis * o) * d.handle.pose.iso()).translation);
+                targets.extend(self.handle_center(&d.name, Some(o)));
             }
         }
-        let in_pred = self.binding.predicates.get(Fluent::In).map(|(n, _)| n.to_string()).unwrap_or_default();
-        for l in &self.problem.goal {
-            if l.atom.pred == in_pred
-                && l.positive
-                && let Some(crate::pddl::ast::Term::Obj(p)) = l.atom.args.get(1)
-                && let Some(place) = self.world.places.get(p)
-            {
-                match &place.geometry {
-                    PlaceGeometry::Surface { top, min, max } => {
-                        targets.push(DVec3::new(0.5 * (min[0] + max[0]), 0.5 * (min[1] + max[1]), *top))
-                    }
-                    PlaceGeometry::Container { drawer } => {
-                        if let Some(d) = self.scene.drawer(drawer) {
-                            let axis = DVec3::from_array(d.axis).normalize();
-                            let c = (DVec3::from_array(d.interior.min) + DVec3::from_array(d.interior.max)) * 0.5;
-                            targets.push(
-                                (d.frame.iso() * Iso::from_translation(axis * d.open_target())).transform_point(c),
-                            );
-                        }
-                    }
-                    _ => {}
-                }
+        for (_, place) in self.goal_placements() {
+            if matches!(
+                self.world.places.get(&place).map(|p| &p.geometry),
+                Some(PlaceGeometry::Surface { .. } | PlaceGeometry::Container { .. })
+            ) {
+                targets.extend(self.place_center(&place));
             }
         }
         let start = self.sim.base_pose();
@@ -142,7 +126,7 @@ impl Executor<'_> {
             fp,
             top,
             |d| self.sim.drawer_position(d).unwrap_or(0.0),
-            |o| self.scene.object(o).map(|s| s.pose.iso()),
+            |o| self.sim.body_pose(o).ok(),
             0.02,
         );
         let mut rng: ChaCha8Rng = self.rng.clone();
@@ -169,12 +153,23 @@ impl Executor<'_> {
         Ok(())
     }
 
+    /// The goal's `in` facts: (PDDL item, PDDL place).
+    fn goal_placements(&self) -> Vec<(String, String)> {
+        let Some((in_pred, _)) = self.binding.predicates.get(Fluent::In) else { return Vec::new() };
+        self.problem
+            .goal
+            .iter()
+            .filter(|l| l.positive && l.atom.pred == in_pred)
+            .filter_map(|l| match (l.atom.args.first(), l.atom.args.get(1)) {
+                (Some(Term::Obj(i)), Some(Term::Obj(p))) => Some((i.clone(), p.clone())),
+                _ => None,
+            })
+            .collect()
+    }
+
     /// How many probes `probe` makes.
     fn probe_count(&self) -> usize {
-        let in_pred = self.binding.predicates.get(Fluent::In).map(|(n, _)| n);
-        1 + self.world.items.len()
-            + 2 * self.scene.spec.drawers.len()
-            + self.problem.goal.iter().filter(|l| l.positive && Some(l.atom.pred.as_str()) == in_pred).count()
+        1 + self.world.items.len() + 2 * self.scene.spec.drawers.len() + self.goal_placements().len()
     }
 
     /// Counts the manipulation poses reachable with the arm's root at `root`.
@@ -187,24 +182,13 @@ impl Executor<'_> {
         let mut ok = 1;
         let mut held: Vec<(String, Iso)> = Vec::new();
         let items: Vec<(String, String)> = self.world.items.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
-        let in_pred = self.binding.predicates.get(Fluent::In).map(|(n, _)| n.to_string()).unwrap_or_default();
-        let goal_place = |pddl: &str| -> Option<String> {
-            self.problem.goal.iter().find_map(|l| {
-                match (l.positive, l.atom.pred == in_pred, l.atom.args.first(), l.atom.args.get(1)) {
-                    (true, true, Some(crate::pddl::ast::Term::Obj(i)), Some(crate::pddl::ast::Term::Obj(p)))
-                        if i == pddl =>
-                    {
-                        Some(p.clone())
-                    }
-                    _ => None,
-                }
-            })
-        };
-        let dests: Vec<Option<String>> = items.iter().map(|(p, _)| goal_place(p)).collect();
+        let goals = self.goal_placements();
+        let dests: Vec<Option<String>> =
+            items.iter().map(|(p, _)| goals.iter().find(|(i, _)| i == p).map(|(_, pl)| pl.clone())).collect();
         for ((_, item), dest) in items.iter().zip(&dests) {
             let check =
                 dest.as_ref().map(|d| DestCheck { place: d.clone(), drawers: open.to_vec(), roots: vec![None] });
-            let found = self.choose_grasp(item, Some(root), PROBE_RESTARTS, check.as_ref());
+            let found = self.choose_grasp(item, &Probe::at(root), check.as_ref());
             tracing::trace!("  grasp {item}: {}", found.as_ref().map_or("none".to_string(), |g| g.0.kind.to_string()));
             if let Some((g, _)) = found {
                 ok += 1;
@@ -217,29 +201,25 @@ impl Executor<'_> {
         }
         for d in self.scene.spec.drawers.clone() {
             for o in [0.0, d.open_target()] {
-                let found = self.handle_grasp(&d.name, Some(o), Some(root), PROBE_RESTARTS).is_some();
+                let found = self.handle_grasp(&d.name, Some(o), &Probe::at(root)).is_some();
                 tracing::trace!("  handle of {} at {o}: {found}", d.name);
                 if found {
                     ok += 1;
                 }
             }
         }
-        let goals: Vec<(String, String)> = self
-            .problem
-            .goal
-            .iter()
-            .filter(|l| l.positive && l.atom.pred == in_pred)
-            .filter_map(|l| match (l.atom.args.first(), l.atom.args.get(1)) {
-                (Some(crate::pddl::ast::Term::Obj(i)), Some(crate::pddl::ast::Term::Obj(p))) => {
-                    Some((self.world.items.get(i)?.clone(), p.clone()))
-                }
-                _ => None,
-            })
-            .collect();
+        let goals: Vec<(String, String)> =
+            goals.into_iter().filter_map(|(i, p)| Some((self.world.items.get(&i)?.clone(), p))).collect();
         for (item, place) in goals {
             if let Some((_, rel)) = held.iter().find(|(i, _)| *i == item).cloned() {
                 let found = self
-                    .choose_placement(&item, &place, Some(rel), Some(root), open.to_vec(), PROBE_RESTARTS, 12)
+                    .choose_placement(
+                        &item,
+                        &place,
+                        Some(rel),
+                        &Probe { drawers: open.to_vec(), ..Probe::at(root) },
+                        12,
+                    )
                     .is_some();
                 tracing::trace!("  place {item} in {place}: {found}");
                 if found {
@@ -347,7 +327,7 @@ impl Executor<'_> {
     fn parking_root_near(&self, center: DVec3) -> Option<Iso> {
         let mount = self.scene.spec.robot.base.mount;
         let tuck = self.tuck.clone();
-        let (fp, top) = footprint(self.scene, &self.model, &tuck, None);
+        let (fp, top) = footprint(self.scene, &self.geometry, &tuck, None);
         let checker = BaseChecker::new(
             self.scene,
             fp,
@@ -393,14 +373,15 @@ impl Executor<'_> {
     pub(super) fn repark(&mut self, step: &BoundStep, rest: &[BoundStep], why: &Failure) -> Result<(), SkillError> {
         let s = skill(step.skill);
         let Some(target) = s.target(self, step) else { return Err(why.clone().into()) };
-        let learned = |f: Failure, msg: String| {
+        // The step's combination, not to be tried again, with what the failure had already learned.
+        let learned = |msg: String| {
             let roles: Vec<(Role, &str)> = [Role::Object, Role::From, Role::To, Role::Drawer]
                 .into_iter()
                 .filter_map(|r| step.role(r).map(|o| (r, o)))
                 .collect();
             let c = Constraint::new(step.skill, &roles, msg.clone());
             let mut out = Failure::new(msg).learning(c);
-            out.learned.extend(f.learned);
+            out.learned.extend(why.learned.iter().cloned());
             out
         };
         // Fold the arm: the tuck pose if it can get there, else as it is.
@@ -413,16 +394,21 @@ impl Executor<'_> {
         }
         let carry = self.sim.arm_positions();
         let carried = self.carried();
-        let (fp, top, spheres) =
-            footprint_spheres(self.scene, &self.model, &carry, carried.as_ref().map(|(n, r, s)| (n.as_str(), *r, *s)));
+        let (fp, top, spheres) = footprint_spheres(
+            self.scene,
+            &self.geometry,
+            &carry,
+            carried.as_ref().map(|(n, r, s)| (n.as_str(), *r, *s)),
+        );
         let grasped = self.sim.grasped().map(str::to_string);
         let object_pose = |o: &str| if grasped.as_deref() == Some(o) { None } else { self.sim.body_pose(o).ok() };
-        let park_checker =
+        // One checker for parking (3 cm margin) and, below, for the drive (2 cm).
+        let mut checker =
             BaseChecker::new(self.scene, fp, top, |d| self.sim.drawer_position(d).unwrap_or(0.0), object_pose, 0.03)
-                .with_spheres(self.scene, spheres.clone());
+                .with_spheres(self.scene, spheres);
         let mount = self.scene.spec.robot.base.mount;
         let bounds = Rect { min: [target.x - 1.2, target.y - 1.2], max: [target.x + 1.2, target.y + 1.2] };
-        let candidates = parking_candidates(&park_checker, mount, &[target], bounds, 0.05, WORKING_DISTANCE);
+        let candidates = parking_candidates(&checker, mount, &[target], bounds, 0.05, WORKING_DISTANCE);
         let mut chosen = None;
         let mut tried: Vec<[f64; 3]> = Vec::new();
         for c in &candidates {
@@ -443,8 +429,7 @@ impl Executor<'_> {
             if !ps.checker.is_free(&carry) {
                 continue;
             }
-            let probe = Probe { arm_root: Some(root), restarts: PROBE_RESTARTS, drawers: Vec::new() };
-            let ok = matches!(s.prepare(self, step, rest, &probe), Ok(Some(_)));
+            let ok = matches!(s.prepare(self, step, rest, &Probe::at(root)), Ok(Some(_)));
             tracing::debug!("repark candidate ({:.2}, {:.2}, {:.2}) for {step}: {ok}", c[0], c[1], c[2]);
             if ok {
                 chosen = Some(*c);
@@ -456,14 +441,12 @@ impl Executor<'_> {
             let mut blocked = String::new();
             if let Some(c) = tried.first() {
                 let root = base_iso(*c) * Iso::from_translation(DVec3::from_array(mount));
-                self.explain = true;
-                let probe = Probe { arm_root: Some(root), restarts: PROBE_RESTARTS, drawers: Vec::new() };
+                let probe = Probe { explain: true, ..Probe::at(root) };
                 if let Err(f) = s.prepare(self, step, rest, &probe)
                     && let Some(i) = f.message.find(" (blocked: ")
                 {
                     blocked = format!("; from the nearest{}", &f.message[i..]);
                 }
-                self.explain = false;
             }
             let msg = format!(
                 "{}: out of reach from every parking pose tried ({} free poses within 1.2 m of ({:.2}, {:.2})){blocked}",
@@ -472,26 +455,15 @@ impl Executor<'_> {
                 target.x,
                 target.y
             );
-            return Err(learned(why.clone(), msg).into());
+            return Err(learned(msg).into());
         };
         let start = self.sim.base_pose();
         // Driven with a margin, unless the base stands closer than that now (it parked with the arm tucked).
-        let drive_checker = |margin: f64| {
-            BaseChecker::new(
-                self.scene,
-                fp,
-                top,
-                |d| self.sim.drawer_position(d).unwrap_or(0.0),
-                |o| if grasped.as_deref() == Some(o) { None } else { self.sim.body_pose(o).ok() },
-                margin,
-            )
-            .with_spheres(self.scene, spheres.clone())
-        };
-        let mut drive_checker = drive_checker(0.02);
-        if drive_checker.collides(start[0], start[1], start[2]).is_some() {
-            drive_checker.margin = 0.0;
+        checker.margin = 0.02;
+        if checker.collides(start[0], start[1], start[2]).is_some() {
+            checker.margin = 0.0;
         }
-        if let Some(o) = drive_checker.collides(start[0], start[1], start[2]) {
+        if let Some(o) = checker.collides(start[0], start[1], start[2]) {
             let msg =
                 format!("{}: the base cannot leave where it stands: with the arm folded it touches {o}", why.message);
             return Err(Failure::new(msg).into());
@@ -499,11 +471,11 @@ impl Executor<'_> {
         let lo = [start[0].min(goal[0]) - 1.5, start[1].min(goal[1]) - 1.5];
         let hi = [start[0].max(goal[0]) + 1.5, start[1].max(goal[1]) + 1.5];
         let mut rng = self.rng.clone();
-        let path = plan_path(&drive_checker, Rect { min: lo, max: hi }, start, goal, &mut rng);
+        let path = plan_path(&checker, Rect { min: lo, max: hi }, start, goal, &mut rng);
         self.rng = rng;
         let Some(path) = path else {
             let msg = format!("{}: no collision-free base path to ({:.2}, {:.2})", why.message, goal[0], goal[1]);
-            return Err(learned(why.clone(), msg).into());
+            return Err(learned(msg).into());
         };
         (self.progress)(&format!(
             "base: moving to ({:.3}, {:.3}, yaw {:.3}) for {step} ({} waypoints)",

@@ -11,7 +11,7 @@ use super::super::constraints::Constraint;
 use super::super::planning::SceneOptions;
 use super::super::{Executor, Fault};
 use super::choose::DestCheck;
-use super::{Failure, Pending, Prepared, Probe, Skill, SkillResult, failed};
+use super::{APPROACH_SPEED, Failure, Pending, Prepared, Probe, Skill, SkillResult, failed};
 
 /// Lift after a pick (m).
 const LIFT: f64 = 0.08;
@@ -51,7 +51,7 @@ impl Skill for Pick {
             let roots = ex.placement_roots(&place, probe.arm_root);
             DestCheck { place, drawers, roots }
         });
-        match ex.choose_grasp(&item, probe.arm_root, probe.restarts, dest.as_ref()) {
+        match ex.choose_grasp(&item, probe, dest.as_ref()) {
             Some((g, q)) => Ok(Some(Prepared {
                 what: format!("the pre-grasp of {item} ({} grasp)", g.kind),
                 pending: Pending::Pick { item, grasp: g },
@@ -127,13 +127,13 @@ impl Skill for Pick {
         let lift = SceneOptions { exclude: vec![support], ..Default::default() };
         let ps = ex.planning(&lift);
         let start = ex.sim.arm_positions();
-        let free = [DVec3::Z, (DVec3::Z + back * 0.7).normalize()]
+        let up = Iso::new(tcp.translation + DVec3::Z * LIFT, tcp.rotation);
+        let path = [DVec3::Z, (DVec3::Z + back * 0.7).normalize()]
             .into_iter()
-            .map(|d| Iso::new(tcp.translation + d * LIFT, tcp.rotation))
-            .find(|t| ps.cartesian(&ex.model, &start, t, true).is_some());
-        let checked = free.is_some();
-        let lift_to = free.unwrap_or_else(|| Iso::new(tcp.translation + DVec3::Z * LIFT, tcp.rotation));
-        ex.straight(&format!("lift {item}"), &lift_to, &lift, checked, None)?;
+            .find_map(|d| ps.cartesian(&ex.model, &start, &Iso::new(tcp.translation + d * LIFT, tcp.rotation), true))
+            .or_else(|| ps.cartesian(&ex.model, &start, &up, false));
+        let Some(path) = path else { return failed(format!("no straight lift of {item}")) };
+        ex.follow(&format!("lift {item}"), &path, APPROACH_SPEED, None)?;
         if ex.opts.inject == Some(Fault::SlipAfterPick) && !ex.fault_fired {
             ex.fault_fired = true;
             ex.log(Level::Warn, &format!("injected fault: {item} slips out of the hand"));

@@ -41,7 +41,7 @@ impl Skill for Place {
             return Err(Failure::new(format!("{item} is not in the hand")));
         }
         let tries = if probe.restarts >= IK_RESTARTS { 40 } else { 12 };
-        match ex.choose_placement(&item, to, None, probe.arm_root, probe.drawers.clone(), probe.restarts, tries) {
+        match ex.choose_placement(&item, to, None, probe, tries) {
             Some((tcp, q, support)) => Ok(Some(Prepared {
                 what: format!("above a free spot for {item}"),
                 pending: Pending::Place { item, tcp, support },
