@@ -461,9 +461,14 @@ impl<'a> Executor<'a> {
 
     // ----- the step loop ------------------------------------------------------------------------------
 
+    /// The interruption, once Ctrl-C or SIGTERM has raised the cancel flag.
+    fn interrupted(&self) -> Option<ExecError> {
+        self.cancel.load(Ordering::Relaxed).then(|| ExecError::Interrupted(self.sim.time()))
+    }
+
     fn step(&mut self) -> Result<(), ExecError> {
-        if self.cancel.load(Ordering::Relaxed) {
-            return Err(ExecError::Interrupted(self.sim.time()));
+        if let Some(e) = self.interrupted() {
+            return Err(e);
         }
         if self.sim.time() > self.opts.sim_time_limit {
             return Err(ExecError::TimeLimit(self.opts.sim_time_limit));

@@ -85,6 +85,12 @@ impl Executor<'_> {
         let mut best: Option<([f64; 3], usize)> = None;
         let needed = self.probe_count();
         for c in candidates.iter().take(60) {
+            // Probing takes seconds without a simulation step: Ctrl-C is looked at here too.
+            if let Some(e) = self.interrupted() {
+                let m = e.to_string();
+                self.fatal = Some(e);
+                return Err(m);
+            }
             let root = base_iso(*c) * Iso::from_translation(DVec3::from_array(b.mount));
             let ok = self.probe(root, &open_drawers);
             tracing::debug!(
@@ -414,6 +420,9 @@ impl Executor<'_> {
         for c in &candidates {
             if tried.len() >= REPARK_CANDIDATES {
                 break;
+            }
+            if let Some(e) = self.interrupted() {
+                return Err(SkillError::Fatal(e));
             }
             // Spread the probes: none within 10 cm and 0.3 rad of one already tried.
             if tried
