@@ -14,6 +14,7 @@ pub mod collision;
 pub mod exec;
 pub mod math;
 pub mod motion;
+pub mod output;
 pub mod pddl;
 pub mod record;
 pub mod regress;

@@ -3,6 +3,7 @@
 
 mod cli;
 
+use std::io::Write;
 use std::process::ExitCode;
 
 use clap::Parser;
@@ -10,11 +11,18 @@ use clap::Parser;
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
     cli::init_tracing(args.verbose);
-    match cli::dispatch(args) {
+    let code = match cli::dispatch(args) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            let _ = writeln!(std::io::stderr(), "error: {e:#}");
             ExitCode::from(cli::EXIT_ERROR)
         }
+    };
+    match cli::console::error() {
+        Some(e) => {
+            let _ = writeln!(std::io::stderr(), "error: writing to standard output: {e}");
+            ExitCode::from(cli::EXIT_ERROR)
+        }
+        None => code,
     }
 }

@@ -103,10 +103,13 @@ fn bad_pddl_is_a_clear_error() {
                     "(define (problem w) (:domain wide) (:objects {many_objects}) (:init) (:goal (p o1 o2 o3 o4 o5 o6 o7 o8)))"
                 ),
             );
-            let (code, err) = run(label, &["plan", d.to_str().unwrap(), prob.to_str().unwrap(), "--timeout", "20"]);
+            // A limit reached (exit 4, as the README says), with the reason on the plan's comment line.
+            let out =
+                bin().args(["plan", d.to_str().unwrap(), prob.to_str().unwrap(), "--timeout", "20"]).output().unwrap();
+            let (stdout, err) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
             assert!(!err.contains("panicked"), "{label}: {err}");
-            assert_ne!(code, Some(0), "{label}: {err}");
-            assert!(err.contains("ground"), "{label}: the message says grounding is too large: {err}");
+            assert_eq!(out.status.code(), Some(4), "{label}: {stdout}{err}");
+            assert!(stdout.contains("ground"), "{label}: the message says grounding is too large: {stdout}");
             continue;
         }
         expect_error(label, &["plan", d.to_str().unwrap(), p.to_str().unwrap()], &bad, fragments);

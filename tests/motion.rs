@@ -362,7 +362,7 @@ fn plan(
     let space = JointSpace::new(&checker.robot.limits);
     let motion = MotionValidator::new(checker, 0.03);
     let goals = vec![goal.to_vec()];
-    let q = Query { start, goals: &goals, budget: Budget::default(), record_tree: false };
+    let q = Query { start, goals: &goals, budget: Budget::default(), record_tree: false, cancel: None };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (path, _) = kind.build(&space).solve(&space, &motion, &q, &mut rng).unwrap_or_else(|e| panic!("{kind:?}: {e}"));
     if do_simplify {

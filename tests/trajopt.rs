@@ -102,7 +102,11 @@ fn a_straight_line_through_an_obstacle_comes_back_collision_free() {
     assert!(fine.path_valid(&r.path), "the fine check agrees");
     assert!(r.min_distance > 0.0);
     // Timed within the Panda's limits.
-    let lim = Limits { velocity: m.limits().map(|l| l.velocity).collect(), acceleration: m.accel_limits.clone() };
+    let lim = Limits {
+        velocity: m.limits().map(|l| l.velocity).collect(),
+        acceleration: m.accel_limits.clone(),
+        horizon: f64::INFINITY,
+    };
     let traj = time_parameterize_smooth(&r.path, &lim, 1.0 / 240.0);
     let (rv, ra) = traj.limit_ratios(&lim.velocity, &lim.acceleration);
     assert!(rv <= 1.0 + 1e-9, "velocity ratio {rv}");

@@ -99,7 +99,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         let motion = MotionValidator::new(checker, a.resolution);
         let mut rng = a.problems.rng(index);
         let goals = vec![p.goal.clone()];
-        let query = Query { start: &p.start, goals: &goals, budget: budget.clone(), record_tree: false };
+        let query = Query { start: &p.start, goals: &goals, budget: budget.clone(), record_tree: false, cancel: None };
         let mut planner = a.planner.build(&space);
         checker.reset_counts();
         let t0 = Instant::now();
@@ -172,7 +172,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
     if a.json {
         print_json_lines(&rows)?;
     } else {
-        println!(
+        outln!(
             "bench motion: planner {}, simplify {}, margin {} m, edge resolution {} rad, seed {}, budget {} s or {} \
              iterations; planning time: fastest of {} runs per problem",
             a.planner.to_possible_value_name(),
@@ -184,7 +184,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             a.max_iterations,
             a.repeat
         );
-        println!(
+        outln!(
             "{:<16} {:>6} {:>7} {:>7} {:>10} {:>10} {:>11} {:>9} {:>9} {:>9} {:>8}",
             "scene",
             "valid",
@@ -198,7 +198,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             "checks",
             "check ns"
         );
-        println!("{:>120}", "(edges)");
+        outln!("{:>120}", "(edges)");
     }
     let (mut overall_median, mut overall_first) = (f64::NAN, f64::NAN);
     for sc in &scenes {
@@ -222,7 +222,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         }
         let cost = percentile(check_cost_ns.iter().copied(), 0.5);
         if a.json {
-            println!(
+            outln!(
                 "{}",
                 serde_json::json!({"scene": sc, "valid": valid, "solved": solved.len(), "paths_checked": checked,
                 "median_plan_us": med, "median_first_run_plan_us": first, "p95_plan_us": p95, "median_simplify_us": percentile(st.iter().copied(), 0.5),
@@ -230,7 +230,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
                 "median_checks": percentile(c.iter().copied(), 0.5), "median_edges": percentile(e.iter().copied(), 0.5), "configuration_check_ns": cost})
             );
         } else {
-            println!(
+            outln!(
                 "{:<16} {:>6} {:>7} {:>7} {:>10.1} {:>10.1} {:>11.1} {:>9.3} {:>9.3} {:>9.0} {:>8.0} {:>6.0}",
                 sc,
                 valid,
@@ -249,28 +249,28 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
     }
     if !a.json {
         for r in rows.iter().filter(|r| !r.valid) {
-            println!("  invalid: {} #{}: {}", r.scene, r.id, r.invalid_reason.as_deref().unwrap_or(""));
+            outln!("  invalid: {} #{}: {}", r.scene, r.id, r.invalid_reason.as_deref().unwrap_or(""));
         }
         for r in rows.iter().filter(|r| r.valid && !r.solved) {
-            println!("  NOT SOLVED: {} #{}", r.scene, r.id);
+            outln!("  NOT SOLVED: {} #{}", r.scene, r.id);
         }
         for r in rows.iter().filter(|r| r.solved && !r.path_checked) {
-            println!("  PATH FAILS THE FINE RE-CHECK: {} #{}", r.scene, r.id);
+            outln!("  PATH FAILS THE FINE RE-CHECK: {} #{}", r.scene, r.id);
         }
         for r in rows.iter().filter(|r| r.valid && !r.repeatable) {
-            println!("  NOT REPEATABLE (another path from the same seed): {} #{}", r.scene, r.id);
+            outln!("  NOT REPEATABLE (another path from the same seed): {} #{}", r.scene, r.id);
         }
         if let Some(v) = vamp_median_us {
-            println!(
+            outln!(
                 "\nreference (../shared/bench/mbm/README.md, one core, machine like ours): VAMP RRT-Connect median {v} us planning; OMPL RRT-Connect median about 4 ms"
             );
-            println!(
+            outln!(
                 "ours / VAMP: {:.2}x   ours / OMPL: {:.3}x   (median whole-call planning time)",
                 overall_median / v,
                 overall_median / ompl_median_us.unwrap_or(f64::NAN)
             );
             if a.repeat > 1 {
-                println!("first runs alone: median {overall_first:.1} us ({:.2}x VAMP)", overall_first / v);
+                outln!("first runs alone: median {overall_first:.1} us ({:.2}x VAMP)", overall_first / v);
             }
         }
     }

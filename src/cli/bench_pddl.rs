@@ -273,28 +273,34 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
         ("FD lazy-ff", vec!["--search", "lazy_greedy([ff()], preferred=[ff()])"]),
     ];
     if !args.json {
-        println!(
+        outln!(
             "bench pddl: {} problems, {} s limit each, kitchen-sim --search {}",
             list.len(),
             args.time_limit,
             args.search
         );
         match &fd {
-            Some(p) => println!("Fast Downward: {}", p.display()),
-            None => println!(
-                "Fast Downward: not available (pass --fast-downward PATH/fast-downward.py or set FAST_DOWNWARD)"
-            ),
+            Some(p) => outln!("Fast Downward: {}", p.display()),
+            None => {
+                outln!("Fast Downward: not available (pass --fast-downward PATH/fast-downward.py or set FAST_DOWNWARD)")
+            }
         }
-        print!(
+        out!(
             "{:<14} {:<22} {:>5} {:>8} {:>8} {:>9} {:>9}",
-            "domain", "problem", "len", "expanded", "evaluated", "search ms", "proc ms"
+            "domain",
+            "problem",
+            "len",
+            "expanded",
+            "evaluated",
+            "search ms",
+            "proc ms"
         );
         if fd.is_some() {
             for (n, _) in &configs {
-                print!(" | {:>15}", n);
+                out!(" | {:>15}", n);
             }
         }
-        println!();
+        outln!();
     }
     #[derive(Default)]
     struct Totals {
@@ -351,11 +357,11 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
         if args.json {
             let j = serde_json::json!({"domain": dname, "problem": pname, "kitchen_sim": r,
                 "fast_downward": configs.iter().zip(&fdr).map(|((n, _), f)| serde_json::json!({"config": n, "run": f})).collect::<Vec<_>>()});
-            println!("{j}");
+            outln!("{j}");
         } else {
             let len = r.length.map_or("-".to_string(), |l| l.to_string());
             let opt = |x: Option<u64>| x.map_or("-".to_string(), |v| v.to_string());
-            print!(
+            out!(
                 "{:<14} {:<22} {:>5} {:>8} {:>8} {:>9} {:>9}",
                 dname,
                 pname,
@@ -366,9 +372,9 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
                 format!("{:.1}", r.process_ms)
             );
             for f in &fdr {
-                print!(" | {}", fmt_run(f));
+                out!(" | {}", fmt_run(f));
             }
-            println!();
+            outln!();
             use std::io::Write;
             let _ = std::io::stdout().flush();
         }
@@ -380,12 +386,12 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
             "fast_downward": configs.iter().zip(&tot_fd).map(|((n, _), t)| serde_json::json!({"config": n, "solved": t.solved, "total_ms": t.ms, "sum_length": t.len})).collect::<Vec<_>>(),
             "ff_2_3_reference": ff.map(|(s, t, l)| serde_json::json!({"solved": s, "total_s": t, "sum_length": l})),
         }});
-        println!("{j}");
+        outln!("{j}");
         return Ok(std::process::ExitCode::SUCCESS);
     }
-    println!("\ntotals over the {} IPC problems (whole-process wall time, plans validated):", tot_ours.n);
-    println!("{:<44} {:>7} {:>12} {:>10}", "planner", "solved", "total time", "sum len");
-    println!(
+    outln!("\ntotals over the {} IPC problems (whole-process wall time, plans validated):", tot_ours.n);
+    outln!("{:<44} {:>7} {:>12} {:>10}", "planner", "solved", "total time", "sum len");
+    outln!(
         "{:<44} {:>7} {:>10.2} s {:>10}",
         format!("kitchen-sim ({})", args.search),
         tot_ours.solved,
@@ -393,7 +399,7 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
         tot_ours.len
     );
     for ((n, _), t) in configs.iter().zip(&tot_fd).filter(|_| fd.is_some()) {
-        println!(
+        outln!(
             "{:<44} {:>7} {:>10.2} s {:>10}   time ratio ours/theirs {:.3}",
             format!("{n} (measured now)"),
             t.solved,
@@ -403,7 +409,7 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
         );
     }
     if let Some((s, t, l)) = ff {
-        println!(
+        outln!(
             "{:<44} {:>7} {:>10.2} s {:>10}   time ratio ours/FF {:.3}, length ratio {:.3} (FF's figures from the README)",
             "FF 2.3 (reference, same kind of machine)",
             s,
@@ -414,10 +420,10 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
         );
     }
     if common.4 > 0 {
-        println!("\non the {} problems every planner solved:", common.4);
-        println!("  kitchen-sim: {:.2} s, sum of lengths {}", common.0 / 1e3, common.2);
+        outln!("\non the {} problems every planner solved:", common.4);
+        outln!("  kitchen-sim: {:.2} s, sum of lengths {}", common.0 / 1e3, common.2);
         for (i, (n, _)) in configs.iter().enumerate() {
-            println!(
+            outln!(
                 "  {n}: {:.2} s, sum of lengths {} (time ratio ours/theirs {:.3}, length ratio {:.3})",
                 common.1[i] / 1e3,
                 common.3[i],
@@ -427,15 +433,15 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
         }
     }
     for (p, r, fdr) in kitchen {
-        print!(
+        out!(
             "\nkitchen ({p}): kitchen-sim {} steps in {:.1} ms per process (median of {KITCHEN_RUNS})",
             r.length.map_or("-".into(), |l| l.to_string()),
             r.process_ms
         );
         for ((n, _), f) in configs.iter().zip(&fdr) {
-            print!("; {n} {} steps in {:.1} ms", f.length.map_or("-".into(), |l| l.to_string()), f.process_ms);
+            out!("; {n} {} steps in {:.1} ms", f.length.map_or("-".into(), |l| l.to_string()), f.process_ms);
         }
-        println!();
+        outln!();
     }
     Ok(std::process::ExitCode::SUCCESS)
 }

@@ -144,34 +144,39 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
             })).collect::<Vec<_>>(),
             "references": refs.iter().map(|(e, s, d, r)| serde_json::json!({"engine": e, "scene": s, "dt": d, "steps_per_s": r, "ratio": mp / r})).collect::<Vec<_>>(),
         });
-        println!("{}", serde_json::to_string_pretty(&j)?);
+        outln!("{}", serde_json::to_string_pretty(&j)?);
         return Ok(ExitCode::SUCCESS);
     }
-    println!(
+    outln!(
         "bench sim: scene {}, dt {:.5} s, {} steps ({:.1} s of sim) per run, median of {runs} fresh runs",
         scene.spec.name,
         dt,
         a.steps,
         a.steps as f64 * dt
     );
-    println!(
+    outln!(
         "{:<44} {:>12} {:>10} {:>8} {:>10} {:>18}",
-        "configuration", "steps/s", "us/step", "RTF", "overhead", "MiB per sim minute"
+        "configuration",
+        "steps/s",
+        "us/step",
+        "RTF",
+        "overhead",
+        "MiB per sim minute"
     );
     for (k, c) in configs.iter().enumerate() {
         let m = medians[k];
         let size: String =
             sizes[k].iter().map(|b| format!("{:.2}", *b as f64 / minutes / 1048576.0)).collect::<Vec<_>>().join(" + ");
         let overhead = if k == 0 { String::new() } else { format!("{:+.1} %", (mp / m - 1.0) * 100.0) };
-        println!("{:<44} {:>12.0} {:>10.1} {:>7.1}x {:>10} {:>18}", c.label(), m, 1e6 / m, m * dt, overhead, size);
+        outln!("{:<44} {:>12.0} {:>10.1} {:>7.1}x {:>10} {:>18}", c.label(), m, 1e6 / m, m * dt, overhead, size);
     }
     if refs.is_empty() {
-        println!("(no reference figures found at {})", a.reference.display());
+        outln!("(no reference figures found at {})", a.reference.display());
     } else {
-        println!("\nreference (from {}):", a.reference.display());
-        println!("{:<44} {:>12} {:>10} {:>14}", "engine / scene", "steps/s", "dt", "ours / theirs");
+        outln!("\nreference (from {}):", a.reference.display());
+        outln!("{:<44} {:>12} {:>10} {:>14}", "engine / scene", "steps/s", "dt", "ours / theirs");
         for (e, s, d, r) in &refs {
-            println!("{:<44} {:>12.0} {:>10} {:>13.2}x", format!("{e}: {s}"), r, d, mp / r);
+            outln!("{:<44} {:>12.0} {:>10} {:>13.2}x", format!("{e}: {s}"), r, d, mp / r);
         }
     }
     Ok(ExitCode::SUCCESS)

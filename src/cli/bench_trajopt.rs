@@ -110,7 +110,7 @@ fn bench_one(index: usize, p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs
     let motion = MotionValidator::new(&p.checker, 0.03);
     let mut rng = a.problems.rng(index);
     let goals = vec![p.goal.clone()];
-    let query = Query { start: &p.start, goals: &goals, budget: Budget::default(), record_tree: false };
+    let query = Query { start: &p.start, goals: &goals, budget: Budget::default(), record_tree: false, cancel: None };
     let mut planner = PlannerKind::RrtConnect.build(&space);
     let t = Instant::now();
     let rrt = planner
@@ -188,7 +188,7 @@ pub fn run(a: &BenchTrajoptArgs) -> anyhow::Result<std::process::ExitCode> {
     }
     let (model, problems) = a.problems.load(0.0, a.limit)?;
     if !a.json {
-        println!(
+        outln!(
             "bench trajopt: {} problems, {} waypoints, safety {} m, re-checked by sampling at {FINE} rad and 5 mm without margin, seed {}",
             problems.len(),
             a.waypoints,
@@ -212,7 +212,7 @@ pub fn run(a: &BenchTrajoptArgs) -> anyhow::Result<std::process::ExitCode> {
     if a.json {
         print_json_lines(&rows)?;
     } else {
-        println!(
+        outln!(
             "{:<16} {:>5} {:>8} {:>6} {:>6} {:>9} {:>6} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8}",
             "scene",
             "valid",
@@ -229,7 +229,7 @@ pub fn run(a: &BenchTrajoptArgs) -> anyhow::Result<std::process::ExitCode> {
             "smooth",
             "shorter"
         );
-        println!(
+        outln!(
             "{:<16} {:>5} {:>8} {:>6} {:>6} {:>9} {:>6} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8}",
             "",
             "",
@@ -265,7 +265,7 @@ pub fn run(a: &BenchTrajoptArgs) -> anyhow::Result<std::process::ExitCode> {
         }
         let both_med = |f: &dyn Fn(&Row) -> f64| median(both.iter().map(|r| f(r)));
         if a.json {
-            println!(
+            outln!(
                 "{}",
                 serde_json::json!({"scene": sc, "valid": sel.len(), "seed_qp_median_us": seed_med,
                     "line_free": line, "solved": solved, "median_ms": scp_med,
@@ -277,7 +277,7 @@ pub fn run(a: &BenchTrajoptArgs) -> anyhow::Result<std::process::ExitCode> {
                     "compared": both.len(), "shorter": shorter, "smoother": smoother})
             );
         } else {
-            println!(
+            outln!(
                 "{:<16} {:>5} {:>8.0} {:>6} {:>6} {:>9.1} {:>6.0} {:>9} {:>9.2} {:>9.3} {:>8.3} {:>8.4} {:>8.4} {:>3}/{:<4}",
                 sc,
                 sel.len(),
@@ -299,21 +299,21 @@ pub fn run(a: &BenchTrajoptArgs) -> anyhow::Result<std::process::ExitCode> {
     }
     if !a.json {
         for r in rows.iter().filter(|r| !r.valid) {
-            println!("  invalid: {} #{}: {}", r.scene, r.id, r.invalid_reason.as_deref().unwrap_or(""));
+            outln!("  invalid: {} #{}: {}", r.scene, r.id, r.invalid_reason.as_deref().unwrap_or(""));
         }
         for r in rows.iter().filter(|r| r.valid && !r.solved) {
-            println!("  NOT SOLVED by SCP: {} #{}: {}", r.scene, r.id, r.failure.as_deref().unwrap_or(""));
+            outln!("  NOT SOLVED by SCP: {} #{}: {}", r.scene, r.id, r.failure.as_deref().unwrap_or(""));
         }
         let seed_free = rows.iter().filter(|r| r.valid && r.seed_qp_line_free).count();
         let valid = rows.iter().filter(|r| r.valid).count();
-        println!(
+        outln!(
             "\nthe seed's QP (no obstacles) gives a collision-free path on {seed_free} of {valid} valid problems; \
              SCP from the line on {}, SCP overall on {} ({} of them the unchanged initial path)",
             rows.iter().filter(|r| r.line_free).count(),
             rows.iter().filter(|r| r.solved).count(),
             rows.iter().filter(|r| r.kept_initial).count()
         );
-        println!(
+        outln!(
             "targets: seed QP at N = 50 median {:.0} us vs 5000 us target ({:.3}x); collision-aware median {:.1} ms vs 50 ms target ({:.2}x), cuRobo's GPU pipeline 31 ms ({:.2}x)",
             overall.0,
             overall.0 / 5000.0,
@@ -321,7 +321,7 @@ pub fn run(a: &BenchTrajoptArgs) -> anyhow::Result<std::process::ExitCode> {
             overall.1 / 50.0,
             overall.1 / 31.0
         );
-        println!(
+        outln!(
             "(\"shorter smoother\": problems where the SCP path is both shorter and smoother than simplified RRT-Connect's)"
         );
     }

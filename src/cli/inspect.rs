@@ -21,9 +21,9 @@ pub struct InspectArgs {
 
 fn print_text(title: &str, text: Option<&String>) {
     if let Some(t) = text {
-        println!("  {title}:");
+        outln!("  {title}:");
         for l in t.lines().filter(|l| !l.trim().is_empty()) {
-            println!("    {l}");
+            outln!("    {l}");
         }
     }
 }
@@ -34,37 +34,37 @@ pub fn run(a: &InspectArgs) -> anyhow::Result<ExitCode> {
         let is_mcap = f.extension().is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
         if is_mcap {
             let s = read_mcap(f).with_context(|| format!("reading {}", f.display()))?;
-            println!("{} (MCAP, written by {:?})", f.display(), s.library);
+            outln!("{} (MCAP, written by {:?})", f.display(), s.library);
             match s.log_time {
-                Some((a, b)) => println!(
+                Some((a, b)) => outln!(
                     "  {} messages in {} chunks, log time {:.3} .. {:.3} s",
                     s.messages,
                     s.chunks,
                     a as f64 * 1e-9,
                     b as f64 * 1e-9
                 ),
-                None => println!("  no messages"),
+                None => outln!("  no messages"),
             }
-            println!("  {:<22} {:>8} {:>10}  schema", "channel", "messages", "encoding");
+            outln!("  {:<22} {:>8} {:>10}  schema", "channel", "messages", "encoding");
             for c in &s.channels {
                 let schema = c.schema.as_ref().map_or("(none)".to_string(), |(n, e)| format!("{n} ({e})"));
-                println!("  {:<22} {:>8} {:>10}  {schema}", c.topic, c.messages, c.message_encoding);
+                outln!("  {:<22} {:>8} {:>10}  {schema}", c.topic, c.messages, c.message_encoding);
             }
             print_text("plan", s.task_text.get("/task/plan"));
             print_text("outcome", s.task_text.get("/task/summary"));
             let problems = s.problems();
             if problems.is_empty() {
-                println!("  complete: summary section present, counts match it, log times monotonic");
+                outln!("  complete: summary section present, counts match it, log times monotonic");
             } else {
                 ok = false;
                 for p in problems {
-                    println!("  PROBLEM: {p}");
+                    outln!("  PROBLEM: {p}");
                 }
             }
         } else {
             let s = read_rrd(f).with_context(|| format!("reading {}", f.display()))?;
-            println!("{} (Rerun, application {:?})", f.display(), s.application_id.as_deref().unwrap_or("?"));
-            println!(
+            outln!("{} (Rerun, application {:?})", f.display(), s.application_id.as_deref().unwrap_or("?"));
+            outln!(
                 "  {} messages, {} chunks ({} static), {} rows, {} entities, timelines {:?}",
                 s.messages,
                 s.chunks,
@@ -74,7 +74,7 @@ pub fn run(a: &InspectArgs) -> anyhow::Result<ExitCode> {
                 s.timelines
             );
             if let Some((a, b)) = s.sim_time {
-                println!("  sim_time {a:.3} .. {b:.3} s");
+                outln!("  sim_time {a:.3} .. {b:.3} s");
             }
             let mut groups: std::collections::BTreeMap<String, usize> = Default::default();
             for e in s.entities.keys() {
@@ -82,14 +82,14 @@ pub fn run(a: &InspectArgs) -> anyhow::Result<ExitCode> {
                 let g = parts.iter().take(2).copied().collect::<Vec<_>>().join("/");
                 *groups.entry(g).or_default() += 1;
             }
-            println!("  entities: {}", groups.iter().map(|(g, n)| format!("{g} ({n})")).collect::<Vec<_>>().join(", "));
+            outln!("  entities: {}", groups.iter().map(|(g, n)| format!("{g} ({n})")).collect::<Vec<_>>().join(", "));
             print_text("plan", s.task_text.get("task/plan"));
             print_text("outcome", s.task_text.get("task/summary"));
             if s.has_footer {
-                println!("  complete: the footer was written");
+                outln!("  complete: the footer was written");
             } else {
                 ok = false;
-                println!("  PROBLEM: no footer (the recording was not finished)");
+                outln!("  PROBLEM: no footer (the recording was not finished)");
             }
         }
     }

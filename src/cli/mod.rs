@@ -1,10 +1,22 @@
 //! Command-line arguments and dispatch. Each subcommand lives in its own module.
 
+/// `println!` to standard output through [`console`] (no panic on a closed pipe).
+macro_rules! outln {
+    () => { $crate::cli::console::write(format_args!("\n")) };
+    ($($t:tt)*) => { $crate::cli::console::write(format_args!("{}\n", format_args!($($t)*))) };
+}
+
+/// `print!` through [`console`].
+macro_rules! out {
+    ($($t:tt)*) => { $crate::cli::console::write(format_args!($($t)*)) };
+}
+
 mod bench_motion;
 mod bench_pddl;
 mod bench_problems;
 mod bench_sim;
 mod bench_trajopt;
+pub mod console;
 mod inspect;
 mod numbers;
 mod parallel;
@@ -113,8 +125,9 @@ pub fn init_tracing(verbose: u8) {
         1 => "debug",
         _ => "trace",
     };
+    // The rerun SDK logs write failures that the recorder reports itself (naming the file): not twice.
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(format!("{level},re_sdk=off,re_log_encoding=off")));
     let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
 }
 

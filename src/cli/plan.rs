@@ -28,8 +28,8 @@ pub struct PlanArgs {
     /// Also write the plan to this file.
     #[arg(long)]
     pub plan_file: Option<PathBuf>,
-    /// Time limit for the search, in seconds.
-    #[arg(long)]
+    /// Time limit for grounding and search, in seconds.
+    #[arg(long, value_parser = super::numbers::in_range(0.0..=1e6, true))]
     pub timeout: Option<f64>,
     /// Keep the plan exactly as the search found it (no shortcuts, no redundant-action elimination, no anytime
     /// improvement).
@@ -67,6 +67,12 @@ pub fn plan(a: &PlanArgs) -> anyhow::Result<ExitCode> {
         Some(t) => Some(Duration::from_secs_f64(t)),
         None => None,
     };
+    if let Some(f) = &a.plan_file {
+        // Checked before anything is read or searched: the plan must not replace the domain or problem.
+        let mut claims = kitchen_sim::output::Claims::new();
+        claims.input("PDDL domain", &a.domain).input("PDDL problem", &a.problem);
+        claims.output(f, kitchen_sim::output::OutputKind::Text)?;
+    }
     let (domain, problem) = pddl::load(&a.domain, &a.problem)?;
     let parse_time = t0.elapsed();
     let opts = PlanOptions {
@@ -94,7 +100,8 @@ pub fn plan(a: &PlanArgs) -> anyhow::Result<ExitCode> {
         pddl::validate::validate(&domain, &problem, s)
             .context("internal error: the planner produced an invalid plan")?;
         if let Some(f) = &a.plan_file {
-            std::fs::write(f, pddl::plan::format_plan(s)).with_context(|| format!("writing {}", f.display()))?;
+            kitchen_sim::output::atomic::write(f, pddl::plan::format_plan(s).as_bytes())
+                .with_context(|| format!("writing {}", f.display()))?;
         }
     }
     let reason = match &r.outcome {
@@ -115,29 +122,33 @@ pub fn plan(a: &PlanArgs) -> anyhow::Result<ExitCode> {
             "dead_ends": r.stats.dead_ends, "ehc_fallback": r.stats.fallback, "improvements": r.stats.improvements,
             "parse_ms": ms(parse_time), "ground_ms": ms(r.ground_time), "search_ms": ms(r.search_time), "total_ms": ms(total),
         });
-        println!("{j}");
+        outln!("{j}");
         return Ok(code);
     }
-    print!("{}", pddl::plan::format_plan(&steps));
+    out!("{}", pddl::plan::format_plan(&steps));
     match &r.outcome {
         PlanOutcome::Solved(s) => match r.raw_length {
-            Some(raw) if raw != s.len() => println!("; plan length {} ({} before post-processing)", s.len(), raw),
-            _ => println!("; plan length {}", s.len()),
+            Some(raw) if raw != s.len() => outln!("; plan length {} ({} before post-processing)", s.len(), raw),
+            _ => outln!("; plan length {}", s.len()),
         },
-        PlanOutcome::Unsolvable(w) => println!("; unsolvable: {w}"),
-        PlanOutcome::Limit(w) => println!("; no plan: {w}"),
+        PlanOutcome::Unsolvable(w) => outln!("; unsolvable: {w}"),
+        PlanOutcome::Limit(w) => outln!("; no plan: {w}"),
     }
-    println!(
+    outln!(
         "; search: {}, heuristic {}{}",
         r.engine,
         r.heuristic,
         if r.stats.fallback { " (EHC failed; best-first fallback)" } else { "" }
     );
-    println!(
+    outln!(
         "; task: {} facts, {} operators ({} reachable ground actions, {} static predicates, {} negated facts)",
-        r.facts, r.operators, r.ground.reachable_actions, r.ground.static_predicates, r.ground.negated_facts
+        r.facts,
+        r.operators,
+        r.ground.reachable_actions,
+        r.ground.static_predicates,
+        r.ground.negated_facts
     );
-    println!(
+    outln!(
         "; search: expanded {}, evaluated {}, generated {}, dead ends {}, initial h {}",
         r.stats.expanded,
         r.stats.evaluated,
@@ -145,7 +156,7 @@ pub fn plan(a: &PlanArgs) -> anyhow::Result<ExitCode> {
         r.stats.dead_ends,
         r.initial_h.map_or("inf".to_string(), |h| h.to_string())
     );
-    println!(
+    outln!(
         "; time: parse {:.2} ms, ground {:.2} ms, search {:.2} ms, total {:.2} ms",
         ms(parse_time),
         ms(r.ground_time),
@@ -160,11 +171,11 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<ExitCode> {
     let steps = pddl::load_plan(&a.plan)?;
     match pddl::validate::validate(&domain, &problem, &steps) {
         Ok(()) => {
-            println!("valid: {} steps reach the goal of {}", steps.len(), problem.name);
+            outln!("valid: {} steps reach the goal of {}", steps.len(), problem.name);
             Ok(ExitCode::SUCCESS)
         }
         Err(e) => {
-            println!("invalid: {e}");
+            outln!("invalid: {e}");
             Ok(ExitCode::from(super::EXIT_FAILED))
         }
     }

@@ -34,18 +34,46 @@ pub struct RegressArgs {
     out: PathBuf,
 }
 
+/// Whether a folder entry is a scenario file: a regular file (or a link to one) named `*.toml` in any case,
+/// not hidden and not an editor's lock or backup file. Anything else is skipped, and said so.
+fn scenario_file(path: &Path) -> Result<(), &'static str> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    if !path.extension().is_some_and(|x| x.eq_ignore_ascii_case("toml")) {
+        return Err("not *.toml");
+    }
+    if name.starts_with('.') || name.starts_with('#') || name.ends_with('~') {
+        return Err("a hidden, lock or backup file");
+    }
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_file() => Ok(()),
+        Ok(_) => Err("not a regular file"),
+        Err(_) => Err("unreadable"),
+    }
+}
+
 /// The scenario files named or found in the folders named; `full = true` ones only with `--full` (unless
 /// named one by one).
 fn collect(args: &RegressArgs) -> anyhow::Result<Vec<Scenario>> {
     let mut out = Vec::new();
     for p in &args.scenarios {
         if p.is_dir() {
-            let mut files: Vec<PathBuf> = std::fs::read_dir(p)
-                .with_context(|| format!("reading the scenario folder {}", p.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| f.extension().is_some_and(|x| x == "toml"))
-                .collect();
+            let mut files = Vec::new();
+            let mut skipped = Vec::new();
+            for e in std::fs::read_dir(p).with_context(|| format!("reading the scenario folder {}", p.display()))? {
+                let f = e.with_context(|| format!("reading the scenario folder {}", p.display()))?.path();
+                match scenario_file(&f) {
+                    Ok(()) => files.push(f),
+                    // Other files (recordings, notes) are expected in a folder; say only what looks like a
+                    // scenario and is left out.
+                    Err(why) if why != "not *.toml" => skipped.push(format!("{} ({why})", f.display())),
+                    Err(_) => {}
+                }
+            }
             files.sort();
+            skipped.sort();
+            for s in &skipped {
+                eprintln!("regress: skipping {s}");
+            }
             if files.is_empty() {
                 anyhow::bail!("{}: no scenario files (*.toml) in this folder", p.display());
             }
@@ -55,7 +83,12 @@ fn collect(args: &RegressArgs) -> anyhow::Result<Vec<Scenario>> {
                     out.push(s);
                 }
             }
-        } else if p.is_file() {
+        } else if p.exists() {
+            if let Err(why) = scenario_file(p)
+                && why != "not *.toml"
+            {
+                anyhow::bail!("{}: not a scenario file: {why}", p.display());
+            }
             out.push(Scenario::load(p)?);
         } else {
             anyhow::bail!("{}: no such scenario file or folder", p.display());
@@ -72,40 +105,134 @@ fn collect(args: &RegressArgs) -> anyhow::Result<Vec<Scenario>> {
 struct Outcome {
     observed: Result<Observed, String>,
     findings: Vec<Finding>,
+    /// Where the recording of a failing run is kept (written only when it fails).
     recording: PathBuf,
+    /// Whether the recording was kept.
+    kept: bool,
+    /// The run was cut short by Ctrl-C: its observations say nothing about the scenario.
+    interrupted: bool,
 }
 
 impl Outcome {
     fn passed(&self) -> bool {
-        self.observed.is_ok() && self.findings.iter().all(|f| f.ok)
+        !self.interrupted && self.observed.is_ok() && self.findings.iter().all(|f| f.ok)
     }
 }
 
+/// Runs one scenario, recording it under a name of this run's own; the recording takes the scenario's name in
+/// `out` only when the run fails, and is removed otherwise: nothing in `out` that this run did not write is
+/// touched, and a file there that is not a recording is never replaced.
 fn run_one(s: &Scenario, out: &Path, cancel: &std::sync::atomic::AtomicBool) -> Outcome {
     let recording = out.join(format!("{}.rrd", s.name));
-    if let Some(expected) = &s.spec.expect.error {
+    let staged = out.join(format!(".{}.rrd.{}.run", s.name, std::process::id()));
+    let run = regress::run_scenario(s, Some(&staged), cancel);
+    let interrupted = cancel.load(std::sync::atomic::Ordering::SeqCst);
+    let mut o = if let Some(expected) = &s.spec.expect.error {
         // Expected to be refused: the refusal is the outcome.
-        let run = regress::run_scenario(s, Some(&recording), cancel);
         let f = regress::check::check_refusal(expected, &run);
         let reason = match &run {
             Err(e) => e.to_string(),
             Ok(o) => o.reason.clone(),
         };
-        let o = Outcome { observed: Ok(Observed { reason, ..Default::default() }), findings: vec![f], recording };
-        let _ = std::fs::remove_file(&o.recording);
-        return o;
-    }
-    let observed = regress::run_scenario(s, Some(&recording), cancel).map_err(|e| e.to_string());
-    let findings = observed.as_ref().map(|o| regress::check(s, o)).unwrap_or_default();
-    let o = Outcome { observed, findings, recording };
-    // Only failing runs keep their recording.
-    if o.passed() {
-        let _ = std::fs::remove_file(&o.recording);
+        Outcome {
+            observed: Ok(Observed { reason, ..Default::default() }),
+            findings: vec![f],
+            recording,
+            kept: false,
+            interrupted,
+        }
+    } else {
+        let observed = run.map_err(|e| e.to_string());
+        let findings = observed.as_ref().map(|o| regress::check(s, o)).unwrap_or_default();
+        Outcome { observed, findings, recording, kept: false, interrupted }
+    };
+    if staged.exists() {
+        let replaceable = kitchen_sim::output::Claims::new()
+            .output(&o.recording, kitchen_sim::output::OutputKind::Rerun)
+            .map_err(|e| e.to_string());
+        if !o.passed() && replaceable.is_ok() && std::fs::rename(&staged, &o.recording).is_ok() {
+            o.kept = true;
+        } else {
+            if let Err(e) = replaceable
+                && !o.passed()
+            {
+                eprintln!("regress: {}: the recording was not kept: {e}", s.name);
+            }
+            let _ = std::fs::remove_file(&staged);
+        }
     }
     o
 }
 
+/// Writes the blessed expectations of the scenarios that ran to completion, each atomically, and says what it
+/// did and did not write. An interrupted, panicked or errored run is never blessed.
+fn bless_all(scenarios: &[Scenario], results: &[Option<Result<Outcome, String>>]) -> (usize, usize) {
+    let (mut written, mut not_written) = (0, 0);
+    for (s, o) in scenarios.iter().zip(results) {
+        let path = s.path.display();
+        let obs = match o {
+            None => {
+                outln!("bless: {path} not written: not run (interrupted)");
+                not_written += 1;
+                continue;
+            }
+            Some(Err(panic)) => {
+                outln!("bless: {path} not written: the run panicked: {panic}");
+                not_written += 1;
+                continue;
+            }
+            Some(Ok(o)) if o.interrupted => {
+                outln!("bless: {path} not written: the run was interrupted");
+                not_written += 1;
+                continue;
+            }
+            Some(Ok(Outcome { observed: Err(e), .. })) => {
+                outln!("bless: {path} not written: the run could not run: {e}");
+                not_written += 1;
+                continue;
+            }
+            Some(Ok(Outcome { observed: Ok(obs), .. })) => obs,
+        };
+        if s.spec.expect.error.is_some() {
+            outln!("bless: {path} expects a refusal; left as it is");
+            continue;
+        }
+        if std::fs::metadata(&s.path).is_ok_and(|m| m.permissions().readonly()) {
+            println!("bless: {path} not written: the file is read-only (make it writable to bless it)");
+            not_written += 1;
+            continue;
+        }
+        let result = std::fs::read_to_string(&s.path)
+            .with_context(|| format!("reading {path}"))
+            .and_then(|old| Ok((bless::bless(s, &old, obs)?, old)))
+            .and_then(|(new, old)| {
+                let d = bless::diff(&path.to_string(), &old, &new);
+                if d.is_empty() {
+                    return Ok(false);
+                }
+                out!("{d}");
+                kitchen_sim::output::atomic::write(&s.path, new.as_bytes())
+                    .with_context(|| format!("writing {path}"))?;
+                Ok(true)
+            });
+        match result {
+            Ok(true) => {
+                outln!("bless: rewrote {path}");
+                written += 1;
+            }
+            Ok(false) => outln!("bless: {path} unchanged"),
+            Err(e) => {
+                outln!("bless: {path} not written: {e:#}");
+                not_written += 1;
+            }
+        }
+    }
+    (written, not_written)
+}
+
 pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
+    // First: a signal from here on stops the runs cleanly and is never blessed.
+    let cancel = super::run::cancel_flag();
     let scenarios = collect(args)?;
     if scenarios.is_empty() {
         anyhow::bail!("no scenarios to run (all are `full = true`; add --full)");
@@ -115,8 +242,7 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .clamp(1, scenarios.len());
-    println!("regress: {} scenarios on {jobs} workers, build {}", scenarios.len(), regress::build_id());
-    let cancel = super::run::cancel_flag();
+    outln!("regress: {} scenarios on {jobs} workers, build {}", scenarios.len(), regress::build_id());
     let t0 = Instant::now();
     let done = AtomicUsize::new(0);
     let results = super::parallel::run_indexed(scenarios.len(), jobs, &cancel, |i| {
@@ -124,22 +250,33 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         let o = run_one(s, &args.out, &cancel);
         let k = done.fetch_add(1, Ordering::SeqCst) + 1;
         let what = match &o.observed {
+            _ if o.interrupted => "interrupted".to_string(),
             Ok(obs) => format!("sim {:.1} s, wall {:.2} s", obs.sim_time, obs.wall_time),
             Err(e) => format!("error: {e}"),
         };
-        println!("  [{k}/{}] {:<24} {} ({what})", scenarios.len(), s.name, if o.passed() { "pass" } else { "FAIL" });
+        outln!("  [{k}/{}] {:<24} {} ({what})", scenarios.len(), s.name, if o.passed() { "pass" } else { "FAIL" });
         o
     });
-    let interrupted = results.iter().any(Option::is_none);
+    let interrupted = results.iter().any(|r| matches!(r, None | Some(Ok(Outcome { interrupted: true, .. }))));
+    let panicked = results.iter().filter(|r| matches!(r, Some(Err(_)))).count();
 
-    println!();
-    println!("{:<24} {:<6} {:>7} {:>9} {:>8}  what differed", "scenario", "result", "checks", "sim s", "wall s");
+    outln!();
+    outln!("{:<24} {:<6} {:>7} {:>9} {:>8}  what differed", "scenario", "result", "checks", "sim s", "wall s");
     let mut failed = 0;
     let mut errors = 0;
     for (s, o) in scenarios.iter().zip(&results) {
-        let Some(o) = o else {
-            println!("{:<24} {:<6}", s.name, "not run (interrupted)");
-            continue;
+        let o = match o {
+            None => {
+                outln!("{:<24} {:<6}", s.name, "not run (interrupted)");
+                continue;
+            }
+            Some(Err(panic)) => {
+                outln!("{:<24} {:<6} {:>7} {:>9} {:>8}  {panic}", s.name, "FAIL", "-", "-", "-");
+                failed += 1;
+                errors += 1;
+                continue;
+            }
+            Some(Ok(o)) => o,
         };
         let (sim, wall) = o.observed.as_ref().map_or((f64::NAN, f64::NAN), |x| (x.sim_time, x.wall_time));
         let bad: Vec<&Finding> = o.findings.iter().filter(|f| !f.ok).collect();
@@ -149,7 +286,7 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
             (Ok(_), None) => String::new(),
         };
         let result = if o.passed() { "pass" } else { "FAIL" };
-        println!(
+        outln!(
             "{:<24} {:<6} {:>3}/{:<3} {:>9.2} {:>8.2}  {first}",
             s.name,
             result,
@@ -163,14 +300,14 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
     }
     // Details: every differing expectation, notes, and where the recording is.
     for (s, o) in scenarios.iter().zip(&results) {
-        let Some(o) = o else { continue };
+        let Some(Ok(o)) = o else { continue };
         let notes: Vec<&Finding> = o.findings.iter().filter(|f| !f.compared).collect();
         if o.passed() && notes.is_empty() {
             continue;
         }
-        println!("\n{} ({}):", s.name, s.path.display());
+        outln!("\n{} ({}):", s.name, s.path.display());
         for f in o.findings.iter().filter(|f| !f.ok) {
-            println!(
+            outln!(
                 "  {}: expected {}, got {}{}",
                 f.field,
                 f.expected,
@@ -179,19 +316,19 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
             );
         }
         for f in notes {
-            println!("  note: {}: {}", f.field, f.note);
+            outln!("  note: {}: {}", f.field, f.note);
         }
         if !o.passed() {
             if let Err(e) = &o.observed {
-                println!("  could not run: {e}");
+                outln!("  could not run: {e}");
             }
-            if o.recording.exists() {
-                println!("  recording: {}   (open with: rerun {})", o.recording.display(), o.recording.display());
+            if o.kept {
+                outln!("  recording: {}   (open with: rerun {})", o.recording.display(), o.recording.display());
             }
             if let Ok(obs) = &o.observed {
-                println!("  replay: kitchen-sim regress {}", s.path.display());
+                outln!("  replay: kitchen-sim regress {}", s.path.display());
                 if s.spec.problem.is_none() {
-                    println!(
+                    outln!(
                         "      or: kitchen-sim --scene {} --seed {} --motion {}{}{} --record run.rrd",
                         s.resolve(&s.spec.scene).display(),
                         s.spec.seed,
@@ -204,42 +341,37 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
                         }
                     );
                 }
-                println!("  outcome: {} ({})", if obs.success { "success" } else { "failure" }, obs.reason);
+                outln!("  outcome: {} ({})", if obs.success { "success" } else { "failure" }, obs.reason);
             }
         }
     }
-    if args.bless {
-        println!();
-        for (s, o) in scenarios.iter().zip(&results) {
-            let Some(Outcome { observed: Ok(obs), recording, .. }) = o else { continue };
-            if s.spec.expect.error.is_some() {
-                println!("bless: {} expects a refusal; left as it is", s.path.display());
-                continue;
-            }
-            let _ = std::fs::remove_file(recording);
-            let old = std::fs::read_to_string(&s.path).with_context(|| format!("reading {}", s.path.display()))?;
-            let new = bless::bless(s, &old, obs)?;
-            let d = bless::diff(&s.path.display().to_string(), &old, &new);
-            if d.is_empty() {
-                println!("bless: {} unchanged", s.path.display());
-            } else {
-                print!("{d}");
-                std::fs::write(&s.path, &new).with_context(|| format!("writing {}", s.path.display()))?;
-                println!("bless: rewrote {}", s.path.display());
-            }
-        }
-    }
-    println!(
+    let blessed = args.bless.then(|| {
+        outln!();
+        bless_all(&scenarios, &results)
+    });
+    outln!(
         "\nregress: {} scenarios, {} passed, {} failed{}{} in {:.1} s on {jobs} workers",
         scenarios.len(),
-        results.iter().flatten().filter(|o| o.passed()).count(),
+        results.iter().flatten().flatten().filter(|o| o.passed()).count(),
         failed,
-        if errors > 0 { format!(" ({errors} could not run)") } else { String::new() },
+        if errors > 0 {
+            format!(
+                " ({errors} could not run{})",
+                if panicked > 0 { format!(", {panicked} panicked") } else { String::new() }
+            )
+        } else {
+            String::new()
+        },
         if interrupted { ", interrupted" } else { "" },
         t0.elapsed().as_secs_f64()
     );
-    if args.bless {
-        return Ok(if errors == 0 && !interrupted { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILED) });
+    if let Some((written, not_written)) = blessed {
+        outln!("bless: {written} scenario files rewritten, {not_written} not written");
+        return Ok(if errors == 0 && !interrupted && not_written == 0 {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(EXIT_FAILED)
+        });
     }
     Ok(if failed == 0 && !interrupted { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILED) })
 }

@@ -36,7 +36,7 @@ pub fn groups<'a>(names: impl IntoIterator<Item = &'a str>) -> Vec<String> {
 /// One JSON object per line.
 pub fn print_json_lines<T: serde::Serialize>(rows: &[T]) -> anyhow::Result<()> {
     for r in rows {
-        println!("{}", serde_json::to_string(r)?);
+        outln!("{}", serde_json::to_string(r)?);
     }
     Ok(())
 }

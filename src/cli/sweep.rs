@@ -95,7 +95,7 @@ fn cause_of(r: &ExecReport) -> String {
 }
 
 fn one_run(base: &Scene, args: &SweepArgs, i: usize, cancel: &AtomicBool) -> anyhow::Result<RunResult> {
-    let seed = args.seed + i as u64;
+    let seed = args.seed.wrapping_add(i as u64);
     let scene = base.perturbed(seed, args.shift, args.turn.to_radians());
     let sim = Sim::new(&scene).with_context(|| format!("run {i}: building the simulation"))?;
     let mut rec = Recorder::disabled();
@@ -121,8 +121,8 @@ fn one_run(base: &Scene, args: &SweepArgs, i: usize, cancel: &AtomicBool) -> any
 }
 
 pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
-    let scene = Scene::load(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
     let cancel = cancel_flag();
+    let scene = Scene::load(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
     let jobs = super::parallel::workers(args.jobs, args.runs);
     let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(args.runs as u64) };
     bar.set_style(
@@ -131,7 +131,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     let failures = AtomicUsize::new(0);
     let wall = Instant::now();
     if !args.json {
-        println!(
+        outln!(
             "kitchen-sim sweep: scene {}, {} runs from seed {}, boxes shifted up to {:.0} mm and turned up to {:.1} deg, {} workers",
             scene.spec.name,
             args.runs,
@@ -156,7 +156,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
                 );
                 if bar.is_hidden() {
                     if !args.json {
-                        println!("{line}");
+                        outln!("{line}");
                     }
                 } else {
                     bar.println(line);
@@ -172,8 +172,27 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     });
     bar.finish_and_clear();
     let mut results = Vec::with_capacity(args.runs);
-    for r in outcomes.into_iter().flatten() {
-        results.push(r?);
+    for (i, r) in outcomes.into_iter().enumerate() {
+        match r {
+            None => {}
+            Some(Ok(r)) => results.push(r?),
+            // A run that panicked is one failed run; the others stand.
+            Some(Err(panic)) => results.push(RunResult {
+                run: i,
+                seed: args.seed.wrapping_add(i as u64),
+                success: false,
+                cause: "internal error".into(),
+                reason: panic,
+                actions: 0,
+                replans: 0,
+                robot_contacts: 0,
+                max_tracking_error: 0.0,
+                sim_time: 0.0,
+                wall_time: 0.0,
+                real_time_factor: 0.0,
+                state_hash: String::new(),
+            }),
+        }
     }
     let total_wall = wall.elapsed().as_secs_f64();
     let ok = results.iter().filter(|r| r.success).count();
@@ -203,34 +222,30 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
             "median_real_time_factor": median(rtfs.clone()),
             "results": results,
         });
-        println!("{}", serde_json::to_string_pretty(&v).context("writing JSON")?);
+        outln!("{}", serde_json::to_string_pretty(&v).context("writing JSON")?);
     } else {
-        println!(
-            "summary: {ok} of {} runs succeeded{}",
-            results.len(),
-            if interrupted { " (interrupted)" } else { "" }
-        );
+        outln!("summary: {ok} of {} runs succeeded{}", results.len(), if interrupted { " (interrupted)" } else { "" });
         if !causes.is_empty() {
-            println!("  failures by cause:");
+            outln!("  failures by cause:");
             let mut by_count: Vec<_> = causes.iter().collect();
             by_count.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
             for (c, n) in by_count {
-                println!("    {n:>4}  {c}");
+                outln!("    {n:>4}  {c}");
             }
         }
-        println!(
+        outln!(
             "  per run: wall time median {:.2} s (p95 {:.2} s), sim time median {:.1} s, real-time factor median {:.1}x",
             median(walls.clone()),
             percentile(walls, 0.95),
             median(sims),
             median(rtfs)
         );
-        println!(
+        outln!(
             "  replans: {} runs needed any; robot contacts with fixtures: {} runs had any",
             results.iter().filter(|r| r.replans > 0).count(),
             results.iter().filter(|r| r.robot_contacts > 0).count()
         );
-        println!("  total wall time {total_wall:.1} s on {jobs} workers");
+        outln!("  total wall time {total_wall:.1} s on {jobs} workers");
     }
     Ok(if ok == args.runs { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILED) })
 }

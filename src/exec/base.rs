@@ -249,6 +249,7 @@ pub fn plan_path(
     start: [f64; 3],
     goal: [f64; 3],
     rng: &mut ChaCha8Rng,
+    cancel: &std::sync::atomic::AtomicBool,
 ) -> Option<Path> {
     let goal = [goal[0], goal[1], start[2] + wrap_angle(goal[2] - start[2])];
     let space = JointSpace::new(&[
@@ -263,6 +264,7 @@ pub fn plan_path(
         goals: &goals,
         budget: Budget { max_iterations: 20_000, ..Default::default() },
         record_tree: false,
+        cancel: Some(cancel),
     };
     let mut planner = PlannerKind::RrtConnect.build(&space);
     let (path, _) = planner.solve(&space, &motion, &q, rng).ok()?;

@@ -60,6 +60,8 @@ pub enum ExecError {
     TimeLimit(f64),
     #[error("the simulation went unstable: {0}")]
     Unstable(String),
+    #[error("stopped at t = {0:.3} s: {1}")]
+    Recording(f64, String),
 }
 
 /// Faults to inject, for testing the monitor.
@@ -462,7 +464,11 @@ impl<'a> Executor<'a> {
     // ----- the step loop ------------------------------------------------------------------------------
 
     /// The interruption, once Ctrl-C or SIGTERM has raised the cancel flag.
+    /// Also ends the run at a recording's first write error (a full disk), naming it.
     fn interrupted(&self) -> Option<ExecError> {
+        if let Some(e) = self.rec.error() {
+            return Some(ExecError::Recording(self.sim.time(), e.to_string()));
+        }
         self.cancel.load(Ordering::Relaxed).then(|| ExecError::Interrupted(self.sim.time()))
     }
 
@@ -637,6 +643,14 @@ impl<'a> Executor<'a> {
                 break;
             }
             self.step()?;
+        }
+        self.sim.check_stable().map_err(|e| ExecError::Unstable(e.to_string()))?;
+        for o in &objects {
+            if self.sim.body_pose(o).is_ok_and(|p| !p.translation.is_finite() || !p.rotation.is_finite()) {
+                return Err(ExecError::Unstable(format!(
+                    "{o}'s pose is not a number after the scene settled (check [sim] gravity, masses and sizes)"
+                )));
+            }
         }
         Ok(())
     }

@@ -183,6 +183,7 @@ impl PlanningScene {
         goal: &[f64],
         rng: &mut ChaCha8Rng,
         record_tree: bool,
+        cancel: &std::sync::atomic::AtomicBool,
     ) -> Result<(Path, TreeEdges), PlanError> {
         let start = &self.space.clamp(start)[..];
         if let Some(c) = self.tight.contact(start) {
@@ -191,7 +192,7 @@ impl PlanningScene {
         let run = |validity: &dyn ValidityChecker, rng: &mut ChaCha8Rng| {
             let motion = MotionValidator::new(validity, RESOLUTION);
             let goals = vec![goal.to_vec()];
-            let q = Query { start, goals: &goals, budget: QUERY_BUDGET, record_tree };
+            let q = Query { start, goals: &goals, budget: QUERY_BUDGET, record_tree, cancel: Some(cancel) };
             let mut planner = kind.build(&self.space);
             let (path, stats) = planner.solve(&self.space, &motion, &q, rng)?;
             let (path, _) = simplify::simplify(&path, &motion, rng, None);

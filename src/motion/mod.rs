@@ -194,6 +194,8 @@ pub enum PlanError {
     NotFound { iterations: u64 },
     #[error("no path found within the time limit")]
     Timeout,
+    #[error("cancelled")]
+    Cancelled,
 }
 
 /// A query: start, goals (any one will do), budget.
@@ -204,6 +206,18 @@ pub struct Query<'q> {
     pub budget: Budget,
     /// Keep the search tree's edges in the statistics (for drawing).
     pub record_tree: bool,
+    /// Raised (Ctrl-C) to stop the search within a few hundred iterations.
+    pub cancel: Option<&'q std::sync::atomic::AtomicBool>,
+}
+
+impl Query<'_> {
+    /// Why the search must stop now, looked at every few hundred iterations: cancelled, or out of time.
+    pub(crate) fn stop(&self, t0: std::time::Instant) -> Option<PlanError> {
+        if self.cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
+            return Some(PlanError::Cancelled);
+        }
+        self.budget.time_limit.is_some_and(|l| t0.elapsed() > l).then_some(PlanError::Timeout)
+    }
 }
 
 /// A sampling-based planner.

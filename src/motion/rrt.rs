@@ -42,8 +42,10 @@ impl Planner for Rrt {
         let mut new = vec![0.0; dof];
         for it in 0..q.budget.max_iterations {
             stats.iterations = it + 1;
-            if it % 256 == 0 && q.budget.time_limit.is_some_and(|l| t0.elapsed() > l) {
-                return Err(PlanError::Timeout);
+            if it % 256 == 0
+                && let Some(stop) = q.stop(t0)
+            {
+                return Err(stop);
             }
             let goal_sample = rng.random_bool(self.goal_bias);
             if goal_sample {

@@ -70,8 +70,10 @@ impl Planner for RrtConnect {
         let mut a_is_start = true;
         for it in 0..q.budget.max_iterations {
             stats.iterations = it + 1;
-            if it % 256 == 0 && q.budget.time_limit.is_some_and(|l| t0.elapsed() > l) {
-                return Err(PlanError::Timeout);
+            if it % 256 == 0
+                && let Some(stop) = q.stop(t0)
+            {
+                return Err(stop);
             }
             space.sample(rng, &mut sample);
             if let Extend::Advanced(i) | Extend::Reached(i) = extend(&mut a, &sample, self.range, motion, &mut scratch)

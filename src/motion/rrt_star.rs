@@ -57,14 +57,16 @@ impl Planner for RrtStar {
         let unit_ball = std::f64::consts::PI.powf(d / 2.0) / libm_gamma(d / 2.0 + 1.0);
         let gamma = 1.1 * 2.0 * (1.0 + 1.0 / d).powf(1.0 / d) * (vol / unit_ball).powf(1.0 / d);
         let (mut near, mut stack, mut invalid) = (Vec::new(), Vec::new(), Vec::new());
-        let mut timed_out = false;
+        let mut timed_out = None;
         for it in 0..q.budget.max_iterations {
             // Improvement stops after `iterations`, but only once there is a path to improve.
             if it >= self.iterations && best.is_some() {
                 break;
             }
-            if it % 256 == 0 && q.budget.time_limit.is_some_and(|l| t0.elapsed() > l) {
-                timed_out = true;
+            if it % 256 == 0
+                && let Some(stop) = q.stop(t0)
+            {
+                timed_out = Some(stop);
                 break;
             }
             stats.iterations = it + 1;
@@ -146,7 +148,7 @@ impl Planner for RrtStar {
                 stats.path_length = JointSpace::path_length(&path);
                 Ok((path, stats))
             }
-            None if timed_out => Err(PlanError::Timeout),
+            None if timed_out.is_some() => Err(timed_out.unwrap_or(PlanError::Timeout)),
             None => Err(PlanError::NotFound { iterations: stats.iterations }),
         }
     }

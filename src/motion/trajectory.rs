@@ -72,6 +72,9 @@ impl Trajectory {
 pub struct Limits {
     pub velocity: Vec<f64>,
     pub acceleration: Vec<f64>,
+    /// Time beyond which no samples are made (s from the trajectory's start): the run's remaining sim time,
+    /// so a trajectory too slow to finish is cut there instead of being sampled to its end.
+    pub horizon: f64,
 }
 
 fn unit(a: &[f64], b: &[f64]) -> Option<Vec<f64>> {
@@ -120,7 +123,7 @@ fn time_run(run: &[Vec<f64>], lim: &Limits, t0: f64, dt: f64, out: &mut Trajecto
             (len - 0.5 * a_s * r * r, a_s * r)
         }
     };
-    let steps = (total / dt).ceil().max(1.0) as usize;
+    let steps = ((total.min((lim.horizon - t0).max(0.0))) / dt).ceil().max(1.0) as usize;
     let skip_first = !out.t.is_empty();
     for k in 0..=steps {
         if k == 0 && skip_first {
@@ -283,7 +286,8 @@ pub fn time_parameterize_smooth(path: &[Vec<f64>], lim: &Limits, dt: f64) -> Tra
         k = k.max(v / lim.velocity[j]).max((a / lim.acceleration[j]).sqrt());
     }
     let total = knots.last().expect("non-empty") * k;
-    let steps = (total / dt).ceil().max(1.0) as usize;
+    let cut = total > lim.horizon;
+    let steps = (total.min(lim.horizon) / dt).ceil().max(1.0) as usize;
     let mut out = Trajectory::default();
     for i in 0..=steps {
         let t = (i as f64 * dt).min(total);
@@ -294,7 +298,7 @@ pub fn time_parameterize_smooth(path: &[Vec<f64>], lim: &Limits, dt: f64) -> Tra
             q.push(v);
             qd.push(d / k);
         }
-        if i == steps {
+        if i == steps && !cut {
             q = pts.last().expect("non-empty").clone();
             qd = vec![0.0; dof];
         }
@@ -317,7 +321,7 @@ mod tests {
                 vec![s, (s * 6.0).sin() * 0.5, s * s]
             })
             .collect();
-        let lim = Limits { velocity: vec![1.0, 0.8, 0.5], acceleration: vec![2.0, 1.5, 1.0] };
+        let lim = Limits { velocity: vec![1.0, 0.8, 0.5], acceleration: vec![2.0, 1.5, 1.0], horizon: f64::INFINITY };
         let tr = time_parameterize_smooth(&path, &lim, 0.001);
         let (rv, ra) = tr.limit_ratios(&lim.velocity, &lim.acceleration);
         assert!(rv <= 1.0 + 1e-6 && ra <= 1.0 + 0.01, "{rv} {ra}");
@@ -333,7 +337,7 @@ mod tests {
     #[test]
     fn respects_limits_and_ends_at_rest() {
         let path = vec![vec![0.0, 0.0], vec![1.0, 0.2], vec![1.0, 1.5], vec![-0.5, 1.0]];
-        let lim = Limits { velocity: vec![1.0, 0.5], acceleration: vec![2.0, 1.0] };
+        let lim = Limits { velocity: vec![1.0, 0.5], acceleration: vec![2.0, 1.0], horizon: f64::INFINITY };
         let tr = time_parameterize(&path, &lim, 0.2, 0.001);
         let (rv, ra) = tr.limit_ratios(&lim.velocity, &lim.acceleration);
         assert!(rv <= 1.0 + 1e-9 && ra <= 1.0 + 0.02, "{rv} {ra}");

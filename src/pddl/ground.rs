@@ -83,6 +83,9 @@ struct Grounder<'a> {
     queue: VecDeque<Vec<u32>>,
     /// Binding steps taken; grounding stops when it passes [`MAX_GROUNDING_WORK`].
     work: std::cell::Cell<u64>,
+    /// When grounding must stop (the planner's time limit), looked at every few thousand steps.
+    deadline: Option<std::time::Instant>,
+    timed_out: std::cell::Cell<bool>,
 }
 
 /// Most binding steps (partial and complete bindings visited) grounding may take, and most ground actions it
@@ -217,6 +220,8 @@ impl<'a> Grounder<'a> {
             excluded: Vec::new(),
             queue: VecDeque::new(),
             work: std::cell::Cell::new(0),
+            deadline: None,
+            timed_out: std::cell::Cell::new(false),
         })
     }
 
@@ -276,6 +281,11 @@ impl<'a> Grounder<'a> {
     fn step(&self) -> bool {
         let w = self.work.get() + 1;
         self.work.set(w);
+        if w.is_multiple_of(4096) && self.deadline.is_some_and(|d| std::time::Instant::now() > d) {
+            self.timed_out.set(true);
+            self.work.set(MAX_GROUNDING_WORK + 1);
+            return false;
+        }
         w <= MAX_GROUNDING_WORK
     }
 
@@ -515,7 +525,22 @@ pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, PddlError> {
 /// Grounds a problem without the ground actions that match one of `excluded` (unknown action or object
 /// names match nothing).
 pub fn ground_excluding(domain: &Domain, problem: &Problem, excluded: &[Exclusion]) -> Result<Task, PddlError> {
+    match ground_within(domain, problem, excluded, None)? {
+        Ok(task) => Ok(task),
+        Err(limit) => Err(PddlError::at(&problem.file, super::Pos::default(), limit)),
+    }
+}
+
+/// Grounds as [`ground_excluding`] does, stopping at `deadline`. A task too large to ground, or not grounded
+/// by the deadline, is `Ok(Err(why))`: a limit reached, not bad input.
+pub fn ground_within(
+    domain: &Domain,
+    problem: &Problem,
+    excluded: &[Exclusion],
+    deadline: Option<std::time::Instant>,
+) -> Result<Result<Task, String>, PddlError> {
     let mut g = Grounder::new(domain, problem)?;
+    g.deadline = deadline;
     for e in excluded {
         let Some(si) = g.schemas.iter().position(|s| s.name == e.action) else { continue };
         let pat: Option<Vec<Option<u32>>> = e
@@ -544,15 +569,18 @@ pub fn ground_excluding(domain: &Domain, problem: &Problem, excluded: &[Exclusio
                 )
             })
             .unwrap_or_default();
-        return Err(PddlError::at(
-            &problem.file,
-            super::Pos::default(),
-            format!(
-                "the task is too large to ground: grounding stopped after {} binding steps and {} ground actions (limits {MAX_GROUNDING_WORK} and {MAX_GROUND_ACTIONS}){hint}",
+        if g.timed_out.get() {
+            return Ok(Err(format!(
+                "the time limit was reached while grounding ({} binding steps, {} ground actions so far)",
                 g.work.get().min(MAX_GROUNDING_WORK),
                 g.actions.len()
-            ),
-        ));
+            )));
+        }
+        return Ok(Err(format!(
+            "the task is too large to ground: grounding stopped after {} binding steps and {} ground actions (limits {MAX_GROUNDING_WORK} and {MAX_GROUND_ACTIONS}){hint}",
+            g.work.get().min(MAX_GROUNDING_WORK),
+            g.actions.len()
+        )));
     }
     let _ = g.domain;
     let mut table = FactTable { names: Vec::new(), ids: HashMap::new() };
@@ -710,7 +738,7 @@ pub fn ground_excluding(domain: &Domain, problem: &Problem, excluded: &[Exclusio
     };
     let mut task = Task { facts: table.names, operators: ops, init, goal, stats, unreachable_goal };
     prune_unreachable(&mut task);
-    Ok(task)
+    Ok(Ok(task))
 }
 
 /// Drops operators that relaxed exploration from the initial state (with complementary facts) cannot fire,

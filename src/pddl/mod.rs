@@ -11,6 +11,7 @@ pub mod plan;
 pub mod search;
 pub mod sexpr;
 pub mod task;
+pub mod typecheck;
 pub mod validate;
 
 use std::path::Path;
@@ -59,14 +60,22 @@ pub enum LoadError {
     Pddl(#[from] PddlError),
 }
 
+/// Reads a PDDL file; a UTF-8 byte-order mark (some editors write one) is not part of the text.
 fn read(path: &Path) -> Result<String, LoadError> {
-    std::fs::read_to_string(path).map_err(|error| LoadError::Io { path: path.display().to_string(), error })
+    let text =
+        std::fs::read_to_string(path).map_err(|error| LoadError::Io { path: path.display().to_string(), error })?;
+    Ok(match text.strip_prefix('\u{feff}') {
+        Some(rest) => rest.to_string(),
+        None => text,
+    })
 }
 
 /// Reads and parses a domain and a problem file.
 pub fn load(domain: &Path, problem: &Path) -> Result<(Domain, Problem), LoadError> {
     let d = parse::parse_domain(&read(domain)?, &domain.display().to_string())?;
+    typecheck::check_domain(&d)?;
     let p = parse::parse_problem(&read(problem)?, &problem.display().to_string(), &d)?;
+    typecheck::check_problem(&d, &p)?;
     Ok((d, p))
 }
 
@@ -186,11 +195,31 @@ pub struct PlanResult {
 }
 
 /// Grounds and solves a parsed problem.
+/// The time limit covers grounding, search and post-processing; a task too large to ground is a limit too.
 pub fn solve(domain: &Domain, problem: &Problem, opts: &PlanOptions) -> Result<PlanResult, PddlError> {
     let start = Instant::now();
-    let task = ground::ground_excluding(domain, problem, &opts.exclude)?;
+    let deadline = opts.timeout.map(|t| start + t);
+    let task = match ground::ground_within(domain, problem, &opts.exclude, deadline)? {
+        Ok(task) => task,
+        Err(limit) => {
+            return Ok(PlanResult {
+                outcome: PlanOutcome::Limit(limit),
+                engine: format!("{:?}", opts.search).to_lowercase(),
+                heuristic: "-",
+                facts: 0,
+                operators: 0,
+                ground: task::GroundStats::default(),
+                initial_h: None,
+                stats: SearchStats::default(),
+                raw_length: None,
+                ground_time: start.elapsed(),
+                search_time: Duration::ZERO,
+            });
+        }
+    };
     let ground_time = start.elapsed();
-    solve_task(&task, opts, ground_time)
+    let opts = PlanOptions { timeout: opts.timeout.map(|t| t.saturating_sub(ground_time)), ..opts.clone() };
+    solve_task(&task, &opts, ground_time)
 }
 
 /// Solves a grounded task.

@@ -4,7 +4,6 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
@@ -118,8 +117,37 @@ pub fn read_rrd(path: impl AsRef<Path>) -> Result<RrdSummary, InspectError> {
             LogMsg::BlueprintActivationCommand(_) => s.blueprint_messages += 1,
         }
     }
-    s.has_footer = it.rrd_manifests().map(|m| !m.is_empty()).unwrap_or(false);
+    s.has_footer = it.rrd_manifests().map(|m| !m.is_empty()).unwrap_or(false)
+        && footer_is_exact(&path).map_err(|error| InspectError::Io { path: path.clone(), error })?;
     Ok(s)
+}
+
+/// Whether the file ends exactly with a stream footer (`RRF2` `FOOT`, one entry) that points at the RRD
+/// footer right before it, with a matching checksum: a file cut short by even one byte fails this.
+fn footer_is_exact(path: &Path) -> std::io::Result<bool> {
+    use rerun::external::re_log_encoding::StreamFooter;
+    use std::io::{Read, Seek, SeekFrom};
+    let mut f = std::fs::File::open(path)?;
+    let len = f.metadata()?.len();
+    let tail_len = StreamFooter::ENCODED_SIZE_BYTES as u64;
+    if len < tail_len + 4 {
+        return Ok(false);
+    }
+    f.seek(SeekFrom::Start(len - tail_len))?;
+    let mut tail = vec![0u8; tail_len as usize];
+    f.read_exact(&mut tail)?;
+    let word = |i: usize| u64::from_le_bytes(tail[i..i + 8].try_into().unwrap_or([0; 8]));
+    let (start, span, crc) = (word(0), word(8), u32::from_le_bytes(tail[16..20].try_into().unwrap_or([0; 4])));
+    if &tail[20..24] != b"RRF2" || &tail[24..28] != b"FOOT" || tail[28..32] != 1u32.to_le_bytes() {
+        return Ok(false);
+    }
+    if start.checked_add(span) != Some(len - tail_len) || span > 256 << 20 {
+        return Ok(false);
+    }
+    f.seek(SeekFrom::Start(start))?;
+    let mut footer = vec![0u8; span as usize];
+    f.read_exact(&mut footer)?;
+    Ok(StreamFooter::compute_crc(&footer) == crc)
 }
 
 /// One MCAP channel.
@@ -157,91 +185,120 @@ pub struct McapSummary {
     pub read_error: Option<String>,
 }
 
-/// Reads every message of an `.mcap` file (with the mcap crate) and compares the counts with its summary.
+/// Largest record (or uncompressed chunk) a file may claim: a corrupt length must not become an allocation.
+const MAX_RECORD_BYTES: usize = 256 << 20;
+
+/// Reads every record of an `.mcap` file as a stream (the mcap crate's sans-io reader: constant memory but
+/// for one chunk at a time), and compares the message counts with its summary. Record lengths are held to
+/// [`MAX_RECORD_BYTES`] and chunk checksums are checked before a chunk's records are read, so a damaged file
+/// is reported where it goes wrong instead of being trusted.
 pub fn read_mcap(path: impl AsRef<Path>) -> Result<McapSummary, InspectError> {
     use foxglove::Decode;
+    use mcap::records::Record;
+    use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    use std::io::Read;
     let path = path.as_ref().to_path_buf();
-    let bytes = std::fs::read(&path).map_err(|error| InspectError::Io { path: path.clone(), error })?;
+    let io = |error| InspectError::Io { path: path.clone(), error };
     let bad = |m: String| InspectError::Mcap { path: path.clone(), message: m };
-    let mut s = McapSummary { monotonic: true, ..Default::default() };
-    if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
+    let meta = std::fs::metadata(&path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(bad("it is not a regular file".into()));
+    }
+    let mut file = std::io::BufReader::new(std::fs::File::open(&path).map_err(io)?);
+    let mut magic = [0u8; 8];
+    if file.read_exact(&mut magic).is_err() || magic != *mcap::MAGIC {
         return Err(bad("it does not start with the MCAP magic".into()));
     }
-    // A file that was not finished has no summary (or no end magic): read what is there and say so.
-    let summary = match mcap::Summary::read(&bytes) {
-        Ok(x) => x,
-        Err(e) => {
-            s.read_error = Some(format!("no readable summary section ({e})"));
-            None
-        }
-    };
-    if let Some(sum) = &summary {
-        s.has_summary = sum.stats.is_some();
-        if let Some(st) = &sum.stats {
-            s.chunks = st.chunk_count;
-        }
-        for idx in &sum.metadata_indexes {
-            let m = mcap::read::metadata(&bytes, idx).map_err(|e| bad(e.to_string()))?;
-            s.metadata.insert(m.name, m.metadata);
-        }
-    }
-    // The header is the first record.
-    if let Ok(mut reader) =
-        mcap::read::LinearReader::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
-        && let Some(Ok(mcap::records::Record::Header(h))) = reader.next()
-    {
-        s.library = h.library;
-        s.profile = h.profile;
-    }
-    let mut counts: BTreeMap<u16, (Arc<mcap::Channel<'_>>, u64)> = BTreeMap::new();
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_prevalidate_chunk_crcs(true)
+            .with_record_length_limit(MAX_RECORD_BYTES),
+    );
+    let mut s = McapSummary { monotonic: true, ..Default::default() };
+    let mut schemas: BTreeMap<u16, (String, String)> = BTreeMap::new();
+    // Channel id -> (topic, message encoding, schema id).
+    let mut channels: BTreeMap<u16, (String, String, u16)> = BTreeMap::new();
+    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
+    let mut stated: Option<BTreeMap<u16, u64>> = None;
     let mut last = 0u64;
-    for m in mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
-        .map_err(|e| bad(e.to_string()))?
-    {
-        let m = match m {
-            Ok(m) => m,
+    let mut footer = false;
+    while let Some(event) = reader.next_event() {
+        let record = match event {
             Err(e) => {
-                s.read_error.get_or_insert(format!("reading stopped after {} messages: {e}", s.messages));
+                s.read_error = Some(format!("reading stopped after {} messages: {e}", s.messages));
                 break;
             }
+            Ok(LinearReadEvent::ReadRequest(n)) => {
+                let got = file.read(reader.insert(n)).map_err(io)?;
+                reader.notify_read(got);
+                continue;
+            }
+            Ok(LinearReadEvent::Record { opcode, data }) => match mcap::parse_record(opcode, data) {
+                Ok(r) => r,
+                Err(e) => {
+                    s.read_error = Some(format!("reading stopped after {} messages: {e}", s.messages));
+                    break;
+                }
+            },
         };
-        s.messages += 1;
-        if m.log_time < last {
-            s.monotonic = false;
-        }
-        last = m.log_time;
-        s.log_time = Some(s.log_time.map_or((m.log_time, m.log_time), |(a, b)| (a.min(m.log_time), b.max(m.log_time))));
-        counts.entry(m.channel.id).or_insert_with(|| (m.channel.clone(), 0)).1 += 1;
-        if m.channel.topic.starts_with("/task/")
-            && m.channel.schema.as_ref().is_some_and(|sc| sc.name == "foxglove.Log")
-        {
-            if let Ok(log) = foxglove::messages::Log::decode(&m.data[..]) {
-                s.task_text.insert(m.channel.topic.clone(), log.message);
+        match record {
+            Record::Header(h) => {
+                s.library = h.library;
+                s.profile = h.profile;
             }
+            Record::Schema { header, .. } => {
+                schemas.insert(header.id, (header.name, header.encoding));
+            }
+            Record::Channel(c) => {
+                channels.entry(c.id).or_insert((c.topic, c.message_encoding, c.schema_id));
+            }
+            Record::Message { header, data } => {
+                s.messages += 1;
+                let t = header.log_time;
+                if t < last {
+                    s.monotonic = false;
+                }
+                last = t;
+                s.log_time = Some(s.log_time.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+                *counts.entry(header.channel_id).or_default() += 1;
+                if let Some((topic, _, sid)) = channels.get(&header.channel_id)
+                    && topic.starts_with("/task/")
+                    && schemas.get(sid).is_some_and(|sc| sc.0 == "foxglove.Log")
+                    && let Ok(log) = foxglove::messages::Log::decode(&data[..])
+                {
+                    s.task_text.insert(topic.clone(), log.message);
+                }
+            }
+            Record::Statistics(st) => {
+                s.has_summary = true;
+                s.chunks = st.chunk_count;
+                stated = Some(st.channel_message_counts);
+            }
+            Record::Metadata(m) => {
+                s.metadata.insert(m.name, m.metadata);
+            }
+            Record::Footer(_) => footer = true,
+            Record::Unknown { opcode: 0, .. } => {
+                // Opcode 0 is reserved: zeros where records should be (a preallocated or damaged file).
+                s.read_error =
+                    Some(format!("reading stopped after {} messages: a record with opcode 0x00", s.messages));
+                break;
+            }
+            _ => {}
         }
     }
-    let stats = summary.as_ref().and_then(|x| x.stats.as_ref());
-    let mut ids: Vec<u16> = counts.keys().copied().collect();
-    if let Some(sum) = &summary {
-        for id in sum.channels.keys() {
-            if !ids.contains(id) {
-                ids.push(*id);
-            }
-        }
+    if !footer {
+        s.has_summary = false;
+        s.read_error.get_or_insert_with(|| "the file ends before its footer".into());
     }
-    ids.sort();
-    for id in ids {
-        let ch = counts
-            .get(&id)
-            .map(|c| c.0.clone())
-            .or_else(|| summary.as_ref().and_then(|x| x.channels.get(&id).cloned()));
-        let Some(ch) = ch else { continue };
+    for (id, (topic, encoding, sid)) in &channels {
         s.channels.push(McapChannel {
-            topic: ch.topic.clone(),
-            message_encoding: ch.message_encoding.clone(),
-            schema: ch.schema.as_ref().map(|sc| (sc.name.clone(), sc.encoding.clone())),
-            messages: counts.get(&id).map_or(0, |c| c.1),
-            summary_messages: stats.and_then(|st| st.channel_message_counts.get(&id).copied()),
+            topic: topic.clone(),
+            message_encoding: encoding.clone(),
+            schema: schemas.get(sid).cloned(),
+            messages: counts.get(id).copied().unwrap_or(0),
+            summary_messages: stated.as_ref().and_then(|m| m.get(id).copied()),
         });
     }
     Ok(s)

@@ -30,7 +30,11 @@ use foxglove::messages::{
 use super::geometry::{Geometry, SceneGeometry, Source};
 use super::{Event, Frame, Level, Outcome, PathKind, RecordError, Sink};
 use crate::math::{DVec3, Iso};
+use crate::output::AtomicFile;
 use crate::scene::ShapeSpec;
+
+/// Sim time between write-throughs of the current chunk (s).
+const FLUSH_SECONDS: f64 = 2.0;
 
 /// The channels, by role.
 #[derive(Clone, Copy, Debug, Default)]
@@ -62,6 +66,12 @@ struct TfJoint {
 /// Writes an `.mcap` file.
 pub struct McapSink {
     path: PathBuf,
+    /// The temporary file the writer fills; renamed to `path` when the recording is finished.
+    pending: Option<AtomicFile>,
+    /// The first write error: the file is then not renamed into place.
+    failed: Option<String>,
+    /// Sim time of the last write-through (s).
+    flushed_at: f64,
     writer: Option<mcap::Writer<BufWriter<File>>>,
     ch: Channels,
     sequence: u32,
@@ -181,10 +191,11 @@ fn cdr_string(s: &str) -> Vec<u8> {
 }
 
 impl McapSink {
-    /// Creates the file (the header is written now, so a bad path fails before the run starts).
+    /// Creates the file under a temporary name beside `path` (the header is written now, so a bad path fails
+    /// before the run starts); it takes its name when the recording is finished.
     pub fn create(path: impl AsRef<Path>) -> Result<McapSink, RecordError> {
         let path = path.as_ref().to_path_buf();
-        let file = File::create(&path).map_err(|e| err(&path, e))?;
+        let (pending, file) = AtomicFile::create(&path).map_err(|e| err(&path, e))?;
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(1)
@@ -193,6 +204,9 @@ impl McapSink {
             .map_err(|e| err(&path, e))?;
         Ok(McapSink {
             path,
+            pending: Some(pending),
+            failed: None,
+            flushed_at: 0.0,
             writer: Some(writer),
             ch: Channels::default(),
             sequence: 0,
@@ -226,7 +240,18 @@ impl McapSink {
         let header =
             mcap::records::MessageHeader { channel_id: channel, sequence: self.sequence, log_time: t, publish_time: t };
         let path = self.path.clone();
-        self.writer()?.write_to_known_channel(&header, data).map_err(|e| err(&path, e))
+        let r = self.writer()?.write_to_known_channel(&header, data).map_err(|e| err(&path, e));
+        self.note(r)
+    }
+
+    /// Keeps the first write error (the file will not be renamed into place) and passes the result on.
+    fn note<T>(&mut self, r: Result<T, RecordError>) -> Result<T, RecordError> {
+        if let Err(RecordError::Write { message, .. }) = &r
+            && self.failed.is_none()
+        {
+            self.failed = Some(message.clone());
+        }
+        r
     }
 
     fn write<T: Encode>(&mut self, channel: u16, ns: u64, msg: &T) -> Result<(), RecordError> {
@@ -384,6 +409,13 @@ impl Sink for McapSink {
     }
 
     fn frame(&mut self, _scene: &SceneGeometry, frame: &Frame) -> Result<(), RecordError> {
+        if frame.time - self.flushed_at >= FLUSH_SECONDS {
+            // Close the chunk and write it through: a kill loses at most this much, and a full disk shows now.
+            self.flushed_at = frame.time;
+            let path = self.path.clone();
+            let r = self.writer()?.flush().map_err(|e| err(&path, e));
+            self.note(r)?;
+        }
         let ns = nanos(frame.time);
         let tf = |parent: &str, child: &str, p: &Iso| FrameTransform {
             timestamp: stamp(ns),
@@ -505,7 +537,22 @@ impl Sink for McapSink {
         };
         // Finish the file even if a message could not be written: the summary section is what readers need.
         let meta_result = w.write_metadata(&meta).map_err(|e| err(&path, e));
-        w.finish().map_err(|e| err(&path, e))?;
-        written.and(meta_result)
+        let finished = w.finish().map(drop).map_err(|e| err(&path, e));
+        let flushed = w.into_inner().into_inner().map(drop).map_err(|e| err(&path, e.error()));
+        let pending = self.pending.take();
+        let ok = written.and(meta_result).and(finished).and(flushed);
+        if let Some(first) = self.failed.clone().or_else(|| ok.as_ref().err().map(|e| e.to_string())) {
+            if let Some(p) = pending {
+                p.discard();
+            }
+            return Err(err(
+                &path,
+                format!("{first}; the file was not written (any previous file of that name is unchanged)"),
+            ));
+        }
+        match pending {
+            Some(p) => p.commit().map_err(|e| err(&path, format!("renaming into place: {e}"))),
+            None => Ok(()),
+        }
     }
 }

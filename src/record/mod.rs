@@ -7,6 +7,7 @@ pub mod geometry;
 pub mod inspect;
 pub mod mcap_sink;
 pub mod rerun_sink;
+pub mod rrd_file;
 
 use std::path::PathBuf;
 
@@ -117,6 +118,8 @@ pub struct Recorder {
     frames: u64,
     /// The first error a sink returned; later errors of that sink are not repeated.
     error: Option<RecordError>,
+    /// Per sink: whether it has failed (its file is then not written).
+    failed: Vec<bool>,
 }
 
 impl Recorder {
@@ -127,7 +130,19 @@ impl Recorder {
 
     pub fn new(sinks: Vec<Box<dyn Sink>>, scene: SceneGeometry, rate_hz: f64) -> Recorder {
         let period = if rate_hz > 0.0 { 1.0 / rate_hz } else { f64::INFINITY };
-        Recorder { sinks, scene, period, next_time: 0.0, step: 0, time: 0.0, finished: false, frames: 0, error: None }
+        let failed = vec![false; sinks.len()];
+        Recorder {
+            sinks,
+            scene,
+            period,
+            next_time: 0.0,
+            step: 0,
+            time: 0.0,
+            finished: false,
+            frames: 0,
+            error: None,
+            failed,
+        }
     }
 
     /// A recorder for a simulation: its geometry comes from the scene and the sim's robot.
@@ -147,17 +162,32 @@ impl Recorder {
         self.sinks.iter().map(|s| s.path().to_path_buf()).collect()
     }
 
+    /// The first write error a sink reported (the run should stop: the file will not be written).
+    pub fn error(&self) -> Option<&RecordError> {
+        self.error.as_ref()
+    }
+
     /// Frames logged so far.
     pub fn frames(&self) -> u64 {
         self.frames
     }
 
+    /// The files written, once finished: the paths of the sinks that did not fail.
+    pub fn written(&self) -> Vec<PathBuf> {
+        self.sinks.iter().zip(&self.failed).filter(|(_, f)| !**f).map(|(s, _)| s.path().to_path_buf()).collect()
+    }
+
     fn each(&mut self, mut f: impl FnMut(&mut dyn Sink, &SceneGeometry) -> Result<(), RecordError>) {
-        for s in self.sinks.iter_mut() {
-            if let Err(e) = f(s.as_mut(), &self.scene)
-                && self.error.is_none()
-            {
-                self.error = Some(e);
+        for (s, failed) in self.sinks.iter_mut().zip(self.failed.iter_mut()) {
+            // Only finishing decides whether a file was written; a failed sink is not asked again.
+            if *failed {
+                continue;
+            }
+            if let Err(e) = f(s.as_mut(), &self.scene) {
+                *failed = self.finished;
+                if self.error.is_none() {
+                    self.error = Some(e);
+                }
             }
         }
     }

@@ -16,14 +16,16 @@ use rerun::{RecordingStream, RecordingStreamBuilder};
 use crate::math::{DVec3, Iso};
 use crate::scene::ShapeSpec;
 
+use super::rrd_file::RrdFile;
 use super::{Event, Frame, Geometry, Level, Outcome, PathKind, RecordError, SceneGeometry, Sink};
 
 /// Application id of every kitchen-sim recording (the viewer matches blueprints by it).
 pub const APP_ID: &str = "kitchen_sim";
 
 /// Frames are buffered and sent as columns (one chunk per entity per batch): far cheaper than a log call per
-/// entity per frame.
-const BATCH_FRAMES: usize = 1200;
+/// entity per frame. A batch spans at most this much sim time, and is then written through to the file, so a
+/// run killed without warning loses at most this much of its recording.
+const BATCH_SECONDS: f64 = 2.0;
 
 #[derive(Default)]
 struct FrameBatch {
@@ -38,6 +40,7 @@ struct FrameBatch {
 
 pub struct RerunSink {
     rec: Option<RecordingStream>,
+    file: RrdFile,
     path: PathBuf,
     plan: Vec<String>,
     actions: Vec<String>,
@@ -96,19 +99,20 @@ fn default_blueprint() -> Blueprint {
 }
 
 impl RerunSink {
-    /// Creates the file (recording id derived from `seed`, so two runs of the same seed are comparable).
+    /// Creates the file under a temporary name beside `path` (recording id derived from `seed`, so two runs of
+    /// the same seed are comparable); it takes its name when the recording is finished.
     pub fn create(path: impl AsRef<Path>, seed: u64) -> Result<RerunSink, RecordError> {
         let path = path.as_ref().to_path_buf();
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|e| err(&path, e))?;
-        }
+        let (file, sink) = RrdFile::create(&path).map_err(|e| err(&path, e))?;
+        let sinks: Vec<Box<dyn rerun::sink::LogSink>> = vec![Box::new(sink)];
         let rec = RecordingStreamBuilder::new(APP_ID)
             .recording_id(format!("kitchen-sim-seed-{seed}"))
             .with_default_blueprint(default_blueprint())
-            .save(&path)
+            .set_sinks(sinks)
             .map_err(|e| err(&path, e))?;
         Ok(RerunSink {
             rec: Some(rec),
+            file,
             path,
             plan: Vec::new(),
             actions: Vec::new(),
@@ -255,9 +259,9 @@ impl Sink for RerunSink {
     fn frame(&mut self, scene: &SceneGeometry, frame: &Frame) -> Result<(), RecordError> {
         let b = &mut self.batch;
         if b.times.is_empty() {
-            b.translations = vec![Vec::with_capacity(BATCH_FRAMES); self.moving_paths.len()];
-            b.rotations = vec![Vec::with_capacity(BATCH_FRAMES); self.moving_paths.len()];
-            b.scalars = vec![Vec::with_capacity(BATCH_FRAMES); scene.scalar_names.len()];
+            b.translations = vec![Vec::new(); self.moving_paths.len()];
+            b.rotations = vec![Vec::new(); self.moving_paths.len()];
+            b.scalars = vec![Vec::new(); scene.scalar_names.len()];
         }
         b.times.push(frame.time.max(0.0));
         b.steps.push(frame.step as i64);
@@ -269,8 +273,14 @@ impl Sink for RerunSink {
         for (series, v) in b.scalars.iter_mut().zip(&frame.scalars) {
             series.push(*v);
         }
-        if self.batch.times.len() >= BATCH_FRAMES {
+        if self.batch.times.last().zip(self.batch.times.first()).is_some_and(|(l, f)| l - f >= BATCH_SECONDS) {
             self.flush_frames()?;
+            // Through the batcher and into the file, so a kill loses at most one batch; and a write error
+            // (a full disk) surfaces now, not at the end of the run.
+            self.rec()?.flush_blocking().map_err(|e| err(&self.path, e))?;
+            if let Some(e) = self.file.error() {
+                return Err(err(&self.path, e));
+            }
         }
         Ok(())
     }
@@ -344,21 +354,24 @@ impl Sink for RerunSink {
             }
             self.rec()?.log("task/summary", &rerun::TextDocument::from_markdown(md)).map_err(|e| err(&self.path, e))
         })();
-        // Flushing and disconnecting the file sink writes the footer.
+        // Flush everything into the file, then write the footer and rename the file into place.
         if let Some(rec) = self.rec.take() {
-            rec.flush_blocking().map_err(|e| err(&self.path, e))?;
+            let _ = rec.flush_blocking();
             rec.disconnect();
         }
-        result
+        let done = self.file.finish().map_err(|e| err(&self.path, e));
+        result.and(done)
     }
 }
 
 impl Drop for RerunSink {
     fn drop(&mut self) {
+        // Not finished (the recorder finishes every sink; this is a sink used on its own): keep what was logged.
         let _ = self.flush_frames();
         if let Some(rec) = self.rec.take() {
             let _ = rec.flush_blocking();
             rec.disconnect();
+            let _ = self.file.finish();
         }
     }
 }

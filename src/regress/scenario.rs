@@ -187,6 +187,13 @@ impl Scenario {
         };
         finite_nonneg("shift", spec.shift)?;
         finite_nonneg("turn", spec.turn)?;
+        // As the command line's --shift and --turn allow.
+        if spec.shift > 0.5 {
+            return Err(invalid(&path, "shift", format!("must be at most 0.5 m, got {}", spec.shift)));
+        }
+        if spec.turn > 180.0 {
+            return Err(invalid(&path, "turn", format!("must be at most 180 degrees, got {}", spec.turn)));
+        }
         finite_nonneg("sim_time_limit", spec.sim_time_limit)?;
         if spec.sim_time_limit == 0.0 || spec.sim_time_limit > 3600.0 {
             return Err(invalid(

@@ -73,6 +73,7 @@ impl Chain {
         }
         path.reverse();
 
+        const MAX_TURN: f64 = 2.0 * std::f64::consts::TAU;
         let origin_of = |j: &urdf_rs::Joint| Iso::from_xyz_rpy(j.origin.xyz.0, j.origin.rpy.0);
         let mut joints = Vec::new();
         let mut acc = Iso::IDENTITY;
@@ -87,20 +88,17 @@ impl Chain {
                 }
             };
             let axis = DVec3::from_array(j.axis.xyz.0).normalize();
+            // A continuous joint is planned within two turns either way (the planners, IK and samplers need a
+            // bounded range); revolute limits wider than that are taken as two turns too.
             let limits = if matches!(j.joint_type, JointType::Continuous) {
-                JointLimits {
-                    lower: -f64::INFINITY,
-                    upper: f64::INFINITY,
-                    velocity: j.limit.velocity,
-                    effort: j.limit.effort,
-                }
+                JointLimits { lower: -MAX_TURN, upper: MAX_TURN, velocity: j.limit.velocity, effort: j.limit.effort }
             } else {
-                JointLimits {
-                    lower: j.limit.lower,
-                    upper: j.limit.upper,
-                    velocity: j.limit.velocity,
-                    effort: j.limit.effort,
-                }
+                let (lower, upper) = if kind == JointKind::Revolute {
+                    (j.limit.lower.max(-MAX_TURN), j.limit.upper.min(MAX_TURN))
+                } else {
+                    (j.limit.lower, j.limit.upper)
+                };
+                JointLimits { lower, upper, velocity: j.limit.velocity, effort: j.limit.effort }
             };
             joints.push(ChainJoint { name: j.name.clone(), kind, origin: acc, axis, limits });
             acc = Iso::IDENTITY;

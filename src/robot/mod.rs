@@ -195,16 +195,27 @@ fn check_urdf(u: &urdf_rs::Robot) -> Result<(), String> {
         if vals.into_iter().any(|v| !v.is_finite()) {
             return Err(format!("joint {:?}: origin and axis must be finite", j.name));
         }
-        if matches!(j.joint_type, urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic) {
+        use urdf_rs::JointType as T;
+        if matches!(j.joint_type, T::Revolute | T::Prismatic | T::Continuous) {
             let l = &j.limit;
-            if [l.lower, l.upper, l.velocity, l.effort].iter().any(|v| !v.is_finite()) {
+            let bounds: &[f64] = if matches!(j.joint_type, T::Continuous) { &[] } else { &[l.lower, l.upper] };
+            if bounds.iter().chain([&l.velocity, &l.effort]).any(|v| !v.is_finite()) {
                 return Err(format!("joint {:?}: limits must be finite", j.name));
             }
-            if l.lower > l.upper {
+            if l.lower > l.upper && !matches!(j.joint_type, T::Continuous) {
                 return Err(format!("joint {:?}: lower limit {} above upper limit {}", j.name, l.lower, l.upper));
             }
+            if matches!(j.joint_type, T::Prismatic) && bounds.iter().any(|v| v.abs() > 100.0) {
+                return Err(format!(
+                    "joint {:?}: prismatic limits beyond 100 m are not plausible (check the units)",
+                    j.name
+                ));
+            }
             if l.velocity <= 0.0 || l.effort <= 0.0 {
-                return Err(format!("joint {:?}: velocity and effort limits must be positive", j.name));
+                return Err(format!(
+                    "joint {:?}: velocity and effort limits must be positive (give <limit velocity=\"..\" effort=\"..\"/>)",
+                    j.name
+                ));
             }
         }
         if !matches!(j.joint_type, urdf_rs::JointType::Fixed) {

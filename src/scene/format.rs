@@ -8,7 +8,8 @@
 //! [sim]                      # optional; these are the defaults
 //! dt = 0.004166666666666667  # fixed time step (1/240 s)
 //! substeps = 4               # rapier solver iterations per step (the kitchen uses 1)
-//! gravity = [0.0, 0.0, -9.81]
+//! gravity = [0.0, 0.0, -9.81]  # at most 100 m/s^2
+//! workspace = 50.0           # half-width of the world about the origin (m): every pose lies within it
 //!
 //! [robot]
 //! urdf = "../../assets/franka_panda/panda.urdf"   # relative to this file
@@ -119,6 +120,14 @@ pub struct SimSpec {
     pub substeps: u32,
     #[serde(default = "default_gravity")]
     pub gravity: [f64; 3],
+    /// Half-width of the world about the origin (m): every fixture, drawer, object and the base start lie
+    /// within it, and it bounds every search over positions.
+    #[serde(default = "default_workspace")]
+    pub workspace: f64,
+}
+
+fn default_workspace() -> f64 {
+    50.0
 }
 
 fn default_dt() -> f64 {
@@ -133,7 +142,12 @@ fn default_gravity() -> [f64; 3] {
 
 impl Default for SimSpec {
     fn default() -> Self {
-        Self { dt: default_dt(), substeps: default_substeps(), gravity: default_gravity() }
+        Self {
+            dt: default_dt(),
+            substeps: default_substeps(),
+            gravity: default_gravity(),
+            workspace: default_workspace(),
+        }
     }
 }
 

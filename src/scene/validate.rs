@@ -65,6 +65,20 @@ fn pose(field: &str, p: &PoseSpec) -> Check {
     Ok(())
 }
 
+/// A world position must lie within the scene's workspace (`[sim] workspace`, a half-width about the origin):
+/// every bound on the planners' and the base's search follows from it.
+fn within(field: &str, xyz: &[f64], workspace: f64) -> Check {
+    if xyz.iter().any(|v| v.abs() > workspace) {
+        return fail(
+            field,
+            format!(
+                "{xyz:?} is outside the workspace of {workspace} m about the origin: move it, or set [sim] workspace"
+            ),
+        );
+    }
+    Ok(())
+}
+
 fn color(field: &str, c: &[f64; 3]) -> Check {
     finite(field, c)?;
     if c.iter().any(|v| !(0.0..=1.0).contains(v)) {
@@ -150,6 +164,12 @@ pub(super) fn validate(s: &SceneSpec) -> Check {
         return fail("sim.substeps", format!("must be between 1 and 64, got {}", sim.substeps));
     }
     finite("sim.gravity", &sim.gravity)?;
+    if sim.gravity.iter().map(|g| g * g).sum::<f64>().sqrt() > 100.0 {
+        return fail("sim.gravity", format!("more than 100 m/s^2 (10 g) is not plausible, got {:?}", sim.gravity));
+    }
+    if !(1.0..=MAX_EXTENT).contains(&sim.workspace) {
+        return fail("sim.workspace", format!("must be from 1 to {MAX_EXTENT} m, got {}", sim.workspace));
+    }
 
     let r = &s.robot;
     if r.home.is_empty() {
@@ -168,6 +188,7 @@ pub(super) fn validate(s: &SceneSpec) -> Check {
     positive("robot.payload", &[r.payload])?;
     non_negative("robot.gripper", r.gripper)?;
     finite("robot.base.start", &r.base.start)?;
+    within("robot.base.start", &r.base.start[..2], s.sim.workspace)?;
     if r.base.start[..2].iter().any(|v| v.abs() > MAX_EXTENT) {
         return fail("robot.base.start", format!("coordinates beyond {MAX_EXTENT} m are not plausible"));
     }
@@ -198,6 +219,7 @@ pub(super) fn validate(s: &SceneSpec) -> Check {
         name(&format!("{p}.name"), &f.name, &mut names)?;
         shape(&format!("{p}.shape"), &f.shape)?;
         pose(&format!("{p}.pose"), &f.pose)?;
+        within(&format!("{p}.pose.xyz"), &f.pose.xyz, s.sim.workspace)?;
         color(&format!("{p}.color"), &f.color)?;
         non_negative(&format!("{p}.friction"), f.friction)?;
     }
@@ -206,6 +228,7 @@ pub(super) fn validate(s: &SceneSpec) -> Check {
         name(&format!("{p}.name"), &d.name, &mut names)?;
         name(&format!("{p}.handle.name"), &d.handle.name, &mut names)?;
         pose(&format!("{p}.frame"), &d.frame)?;
+        within(&format!("{p}.frame.xyz"), &d.frame.xyz, s.sim.workspace)?;
         finite(&format!("{p}.axis"), &d.axis)?;
         if d.axis.iter().map(|a| a * a).sum::<f64>() < 1e-12 {
             return fail(format!("{p}.axis"), "must not be the zero vector");
@@ -263,6 +286,7 @@ pub(super) fn validate(s: &SceneSpec) -> Check {
         }
         non_negative(&format!("{p}.friction"), o.friction)?;
         pose(&format!("{p}.pose"), &o.pose)?;
+        within(&format!("{p}.pose.xyz"), &o.pose.xyz, s.sim.workspace)?;
         color(&format!("{p}.color"), &o.color)?;
     }
     let fixture_names: BTreeSet<&str> = s.fixtures.iter().map(|f| f.name.as_str()).collect();

@@ -17,7 +17,13 @@ impl Executor<'_> {
         Limits {
             velocity: self.model.limits().map(|l| l.velocity * scale).collect(),
             acceleration: self.model.accel_limits.iter().map(|a| a * scale).collect(),
+            horizon: self.horizon(),
         }
+    }
+
+    /// Sim time left before the run's limit (plus a second, so the limit, not the cut, ends the run).
+    pub(super) fn horizon(&self) -> f64 {
+        (self.opts.sim_time_limit - self.sim.time()).max(0.0) + 1.0
     }
 
     /// Follows a joint path with the motors (timed within `scale` of the limits). Stops early, returning
@@ -115,7 +121,7 @@ impl Executor<'_> {
         let start = self.sim.arm_positions();
         let ps = self.planning(opts);
         let mut rng = self.rng.clone();
-        let planned = ps.plan(self.opts.motion.planner(), &start, goal, &mut rng, self.opts.record_trees);
+        let planned = ps.plan(self.opts.motion.planner(), &start, goal, &mut rng, self.opts.record_trees, self.cancel);
         self.rng = rng;
         if self.opts.collect_queries {
             self.queries.push(super::super::MotionQuery {

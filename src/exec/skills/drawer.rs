@@ -140,6 +140,7 @@ impl Executor<'_> {
         let lim = Limits {
             velocity: self.model.limits().map(|l| l.velocity * 0.05).collect(),
             acceleration: self.model.accel_limits.iter().map(|a| a * 0.05).collect(),
+            horizon: self.horizon(),
         };
         let traj = time_parameterize(&path, &lim, 0.15, self.sim.dt());
         self.track(&traj, Joints::Arm, Until { overrun: 0.3, ..Default::default() })?;

@@ -142,6 +142,7 @@ impl Executor<'_> {
             start,
             goal,
             &mut rng,
+            self.cancel,
         ) else {
             return Err(format!("no collision-free base path to ({:.2}, {:.2})", goal[0], goal[1]));
         };
@@ -242,6 +243,7 @@ impl Executor<'_> {
         let lim = Limits {
             velocity: vec![b.max_speed * 0.7, b.max_speed * 0.7, b.max_yaw_rate * 0.7],
             acceleration: vec![0.5, 0.5, 1.0],
+            horizon: self.horizon(),
         };
         let traj = time_parameterize(path, &lim, 0.2, self.sim.dt());
         let planned: Vec<DVec3> = traj.q.iter().step_by(24).map(|p| DVec3::new(p[0], p[1], 0.02)).collect();
@@ -480,7 +482,7 @@ impl Executor<'_> {
         let lo = [start[0].min(goal[0]) - 1.5, start[1].min(goal[1]) - 1.5];
         let hi = [start[0].max(goal[0]) + 1.5, start[1].max(goal[1]) + 1.5];
         let mut rng = self.rng.clone();
-        let path = plan_path(&checker, Rect { min: lo, max: hi }, start, goal, &mut rng);
+        let path = plan_path(&checker, Rect { min: lo, max: hi }, start, goal, &mut rng, self.cancel);
         self.rng = rng;
         let Some(path) = path else {
             let msg = format!("{}: no collision-free base path to ({:.2}, {:.2})", why.message, goal[0], goal[1]);

@@ -1,0 +1,98 @@
+//! Type checking of a parsed task against its declared types: every argument of an atom in `:init` and the
+//! goal must be an object of the predicate's parameter type (or a subtype), and every atom in an action's
+//! precondition or effect must not pass a variable or constant whose type cannot be the parameter's (types
+//! that are neither subtype nor supertype of each other). Without it a typo such as `(hand-empty sugar_box)`
+//! grounds to nothing and the task is reported unsolvable.
+
+use super::ast::{Atom, Domain, Problem, Term};
+use super::{PddlError, Pos};
+
+fn type_of<'a>(domain: &'a Domain, problem: Option<&'a Problem>, name: &str) -> Option<&'a str> {
+    domain
+        .constants
+        .iter()
+        .chain(problem.map(|p| p.objects.as_slice()).unwrap_or(&[]))
+        .find(|o| o.name == name)
+        .map(|o| o.ty.as_str())
+}
+
+fn check_atom(
+    domain: &Domain,
+    file: &str,
+    atom: &Atom,
+    pos: Pos,
+    arg_type: &dyn Fn(&Term) -> Option<String>,
+    ground: bool,
+    context: &str,
+) -> Result<(), PddlError> {
+    if atom.is_equality() {
+        return Ok(());
+    }
+    let Some(pred) = domain.predicate(&atom.pred) else { return Ok(()) };
+    for (i, (arg, param)) in atom.args.iter().zip(&pred.params).enumerate() {
+        let Some(ty) = arg_type(arg) else { continue };
+        let fits = if ground {
+            domain.is_subtype(&ty, &param.ty)
+        } else {
+            domain.is_subtype(&ty, &param.ty) || domain.is_subtype(&param.ty, &ty)
+        };
+        if !fits {
+            let shown = match arg {
+                Term::Var(v) => format!("?{v}"),
+                Term::Obj(o) => o.clone(),
+            };
+            return Err(PddlError::at(
+                file,
+                pos,
+                format!(
+                    "{context}: argument {} of ({} ...) is {shown} of type `{ty}`, but `{}` takes a `{}` there",
+                    i + 1,
+                    atom.pred,
+                    atom.pred,
+                    param.ty
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Checks the domain's action schemas.
+pub fn check_domain(domain: &Domain) -> Result<(), PddlError> {
+    for a in &domain.actions {
+        let arg_type = |t: &Term| match t {
+            Term::Var(v) => a.params.iter().find(|p| p.name == *v).map(|p| p.ty.clone()),
+            Term::Obj(o) => type_of(domain, None, o).map(str::to_string),
+        };
+        for (lits, what) in [(&a.pre, "precondition"), (&a.eff, "effect")] {
+            for l in lits.iter() {
+                let pos = if l.atom.pos == Pos::default() { a.pos } else { l.atom.pos };
+                check_atom(
+                    domain,
+                    &domain.file,
+                    &l.atom,
+                    pos,
+                    &arg_type,
+                    false,
+                    &format!("action `{}`, {what}", a.name),
+                )?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Checks the problem's initial state and goal.
+pub fn check_problem(domain: &Domain, problem: &Problem) -> Result<(), PddlError> {
+    let arg_type = |t: &Term| match t {
+        Term::Obj(o) => type_of(domain, Some(problem), o).map(str::to_string),
+        Term::Var(_) => None,
+    };
+    for a in &problem.init {
+        check_atom(domain, &problem.file, a, a.pos, &arg_type, true, ":init")?;
+    }
+    for l in &problem.goal {
+        check_atom(domain, &problem.file, &l.atom, l.atom.pos, &arg_type, true, ":goal")?;
+    }
+    Ok(())
+}
