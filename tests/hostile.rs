@@ -540,3 +540,23 @@ fn misleading_inputs_get_clear_answers() {
     assert!(finished(&deep), "{}", c.stderr);
     tally("misleading inputs", n);
 }
+
+#[test]
+fn every_shipped_scene_runs_within_1_gb() {
+    let mut n = 0;
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(root().join("scenes")).unwrap().map(|e| e.unwrap().path()).collect();
+    dirs.sort();
+    for d in dirs {
+        let s = d.join("scene.toml");
+        if !s.is_file() {
+            continue;
+        }
+        let rec = tmp("hostile-mem", &format!("{}.rrd", d.file_name().unwrap().to_string_lossy()));
+        let c = run(&["--scene", s.to_str().unwrap(), "--record", rec.to_str().unwrap()]);
+        n += 1;
+        c.assert_clean(&s.display().to_string());
+        assert!(c.peak_kb < MAX_PEAK_KB, "{}: peak memory {} kB", s.display(), c.peak_kb);
+        println!("hostile: {:<34} peak memory {:>6.1} MB", s.display(), c.peak_kb as f64 / 1024.0);
+    }
+    tally("peak memory of the shipped scenes", n);
+}
