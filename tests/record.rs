@@ -152,3 +152,23 @@ fn record_picks_the_sink_by_extension_and_inspect_flags_a_truncated_file() {
     assert!(!st.status.success(), "{all}");
     assert!(all.contains("cut.mcap") && !all.contains("panicked"), "{all}");
 }
+
+#[test]
+fn each_run_is_its_own_named_recording() {
+    let (a, b) = (tmp("record", "id-a.rrd"), tmp("record", "id-b.rrd"));
+    for p in [&a, &b] {
+        let st = bin().args(["--sim-time-limit", "2", "--record"]).arg(p).output().unwrap();
+        assert!(st.status.code().is_some_and(|c| c <= 1), "{}", String::from_utf8_lossy(&st.stderr));
+    }
+    let (ra, rb) = (read_rrd(&a).unwrap(), read_rrd(&b).unwrap());
+    assert!(ra.recording_id.is_some());
+    assert_ne!(ra.recording_id, rb.recording_id, "two runs of one seed are two recordings in the viewer");
+    assert_eq!(ra.recording_name.as_deref(), Some("kitchen, rrt-connect, seed 0"));
+    assert_eq!(ra.properties.get("run/seed").map(String::as_str), Some("0"));
+    assert_eq!(ra.properties.get("run/scene").map(String::as_str), Some("kitchen"));
+    // The task's text documents each have their own entity (the viewer shows one document per view).
+    for e in ["task/plan", "task/summary"] {
+        assert!(ra.has_entity(e), "{e}");
+    }
+    assert!(!ra.has_entity("task/robot_urdf") && ra.has_entity("robot/urdf"), "the URDF is not a task document");
+}

@@ -66,7 +66,10 @@ fn one_run(scene: &Scene, steps: usize, which: Sinks, dir: &std::path::Path) -> 
     let (rrd, mcap) = (dir.join("bench.rrd"), dir.join("bench.mcap"));
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
     if matches!(which, Sinks::Rerun | Sinks::Both) {
-        sinks.push(Box::new(RerunSink::create(&rrd, 0)?));
+        sinks.push(Box::new(RerunSink::create(
+            &rrd,
+            &kitchen_sim::record::RunInfo { scene: scene.spec.name.clone(), motion: "bench".into(), seed: 0 },
+        )?));
     }
     if matches!(which, Sinks::Mcap | Sinks::Both) {
         sinks.push(Box::new(McapSink::create(&mcap)?));

@@ -65,6 +65,15 @@ pub fn run(a: &InspectArgs) -> anyhow::Result<ExitCode> {
             let s = read_rrd(f).with_context(|| format!("reading {}", f.display()))?;
             outln!("{} (Rerun, application {:?})", f.display(), s.application_id.as_deref().unwrap_or("?"));
             outln!(
+                "  recording: id {:?}, name {:?}",
+                s.recording_id.as_deref().unwrap_or("?"),
+                s.recording_name.as_deref().unwrap_or("(none)")
+            );
+            if !s.properties.is_empty() {
+                let props: Vec<String> = s.properties.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+                outln!("  properties: {}", props.join(", "));
+            }
+            outln!(
                 "  {} messages, {} chunks ({} static), {} rows, {} entities, timelines {:?}",
                 s.messages,
                 s.chunks,

@@ -61,12 +61,17 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     }
     let sim = Sim::new(&scene).with_context(|| format!("building the simulation of {}", args.scene.display()))?;
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+    let run_info = kitchen_sim::record::RunInfo {
+        scene: scene.spec.name.clone(),
+        motion: args.motion.name().into(),
+        seed: args.seed,
+    };
     for path in args.record.iter().chain(args.mcap.iter()) {
         let sink: Box<dyn Sink> = match output_kind(args, path) {
             OutputKind::Mcap => {
                 Box::new(McapSink::create(path).with_context(|| format!("creating {}", path.display()))?)
             }
-            _ => Box::new(RerunSink::create(path, args.seed).with_context(|| format!("creating {}", path.display()))?),
+            _ => Box::new(RerunSink::create(path, &run_info).with_context(|| format!("creating {}", path.display()))?),
         };
         sinks.push(sink);
     }

@@ -86,6 +86,16 @@ pub enum MotionKind {
 }
 
 impl MotionKind {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            MotionKind::RrtConnect => "rrt-connect",
+            MotionKind::Rrt => "rrt",
+            MotionKind::RrtStar => "rrt-star",
+            MotionKind::Trajopt => "trajopt",
+        }
+    }
+
     pub fn planner(self) -> PlannerKind {
         match self {
             MotionKind::Rrt => PlannerKind::Rrt,

@@ -44,6 +44,10 @@ pub struct RrdSummary {
     pub blueprint_messages: usize,
     /// The last text logged to each `task/*` document (the plan, the summary, ...).
     pub task_text: BTreeMap<String, String>,
+    /// The recording's name (its `RecordingInfo`).
+    pub recording_name: Option<String>,
+    /// Recording properties: `entity/field` -> text (e.g. `run/seed`).
+    pub properties: BTreeMap<String, String>,
 }
 
 impl RrdSummary {
@@ -88,6 +92,23 @@ pub fn read_rrd(path: impl AsRef<Path>) -> Result<RrdSummary, InspectError> {
                     s.static_chunks += 1;
                 }
                 let entity = chunk.entity_path().to_string();
+                if let Some(rest) = entity.trim_start_matches('/').strip_prefix("__properties") {
+                    for desc in chunk.component_descriptors() {
+                        let Some(text) = chunk
+                            .iter_slices::<String>(desc.component)
+                            .last()
+                            .and_then(|v| v.last().map(|t| t.to_string()))
+                        else {
+                            continue;
+                        };
+                        let field = desc.component.as_str();
+                        if rest.is_empty() && field.ends_with(":name") {
+                            s.recording_name = Some(text);
+                        } else if !rest.is_empty() {
+                            s.properties.insert(format!("{}/{field}", rest.trim_start_matches('/')), text);
+                        }
+                    }
+                }
                 if entity.trim_start_matches('/').starts_with("task/") {
                     for desc in chunk.component_descriptors() {
                         if desc.component.as_str() == "TextDocument:text" {

@@ -23,6 +23,30 @@ pub enum RecordError {
     Write { path: PathBuf, message: String },
 }
 
+/// What a recording is of: its name and properties say so, and its id is unique to the run.
+#[derive(Clone, Debug, Default)]
+pub struct RunInfo {
+    /// The scene's name.
+    pub scene: String,
+    /// The motion planner (`rrt-connect`, `trajopt`, ...).
+    pub motion: String,
+    pub seed: u64,
+}
+
+impl RunInfo {
+    /// "kitchen, rrt-connect, seed 0".
+    pub fn name(&self) -> String {
+        format!("{}, {}, seed {}", self.scene, self.motion, self.seed)
+    }
+
+    /// A recording id unique to this run (the viewer merges recordings that share an id): the scene, planner
+    /// and seed, then the wall clock and process id.
+    pub fn unique_id(&self) -> String {
+        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos());
+        format!("{}-{}-seed{}-{nanos:x}-{}", self.scene, self.motion, self.seed, std::process::id())
+    }
+}
+
 /// Severity of a text log line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Level {

@@ -17,7 +17,7 @@ use crate::math::{DVec3, Iso};
 use crate::scene::ShapeSpec;
 
 use super::rrd_file::RrdFile;
-use super::{Event, Frame, Geometry, Level, Outcome, PathKind, RecordError, SceneGeometry, Sink};
+use super::{Event, Frame, Geometry, Level, Outcome, PathKind, RecordError, RunInfo, SceneGeometry, Sink};
 
 /// Application id of every kitchen-sim recording (the viewer matches blueprints by it).
 pub const APP_ID: &str = "kitchen_sim";
@@ -81,16 +81,25 @@ fn default_blueprint() -> Blueprint {
             Spatial3DView::new("kitchen").with_origin("/world").into(),
             Vertical::new([
                 Tabs::new([
-                    TimeSeriesView::new("joints").with_origin("/plots/joints").into(),
-                    TimeSeriesView::new("tracking error").with_origin("/plots/tracking").into(),
-                    TimeSeriesView::new("drawer").with_origin("/plots/drawer").into(),
-                    TimeSeriesView::new("base & gripper").with_contents(["/plots/base/**", "/plots/gripper/**"]).into(),
+                    TimeSeriesView::new("joints (rad)").with_origin("/plots/joints").into(),
+                    TimeSeriesView::new("tracking error (rad)").with_origin("/plots/tracking").into(),
+                    TimeSeriesView::new("drawer opening (m)").with_origin("/plots/drawer").into(),
+                    TimeSeriesView::new("base (m, rad) & gripper (m)")
+                        .with_contents(["/plots/base/**", "/plots/gripper/**"])
+                        .into(),
                 ])
                 .into(),
                 TextLogView::new("log").with_origin("/logs").into(),
-                TextDocumentView::new("task").with_origin("/task").into(),
+                // One text document per view: the viewer shows one at a time.
+                Tabs::new([
+                    TextDocumentView::new("plan").with_contents(["/task/plan"]).into(),
+                    TextDocumentView::new("current action").with_contents(["/task/current"]).into(),
+                    TextDocumentView::new("symbolic state").with_contents(["/task/state"]).into(),
+                    TextDocumentView::new("summary").with_contents(["/task/summary"]).into(),
+                ])
+                .into(),
             ])
-            .with_row_shares([2.0, 1.0, 1.0])
+            .with_row_shares([2.0, 1.0, 1.2])
             .into(),
         ])
         .with_column_shares([3.0, 2.0]),
@@ -99,17 +108,29 @@ fn default_blueprint() -> Blueprint {
 }
 
 impl RerunSink {
-    /// Creates the file under a temporary name beside `path` (recording id derived from `seed`, so two runs of
-    /// the same seed are comparable); it takes its name when the recording is finished.
-    pub fn create(path: impl AsRef<Path>, seed: u64) -> Result<RerunSink, RecordError> {
+    /// Creates the file under a temporary name beside `path`; it takes its name when the recording is
+    /// finished. The recording id is unique to the run; its name and properties say scene, planner and seed.
+    pub fn create(path: impl AsRef<Path>, run: &RunInfo) -> Result<RerunSink, RecordError> {
         let path = path.as_ref().to_path_buf();
         let (file, sink) = RrdFile::create(&path).map_err(|e| err(&path, e))?;
         let sinks: Vec<Box<dyn rerun::sink::LogSink>> = vec![Box::new(sink)];
         let rec = RecordingStreamBuilder::new(APP_ID)
-            .recording_id(format!("kitchen-sim-seed-{seed}"))
+            .recording_id(run.unique_id())
+            .recording_name(run.name())
             .with_default_blueprint(default_blueprint())
             .set_sinks(sinks)
             .map_err(|e| err(&path, e))?;
+        rec.send_recording_name(run.name()).map_err(|e| err(&path, e))?;
+        let text = |v: String| [rerun::components::Text(v.into())];
+        rec.send_property(
+            "run",
+            &rerun::AnyValues::default()
+                .with_component::<rerun::components::Text>("scene", text(run.scene.clone()))
+                .with_component::<rerun::components::Text>("motion", text(run.motion.clone()))
+                .with_component::<rerun::components::Text>("seed", text(run.seed.to_string()))
+                .with_component::<rerun::components::Text>("kitchen_sim", text(env!("CARGO_PKG_VERSION").to_string())),
+        )
+        .map_err(|e| err(&path, e))?;
         Ok(RerunSink {
             rec: Some(rec),
             file,
@@ -251,7 +272,7 @@ impl Sink for RerunSink {
             self.log_geometry(&b.path, &b.geometry)?;
         }
         if !scene.robot_urdf.is_empty() {
-            rec.log_static("task/robot_urdf", &rerun::TextDocument::new(scene.robot_urdf.clone())).map_err(e)?;
+            rec.log_static("robot/urdf", &rerun::TextDocument::new(scene.robot_urdf.clone())).map_err(e)?;
         }
         Ok(())
     }

@@ -40,7 +40,7 @@ pub enum RegressError {
 }
 
 /// What changes the bits of a run: the target, the profile, this crate's cargo features and the
-/// floating-point-relevant target features.
+/// floating-point-relevant target features; and the state hash's algorithm, which changes the hash itself.
 pub fn build_id() -> String {
     let mut features: Vec<&str> = Vec::new();
     if cfg!(feature = "enhanced-determinism") {
@@ -59,12 +59,13 @@ pub fn build_id() -> String {
         }
     }
     format!(
-        "{}-{} {} features=[{}] target-features=[{}]",
+        "{}-{} {} features=[{}] target-features=[{}] hash={}",
         std::env::consts::ARCH,
         std::env::consts::OS,
         if cfg!(debug_assertions) { "debug" } else { "release" },
         features.join(","),
-        target.join(",")
+        target.join(","),
+        crate::sim::state::HASH_ALGORITHM
     )
 }
 
@@ -124,7 +125,17 @@ pub fn run_scenario(s: &Scenario, recording: Option<&Path>, cancel: &AtomicBool)
     let sim = Sim::new(&scene).map_err(|e| run_err(format!("building the simulation: {e}")))?;
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
     if let Some(p) = recording {
-        sinks.push(Box::new(RerunSink::create(p, s.spec.seed).map_err(|e| run_err(format!("recording: {e}")))?));
+        sinks.push(Box::new(
+            RerunSink::create(
+                p,
+                &crate::record::RunInfo {
+                    scene: scene.spec.name.clone(),
+                    motion: s.motion.name().into(),
+                    seed: s.spec.seed,
+                },
+            )
+            .map_err(|e| run_err(format!("recording: {e}")))?,
+        ));
     }
     let mut rec = Recorder::for_sim(sinks, &scene, &sim, 60.0);
     let opts = ExecOptions {

@@ -1,34 +1,64 @@
 //! Bit-level fingerprints of the simulated state, for determinism checks: the same seed and build must give the
 //! same hash.
 
-use std::hash::{Hash, Hasher};
-
 use rapier3d::prelude::*;
 
-/// Hashes the raw bits of every body's pose and velocity (in handle order) and every multibody joint coordinate.
-/// `DefaultHasher::new()` uses fixed keys, so the value is stable within one build.
-pub fn hash_world(world: &PhysicsWorld) -> u64 {
-    let mut h = std::hash::DefaultHasher::new();
-    for (handle, rb) in world.bodies.iter() {
-        handle.into_raw_parts().hash(&mut h);
-        let p = rb.position();
-        for v in
-            [p.translation.x, p.translation.y, p.translation.z, p.rotation.x, p.rotation.y, p.rotation.z, p.rotation.w]
-        {
-            v.to_bits().hash(&mut h);
+/// The state hash's algorithm, recorded with every stored hash (the determinism guard's build id).
+pub const HASH_ALGORITHM: &str = "fnv1a-64";
+
+/// FNV-1a, 64 bits (offset basis 0xcbf29ce484222325, prime 0x100000001b3) over little-endian bytes:
+/// specified, so a hash means the same on every toolchain (std's `DefaultHasher` promises no stable output).
+/// Written here because it is ten lines and the input order is what matters.
+struct Fnv1a(u64);
+
+impl Fnv1a {
+    fn bytes(&mut self, b: &[u8]) {
+        for &x in b {
+            self.0 ^= u64::from(x);
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
         }
+    }
+    fn u32(&mut self, v: u32) {
+        self.bytes(&v.to_le_bytes());
+    }
+}
+
+/// Hashes, in order: for every rigid body in handle order, its handle (index, generation as u32), the bit
+/// patterns (IEEE-754, little-endian) of its translation x, y, z, rotation x, y, z, w, linear and angular
+/// velocity x, y, z; then every multibody's links in order, each joint coordinate's bits. FNV-1a 64.
+pub fn hash_world(world: &PhysicsWorld) -> u64 {
+    let mut h = Fnv1a(0xcbf2_9ce4_8422_2325);
+    for (handle, rb) in world.bodies.iter() {
+        let (index, generation) = handle.into_raw_parts();
+        h.u32(index);
+        h.u32(generation);
+        let p = rb.position();
         let lv = rb.linvel();
         let av = rb.angvel();
-        for v in [lv.x, lv.y, lv.z, av.x, av.y, av.z] {
-            v.to_bits().hash(&mut h);
+        for v in [
+            p.translation.x,
+            p.translation.y,
+            p.translation.z,
+            p.rotation.x,
+            p.rotation.y,
+            p.rotation.z,
+            p.rotation.w,
+            lv.x,
+            lv.y,
+            lv.z,
+            av.x,
+            av.y,
+            av.z,
+        ] {
+            h.u32(v.to_bits());
         }
     }
     for mb in world.multibody_joints.multibodies() {
         for link in mb.links() {
             for c in link.joint().coords() {
-                c.to_bits().hash(&mut h);
+                h.u32(c.to_bits());
             }
         }
     }
-    h.finish()
+    h.0
 }
