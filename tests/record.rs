@@ -67,6 +67,7 @@ fn a_full_run_writes_an_rrd_and_an_mcap_that_read_back() {
     let bytes = std::fs::read(&mcap).unwrap();
     let mut children = std::collections::BTreeSet::new();
     let mut urdf = String::new();
+    let mut moving = false;
     for msg in mcap::MessageStream::new(&bytes).unwrap() {
         let msg = msg.unwrap();
         if msg.channel.topic == "/tf" && children.is_empty() {
@@ -74,6 +75,15 @@ fn a_full_run_writes_an_rrd_and_an_mcap_that_read_back() {
             for t in tf.transforms {
                 children.insert(t.child_frame_id);
             }
+        }
+        if msg.channel.topic == "/joint_states" && msg.log_time > 5_000_000_000 && !moving {
+            // Arm joints carry position, velocity and effort; the arm moves and its motors push.
+            let js = foxglove::messages::JointStates::decode(&msg.data[..]).unwrap();
+            let arm: Vec<_> = js.joints.iter().filter(|j| j.name.starts_with("panda_joint")).collect();
+            assert_eq!(arm.len(), 7);
+            assert!(arm.iter().all(|j| j.position.is_some() && j.velocity.is_some() && j.effort.is_some()));
+            moving = arm.iter().any(|j| j.velocity.unwrap().abs() > 1e-3)
+                && arm.iter().any(|j| j.effort.unwrap().abs() > 1e-3);
         }
         if msg.channel.topic == "/robot_description" {
             // CDR: 4-byte encapsulation header, u32 length (with the NUL), the text, NUL.
@@ -86,6 +96,7 @@ fn a_full_run_writes_an_rrd_and_an_mcap_that_read_back() {
     {
         assert!(children.contains(link), "/tf has no transform to {link}: {children:?}");
     }
+    assert!(moving, "/joint_states shows the arm moving, with efforts");
     let robot = urdf_rs::read_from_string(&urdf).expect("the published URDF parses");
     assert!(
         robot.links.iter().all(|l| l.visual.iter().all(|v| !matches!(v.geometry, urdf_rs::Geometry::Capsule { .. })))

@@ -140,6 +140,8 @@ impl SceneGeometry {
             scalar_names.push(format!("joints/{name}/position"));
             scalar_names.push(format!("joints/{name}/target"));
             scalar_names.push(format!("tracking/{name}"));
+            scalar_names.push(format!("velocity/{name}"));
+            scalar_names.push(format!("effort/{name}"));
         }
         for n in ["gripper/left", "gripper/right", "gripper/target", "base/x", "base/y", "base/yaw"] {
             scalar_names.push(n.to_string());
@@ -172,9 +174,11 @@ impl SceneGeometry {
             .collect();
         let q = sim.arm_positions();
         let t = sim.arm_targets();
+        let v = sim.arm_velocities();
+        let e = sim.arm_efforts();
         let mut scalars = Vec::with_capacity(self.scalar_names.len());
         for i in 0..self.joints.len() {
-            scalars.extend([q[i], t[i], t[i] - q[i]]);
+            scalars.extend([q[i], t[i], t[i] - q[i], v[i], e[i]]);
         }
         let f = sim.finger_positions();
         let b = sim.base_pose();

@@ -13,7 +13,10 @@
 //!   that draw it (Rerun's MCAP importer, Foxglove's URDF layer), with capsules drawn as a cylinder and two
 //!   spheres (URDF viewers do not all know capsules).
 //!
-//! Log times are simulated time in nanoseconds. The outcome is written as a final log line and as metadata.
+//! Log and publish times, and every message stamp, are simulated time in nanoseconds from the epoch t = 0 at the
+//! run's first step (not wall-clock time, so a run records the same times on any machine). `/joint_states` carries
+//! position, velocity and effort (the motor's force law at the step) for the arm joints. The outcome is written as
+//! a final log line and as metadata.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -80,8 +83,8 @@ pub struct McapSink {
     tf_joints: Vec<TfJoint>,
     /// The robot's root link and its pose index.
     root: Option<(String, usize)>,
-    /// (joint name, index into the frame's scalars) for `/joint_states`.
-    joint_scalars: Vec<(String, usize)>,
+    /// (joint name, indices into the frame's scalars of its position, velocity and effort) for `/joint_states`.
+    joint_scalars: Vec<(String, usize, Option<usize>, Option<usize>)>,
     last_time: u64,
 }
 
@@ -382,7 +385,9 @@ impl Sink for McapSink {
                 name.strip_prefix("base/").map(|b| format!("base_{b}"))
             };
             if let Some(j) = joint {
-                self.joint_scalars.push((j, i));
+                let find = |what: &str| scene.scalar_names.iter().position(|n| *n == format!("{what}/{j}"));
+                let (v, e) = (find("velocity"), find("effort"));
+                self.joint_scalars.push((j, i, v, e));
             }
         }
         // The scene, once.
@@ -456,9 +461,11 @@ impl Sink for McapSink {
             joints: self
                 .joint_scalars
                 .iter()
-                .map(|(name, i)| JointState {
+                .map(|(name, i, v, e)| JointState {
                     name: name.clone(),
                     position: frame.scalars.get(*i).copied(),
+                    velocity: v.and_then(|k| frame.scalars.get(k).copied()),
+                    effort: e.and_then(|k| frame.scalars.get(k).copied()),
                     ..Default::default()
                 })
                 .collect(),

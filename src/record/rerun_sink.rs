@@ -82,6 +82,8 @@ fn default_blueprint() -> Blueprint {
             Vertical::new([
                 Tabs::new([
                     TimeSeriesView::new("joints (rad)").with_origin("/plots/joints").into(),
+                    TimeSeriesView::new("velocity (rad/s)").with_origin("/plots/velocity").into(),
+                    TimeSeriesView::new("effort (N·m)").with_origin("/plots/effort").into(),
                     TimeSeriesView::new("tracking error (rad)").with_origin("/plots/tracking").into(),
                     TimeSeriesView::new("drawer opening (m)").with_origin("/plots/drawer").into(),
                     TimeSeriesView::new("base (m, rad) & gripper (m)")

@@ -289,6 +289,23 @@ impl Sim {
         self.robot.arm.iter().map(|m| self.joint_vel(m)).collect()
     }
 
+    /// Arm joint efforts (N·m): each motor's spring-damper law at the current state, `stiffness * (target -
+    /// q) + damping * (target velocity - q')`, clamped to its force limit: the force the motor applies.
+    pub fn arm_efforts(&self) -> Vec<f64> {
+        self.robot
+            .arm
+            .iter()
+            .map(|m| {
+                let (mb, id) = self.world.multibody_joints.get(m.handle).expect("robot joint");
+                let target_vel =
+                    mb.link(id).expect("link").joint().data.motor(m.axis).map_or(0.0, |mo| mo.target_vel as f64);
+                let f = m.stiffness * (self.motor_target(m) - self.joint_coord(m))
+                    + m.damping * (target_vel - self.joint_vel(m));
+                f.clamp(-m.max_force, m.max_force)
+            })
+            .collect()
+    }
+
     /// Current arm motor targets.
     pub fn arm_targets(&self) -> Vec<f64> {
         self.robot.arm.iter().map(|m| self.motor_target(m)).collect()
