@@ -203,7 +203,7 @@ fn an_impossible_task_fails_cleanly_with_a_finished_recording() {
     assert!(!String::from_utf8_lossy(&st.stderr).contains("panicked"));
     let s = kitchen_sim::record::inspect::read_rrd(&out).unwrap();
     assert!(s.has_footer, "the recording is finished");
-    assert!(s.has_entity("world/robot/panda_hand") && s.has_entity("logs"));
+    assert!(s.has_link("panda_hand") && s.has_entity("logs"));
 }
 
 #[test]

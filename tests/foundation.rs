@@ -191,16 +191,15 @@ fn a_stopped_run_still_writes_a_finished_rrd() {
         "world/drawers/indigo_drawer",
         "world/objects/sugar_box",
         "world/objects/spam_box",
-        "world/robot/base_link",
-        "world/robot/panda_link4",
-        "world/robot/panda_hand",
-        "world/robot/panda_leftfinger",
         "plots/joints/panda_joint1/position",
         "plots/joints/panda_joint7/target",
         "plots/drawer/indigo_drawer",
         "logs",
     ] {
         assert!(s.has_entity(e), "entity {e} missing; have {:?}", s.entities.keys().collect::<Vec<_>>());
+    }
+    for link in ["base_link", "panda_link4", "panda_hand", "panda_leftfinger"] {
+        assert!(s.has_link(link), "link {link} missing; have {:?}", s.entities.keys().collect::<Vec<_>>());
     }
     assert!(s.timelines.contains("sim_time") && s.timelines.contains("step"), "timelines {:?}", s.timelines);
     let (t0, t1) = s.sim_time.unwrap();

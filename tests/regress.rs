@@ -74,7 +74,7 @@ fn a_changed_expectation_fails_with_a_readable_diff_and_keeps_the_recording() {
     assert!(stdout.contains(&format!("recording: {}", rec.display())), "{stdout}");
     let summary = kitchen_sim::record::inspect::read_rrd(&rec).unwrap();
     assert!(summary.has_footer, "the failing scenario's recording is finished");
-    assert!(summary.has_entity("world/robot/panda_hand"));
+    assert!(summary.has_link("panda_hand"));
 }
 
 #[test]

@@ -36,6 +36,9 @@ pub struct Body {
     /// The pose of a static body (moving bodies are posed per frame).
     pub pose: Iso,
     pub geometry: Vec<Geometry>,
+    /// For a robot link: the body of the nearest ancestor link that has one (its entity is an ancestor of this
+    /// body's, and this body is posed relative to it).
+    pub parent: Option<usize>,
 }
 
 /// Every drawable body and the plotted series.
@@ -85,6 +88,7 @@ impl SceneGeometry {
                 source: Source::Static,
                 pose: f.pose.iso(),
                 geometry: vec![Geometry { shape: f.shape, local: Iso::IDENTITY, color: f.color }],
+                parent: None,
             });
         }
         for d in &spec.drawers {
@@ -97,6 +101,7 @@ impl SceneGeometry {
                 source: Source::Drawer(d.name.clone()),
                 pose: d.frame.iso(),
                 geometry,
+                parent: None,
             });
         }
         for o in &spec.objects {
@@ -106,6 +111,7 @@ impl SceneGeometry {
                 source: Source::Object(o.name.clone()),
                 pose: o.pose.iso(),
                 geometry: vec![Geometry { shape: o.solid(), local: Iso::IDENTITY, color: o.color }],
+                parent: None,
             });
         }
         let urdf = sim.robot_urdf();
@@ -128,7 +134,39 @@ impl SceneGeometry {
                 source: Source::RobotLink(index),
                 pose: Iso::IDENTITY,
                 geometry,
+                parent: None,
             });
+        }
+        // The robot as its URDF link tree: each link's entity nested under its parent link's, as the URDF's joints
+        // connect them (`world/robot/base_x_link/.../panda_link0/panda_link1/...`).
+        let parent_link: std::collections::HashMap<&str, &str> =
+            urdf.joints.iter().map(|j| (j.child.link.as_str(), j.parent.link.as_str())).collect();
+        let body_of: std::collections::HashMap<String, usize> = bodies
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| matches!(b.source, Source::RobotLink(_)))
+            .map(|(i, b)| (b.name.clone(), i))
+            .collect();
+        for i in 0..bodies.len() {
+            if !matches!(bodies[i].source, Source::RobotLink(_)) {
+                continue;
+            }
+            let mut chain = vec![bodies[i].name.clone()];
+            let mut nearest = None;
+            let mut cur = bodies[i].name.clone();
+            while let Some(p) = parent_link.get(cur.as_str()) {
+                if chain.len() > urdf.links.len() {
+                    break; // a cycle (the URDF check refuses them; never loop)
+                }
+                chain.push(p.to_string());
+                if nearest.is_none() {
+                    nearest = body_of.get(*p).copied();
+                }
+                cur = p.to_string();
+            }
+            chain.reverse();
+            bodies[i].path = format!("world/robot/{}", chain.join("/"));
+            bodies[i].parent = nearest;
         }
         let moving = bodies.iter().enumerate().filter(|(_, b)| b.source != Source::Static).map(|(i, _)| i).collect();
         let link_tree =

@@ -56,6 +56,13 @@ impl RrdSummary {
         self.entities.keys().any(|e| e.trim_start_matches('/') == p)
     }
 
+    /// Whether a robot link of that name is drawn (its entity sits in the link tree under `world/robot`).
+    pub fn has_link(&self, link: &str) -> bool {
+        self.entities
+            .keys()
+            .any(|e| e.trim_start_matches('/').starts_with("world/robot/") && e.ends_with(&format!("/{link}")))
+    }
+
     /// Entities whose path starts with `prefix`.
     pub fn entities_under(&self, prefix: &str) -> Vec<&str> {
         let p = prefix.trim_start_matches('/');

@@ -1,10 +1,11 @@
 //! The Rerun sink: writes a `.rrd` file with the rerun 0.36 SDK.
 //!
 //! Layout: `world` (z up) holds `world/fixtures/*` (static), `world/drawers/*`, `world/objects/*` and
-//! `world/robot/<link>` (a transform per logged frame, primitives as static children `geom_<k>`);
+//! the robot as its URDF link tree, `world/robot/<root>/.../<parent link>/<link>` (per logged frame, each link's
+//! transform relative to its parent link, i.e. the joint's; primitives as static children `geom_<k>`);
 //! `world/paths/*` and `world/trees/*` hold planned and executed TCP polylines and search trees. Scalars go under
-//! `plots/...`, text under `logs`, and the plan, symbolic state and summary under `task/*`. Timelines:
-//! `sim_time` (duration) and `step` (sequence). A default blueprint (3D view, plots, text log) is embedded.
+//! `plots/...`, text under `logs`, and the plan, current action, symbolic state and summary under `task/*` (one
+//! text view each in the default blueprint). Timelines: `sim_time` (duration) and `step` (sequence).
 
 use std::path::{Path, PathBuf};
 
@@ -47,6 +48,8 @@ pub struct RerunSink {
     batch: FrameBatch,
     /// Entity paths of the moving bodies and scalar series (copied from the scene at `begin`).
     moving_paths: Vec<String>,
+    /// Per moving body: the moving body it is posed relative to (a robot link's parent link), if any.
+    moving_parent: Vec<Option<usize>>,
     scalar_paths: Vec<String>,
 }
 
@@ -141,6 +144,7 @@ impl RerunSink {
             actions: Vec::new(),
             batch: FrameBatch::default(),
             moving_paths: Vec::new(),
+            moving_parent: Vec::new(),
             scalar_paths: Vec::new(),
         })
     }
@@ -263,6 +267,11 @@ impl Sink for RerunSink {
 
     fn begin(&mut self, scene: &SceneGeometry) -> Result<(), RecordError> {
         self.moving_paths = scene.moving.iter().map(|&i| scene.bodies[i].path.clone()).collect();
+        self.moving_parent = scene
+            .moving
+            .iter()
+            .map(|&i| scene.bodies[i].parent.and_then(|p| scene.moving.iter().position(|&m| m == p)))
+            .collect();
         self.scalar_paths = scene.scalar_names.iter().map(|n| format!("plots/{n}")).collect();
         let rec = self.rec()?;
         let e = |x| err(&self.path, x);
@@ -288,7 +297,12 @@ impl Sink for RerunSink {
         }
         b.times.push(frame.time.max(0.0));
         b.steps.push(frame.step as i64);
-        for (k, p) in frame.poses.iter().enumerate().take(self.moving_paths.len()) {
+        for (k, world) in frame.poses.iter().enumerate().take(self.moving_paths.len()) {
+            // A robot link is posed relative to its parent link: the transform of the joint between them.
+            let p = match self.moving_parent.get(k).copied().flatten().and_then(|pk| frame.poses.get(pk)) {
+                Some(parent) => parent.inverse() * *world,
+                None => *world,
+            };
             let q = p.rotation;
             b.translations[k].push(vec3(p.translation));
             b.rotations[k].push(rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32]));
