@@ -92,6 +92,17 @@ fn err(path: &Path, e: impl std::fmt::Display) -> RecordError {
     RecordError::Write { path: path.to_path_buf(), message: e.to_string() }
 }
 
+/// An error with its causes (the mcap crate's I/O errors name the cause only in their source: "No space left").
+fn merr(path: &Path, e: impl std::error::Error) -> RecordError {
+    let mut message = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        message.push_str(&format!(": {c}"));
+        cause = c.source();
+    }
+    err(path, message)
+}
+
 fn nanos(time: f64) -> u64 {
     (time.max(0.0) * 1e9).round() as u64
 }
@@ -198,13 +209,13 @@ impl McapSink {
     /// before the run starts); it takes its name when the recording is finished.
     pub fn create(path: impl AsRef<Path>) -> Result<McapSink, RecordError> {
         let path = path.as_ref().to_path_buf();
-        let (pending, file) = AtomicFile::create(&path).map_err(|e| err(&path, e))?;
+        let (pending, file) = AtomicFile::create(&path).map_err(|e| merr(&path, e))?;
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(1)
             .library(format!("kitchen-sim {}", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
-            .map_err(|e| err(&path, e))?;
+            .map_err(|e| merr(&path, e))?;
         Ok(McapSink {
             path,
             pending: Some(pending),
@@ -231,8 +242,8 @@ impl McapSink {
         let encoding = T::get_message_encoding();
         let path = self.path.clone();
         let w = self.writer()?;
-        let sid = w.add_schema(&schema.name, &schema.encoding, &schema.data).map_err(|e| err(&path, e))?;
-        w.add_channel(sid, topic, &encoding, &BTreeMap::new()).map_err(|e| err(&path, e))
+        let sid = w.add_schema(&schema.name, &schema.encoding, &schema.data).map_err(|e| merr(&path, e))?;
+        w.add_channel(sid, topic, &encoding, &BTreeMap::new()).map_err(|e| merr(&path, e))
     }
 
     fn write_raw(&mut self, channel: u16, ns: u64, data: &[u8]) -> Result<(), RecordError> {
@@ -243,7 +254,7 @@ impl McapSink {
         let header =
             mcap::records::MessageHeader { channel_id: channel, sequence: self.sequence, log_time: t, publish_time: t };
         let path = self.path.clone();
-        let r = self.writer()?.write_to_known_channel(&header, data).map_err(|e| err(&path, e));
+        let r = self.writer()?.write_to_known_channel(&header, data).map_err(|e| merr(&path, e));
         self.note(r)
     }
 
@@ -365,9 +376,9 @@ impl Sink for McapSink {
             if let Some(text) = viewer_urdf(&scene.robot_urdf) {
                 let path = self.path.clone();
                 let w = self.writer()?;
-                let sid = w.add_schema("std_msgs/msg/String", "ros2msg", b"string data").map_err(|e| err(&path, e))?;
+                let sid = w.add_schema("std_msgs/msg/String", "ros2msg", b"string data").map_err(|e| merr(&path, e))?;
                 self.ch.robot =
-                    w.add_channel(sid, "/robot_description", "cdr", &BTreeMap::new()).map_err(|e| err(&path, e))?;
+                    w.add_channel(sid, "/robot_description", "cdr", &BTreeMap::new()).map_err(|e| merr(&path, e))?;
                 let robot_ch = self.ch.robot;
                 self.write_raw(robot_ch, 0, &cdr_string(&text))?;
             }
@@ -418,7 +429,7 @@ impl Sink for McapSink {
             // Close the chunk and write it through: a kill loses at most this much, and a full disk shows now.
             self.flushed_at = frame.time;
             let path = self.path.clone();
-            let r = self.writer()?.flush().map_err(|e| err(&path, e));
+            let r = self.writer()?.flush().map_err(|e| merr(&path, e));
             self.note(r)?;
         }
         let ns = nanos(frame.time);
@@ -543,8 +554,8 @@ impl Sink for McapSink {
             ]),
         };
         // Finish the file even if a message could not be written: the summary section is what readers need.
-        let meta_result = w.write_metadata(&meta).map_err(|e| err(&path, e));
-        let finished = w.finish().map(drop).map_err(|e| err(&path, e));
+        let meta_result = w.write_metadata(&meta).map_err(|e| merr(&path, e));
+        let finished = w.finish().map(drop).map_err(|e| merr(&path, e));
         let flushed = w.into_inner().into_inner().map(drop).map_err(|e| err(&path, e.error()));
         let pending = self.pending.take();
         let ok = written.and(meta_result).and(finished).and(flushed);

@@ -312,9 +312,9 @@ impl Sink for RerunSink {
         }
         if self.batch.times.last().zip(self.batch.times.first()).is_some_and(|(l, f)| l - f >= BATCH_SECONDS) {
             self.flush_frames()?;
-            // Through the batcher and into the file, so a kill loses at most one batch; and a write error
-            // (a full disk) surfaces now, not at the end of the run.
-            self.rec()?.flush_blocking().map_err(|e| err(&self.path, e))?;
+            // Through the batcher into the file without waiting for it (the writer flushes each chunk through),
+            // so a kill loses about one batch; a write error (a full disk) surfaces at the next batch.
+            self.rec()?.flush_async().map_err(|e| err(&self.path, e))?;
             if let Some(e) = self.file.error() {
                 return Err(err(&self.path, e));
             }

@@ -96,8 +96,10 @@ impl LogSink for RrdFileSink {
         if s.error.is_some() {
             return;
         }
+        // Each message goes through to the file (a chunk: one entity's columns of a batch), so what a kill
+        // leaves is what was sent.
         if let Some(enc) = s.encoder.as_mut()
-            && let Err(e) = enc.append(&msg)
+            && let Err(e) = enc.append(&msg).and_then(|_| enc.flush_blocking())
         {
             s.fail(e);
         }
