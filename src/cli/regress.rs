@@ -254,7 +254,14 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
             Ok(obs) => format!("sim {:.1} s, wall {:.2} s", obs.sim_time, obs.wall_time),
             Err(e) => format!("error: {e}"),
         };
-        outln!("  [{k}/{}] {:<24} {} ({what})", scenarios.len(), s.name, if o.passed() { "pass" } else { "FAIL" });
+        let verdict = if o.interrupted {
+            "INTR"
+        } else if o.passed() {
+            "pass"
+        } else {
+            "FAIL"
+        };
+        outln!("  [{k}/{}] {:<24} {verdict} ({what})", scenarios.len(), s.name);
         o
     });
     let interrupted = results.iter().any(|r| matches!(r, None | Some(Ok(Outcome { interrupted: true, .. }))));
@@ -285,6 +292,11 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
             (Ok(_), Some(f)) => format!("{}: expected {}, got {}", f.field, f.expected, f.actual),
             (Ok(_), None) => String::new(),
         };
+        // An interrupted run says nothing about the scenario: its differences are not listed as regressions.
+        if o.interrupted {
+            outln!("{:<24} {:<6} {:>7} {:>9.2} {:>8.2}  interrupted (not compared)", s.name, "INTR", "-", sim, wall);
+            continue;
+        }
         let result = if o.passed() { "pass" } else { "FAIL" };
         outln!(
             "{:<24} {:<6} {:>3}/{:<3} {:>9.2} {:>8.2}  {first}",
@@ -301,6 +313,9 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
     // Details: every differing expectation, notes, and where the recording is.
     for (s, o) in scenarios.iter().zip(&results) {
         let Some(Ok(o)) = o else { continue };
+        if o.interrupted {
+            continue;
+        }
         let notes: Vec<&Finding> = o.findings.iter().filter(|f| !f.compared).collect();
         if o.passed() && notes.is_empty() {
             continue;
