@@ -33,7 +33,7 @@ pub fn run(a: &InspectArgs) -> anyhow::Result<ExitCode> {
     for f in &a.files {
         let is_mcap = f.extension().is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
         if is_mcap {
-            let s = read_mcap(f).with_context(|| format!("reading {}", f.display()))?;
+            let s = quietly(|| read_mcap(f)).with_context(|| format!("reading {}", f.display()))?;
             outln!("{} (MCAP, written by {:?})", f.display(), s.library);
             match s.log_time {
                 Some((a, b)) => outln!(
@@ -62,7 +62,7 @@ pub fn run(a: &InspectArgs) -> anyhow::Result<ExitCode> {
                 }
             }
         } else {
-            let s = read_rrd(f).with_context(|| format!("reading {}", f.display()))?;
+            let s = quietly(|| read_rrd(f)).with_context(|| format!("reading {}", f.display()))?;
             outln!("{} (Rerun, application {:?})", f.display(), s.application_id.as_deref().unwrap_or("?"));
             outln!(
                 "  recording: id {:?}, name {:?}",
@@ -103,4 +103,15 @@ pub fn run(a: &InspectArgs) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILED) })
+}
+
+/// Runs a reader with the panic message silenced: the readers turn a decoder's panic on a damaged file into an
+/// error that says so, and the default hook would print a backtrace for it first. (The hook is process-wide;
+/// `inspect` reads on this one thread.)
+fn quietly<T>(f: impl FnOnce() -> T) -> T {
+    let previous = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let out = f();
+    std::panic::set_hook(previous);
+    out
 }

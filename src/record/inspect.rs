@@ -71,8 +71,26 @@ impl RrdSummary {
 }
 
 /// Decodes every message of a `.rrd` file.
+///
+/// The decoder (rerun's, over arrow's IPC reader) trusts what it reads; a damaged file that makes it panic is
+/// reported as damaged, not as a crash.
 pub fn read_rrd(path: impl AsRef<Path>) -> Result<RrdSummary, InspectError> {
     let path = path.as_ref().to_path_buf();
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| read_rrd_unguarded(&path))) {
+        Ok(r) => r,
+        Err(p) => {
+            let why = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            Err(InspectError::Decode { path, message: format!("its data is damaged (the decoder gave up: {why})") })
+        }
+    }
+}
+
+fn read_rrd_unguarded(path: &Path) -> Result<RrdSummary, InspectError> {
+    let path = path.to_path_buf();
     let file = std::fs::File::open(&path).map_err(|error| InspectError::Io { path: path.clone(), error })?;
     let bad = |m: String| InspectError::Decode { path: path.clone(), message: m };
     let mut it = DecoderApp::decode_eager(std::io::BufReader::new(file)).map_err(|e| bad(e.to_string()))?;
