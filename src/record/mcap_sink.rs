@@ -13,6 +13,9 @@
 //!   that draw it (Rerun's MCAP importer, Foxglove's URDF layer), with capsules drawn as a cylinder and two
 //!   spheres (URDF viewers do not all know capsules).
 //!
+//! The writer (chunking, zstd, indexes) runs on its own thread once the scene is written, fed over a bounded
+//! queue that blocks when full, so no message is lost and the simulation does not compress.
+//!
 //! Log and publish times, and every message stamp, are simulated time in nanoseconds from the epoch t = 0 at the
 //! run's first step (not wall-clock time, so a run records the same times on any machine). `/joint_states` carries
 //! position, velocity and effort (the motor's force law at the step) for the arm joints. The outcome is written as
@@ -35,6 +38,87 @@ use super::{Event, Frame, Level, Outcome, PathKind, RecordError, Sink};
 use crate::math::{DVec3, Iso};
 use crate::output::AtomicFile;
 use crate::scene::ShapeSpec;
+
+/// What the writer thread is asked to do.
+enum Cmd {
+    Message(mcap::records::MessageHeader, Vec<u8>),
+    Flush,
+    Finish(mcap::records::Metadata),
+}
+
+/// Messages the simulation may be ahead of the writer thread by; past that, sending blocks (back-pressure:
+/// no message is dropped).
+const QUEUE: usize = 4096;
+
+/// The writer thread: writes, chunks and compresses; keeps the first error (with its cause).
+struct Worker {
+    tx: std::sync::mpsc::SyncSender<Cmd>,
+    handle: std::thread::JoinHandle<Result<(), String>>,
+    failed: std::sync::Arc<std::sync::Mutex<Option<String>>>,
+}
+
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut message = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        message.push_str(&format!(": {c}"));
+        cause = c.source();
+    }
+    message
+}
+
+impl Worker {
+    fn start(mut w: mcap::Writer<BufWriter<File>>) -> std::io::Result<Worker> {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Cmd>(QUEUE);
+        let failed = std::sync::Arc::new(std::sync::Mutex::new(None::<String>));
+        let seen = failed.clone();
+        let fail = move |e: String| {
+            if let Ok(mut f) = seen.lock()
+                && f.is_none()
+            {
+                *f = Some(e);
+            }
+        };
+        let handle = std::thread::Builder::new().name("mcap-writer".into()).spawn(move || {
+            let mut ok = true;
+            for cmd in rx {
+                match cmd {
+                    Cmd::Message(h, data) if ok => {
+                        if let Err(e) = w.write_to_known_channel(&h, &data) {
+                            ok = false;
+                            fail(chain(&e));
+                        }
+                    }
+                    Cmd::Flush if ok => {
+                        if let Err(e) = w.flush() {
+                            ok = false;
+                            fail(chain(&e));
+                        }
+                    }
+                    Cmd::Finish(meta) => {
+                        // Finish the file even after a failed message: the summary is what readers need.
+                        let r = w
+                            .write_metadata(&meta)
+                            .and_then(|_| w.finish().map(drop))
+                            .map_err(|e| chain(&e))
+                            .and_then(|_| w.into_inner().into_inner().map(drop).map_err(|e| e.error().to_string()));
+                        if let Err(e) = &r {
+                            fail(e.clone());
+                        }
+                        return if ok { r } else { Err("an earlier write failed".into()) };
+                    }
+                    _ => {}
+                }
+            }
+            Err("the recording was dropped unfinished".into())
+        })?;
+        Ok(Worker { tx, handle, failed })
+    }
+
+    fn error(&self) -> Option<String> {
+        self.failed.lock().ok().and_then(|f| f.clone())
+    }
+}
 
 /// Sim time between write-throughs of the current chunk (s).
 const FLUSH_SECONDS: f64 = 2.0;
@@ -73,6 +157,8 @@ pub struct McapSink {
     pending: Option<AtomicFile>,
     /// The first write error: the file is then not renamed into place.
     failed: Option<String>,
+    /// After `begin`, the writer lives on this thread (compression and chunking off the simulation's thread).
+    worker: Option<Worker>,
     /// Sim time of the last write-through (s).
     flushed_at: f64,
     writer: Option<mcap::Writer<BufWriter<File>>>,
@@ -94,13 +180,7 @@ fn err(path: &Path, e: impl std::fmt::Display) -> RecordError {
 
 /// An error with its causes (the mcap crate's I/O errors name the cause only in their source: "No space left").
 fn merr(path: &Path, e: impl std::error::Error) -> RecordError {
-    let mut message = e.to_string();
-    let mut cause = e.source();
-    while let Some(c) = cause {
-        message.push_str(&format!(": {c}"));
-        cause = c.source();
-    }
-    err(path, message)
+    err(path, chain(&e))
 }
 
 fn nanos(time: f64) -> u64 {
@@ -220,6 +300,7 @@ impl McapSink {
             path,
             pending: Some(pending),
             failed: None,
+            worker: None,
             flushed_at: 0.0,
             writer: Some(writer),
             ch: Channels::default(),
@@ -254,6 +335,15 @@ impl McapSink {
         let header =
             mcap::records::MessageHeader { channel_id: channel, sequence: self.sequence, log_time: t, publish_time: t };
         let path = self.path.clone();
+        if let Some(wk) = &self.worker {
+            let r = match wk.error() {
+                Some(e) => Err(err(&path, e)),
+                None => {
+                    wk.tx.send(Cmd::Message(header, data.to_vec())).map_err(|_| err(&path, "the writer thread stopped"))
+                }
+            };
+            return self.note(r);
+        }
         let r = self.writer()?.write_to_known_channel(&header, data).map_err(|e| merr(&path, e));
         self.note(r)
     }
@@ -421,7 +511,13 @@ impl Sink for McapSink {
             update.entities.push(e);
         }
         let ch = self.ch.scene;
-        self.write(ch, 0, &update)
+        self.write(ch, 0, &update)?;
+        // From here on the writer runs on its own thread.
+        if let Some(w) = self.writer.take() {
+            let path = self.path.clone();
+            self.worker = Some(Worker::start(w).map_err(|e| merr(&path, e))?);
+        }
+        Ok(())
     }
 
     fn frame(&mut self, _scene: &SceneGeometry, frame: &Frame) -> Result<(), RecordError> {
@@ -429,7 +525,13 @@ impl Sink for McapSink {
             // Close the chunk and write it through: a kill loses at most this much, and a full disk shows now.
             self.flushed_at = frame.time;
             let path = self.path.clone();
-            let r = self.writer()?.flush().map_err(|e| merr(&path, e));
+            let r = match &self.worker {
+                Some(wk) => match wk.error() {
+                    Some(e) => Err(err(&path, e)),
+                    None => wk.tx.send(Cmd::Flush).map_err(|_| err(&path, "the writer thread stopped")),
+                },
+                None => self.writer()?.flush().map(drop).map_err(|e| merr(&path, e)),
+            };
             self.note(r)?;
         }
         let ns = nanos(frame.time);
@@ -545,7 +647,6 @@ impl Sink for McapSink {
             .log(ch.summary, ns, level, "summary", &body)
             .and_then(|_| self.log(ch.log, ns, level, "kitchen-sim", &line));
         let path = self.path.clone();
-        let Some(mut w) = self.writer.take() else { return Ok(()) };
         let meta = mcap::records::Metadata {
             name: "outcome".into(),
             metadata: BTreeMap::from([
@@ -554,11 +655,29 @@ impl Sink for McapSink {
             ]),
         };
         // Finish the file even if a message could not be written: the summary section is what readers need.
-        let meta_result = w.write_metadata(&meta).map_err(|e| merr(&path, e));
-        let finished = w.finish().map(drop).map_err(|e| merr(&path, e));
-        let flushed = w.into_inner().into_inner().map(drop).map_err(|e| err(&path, e.error()));
+        let done: Result<(), RecordError> = if let Some(wk) = self.worker.take() {
+            let sent = wk.tx.send(Cmd::Finish(meta)).map_err(|_| err(&path, "the writer thread stopped"));
+            drop(wk.tx);
+            let joined = match wk.handle.join() {
+                Ok(r) => r.map_err(|e| err(&path, e)),
+                Err(_) => Err(err(&path, "the writer thread panicked")),
+            };
+            if let Some(e) = wk.failed.lock().ok().and_then(|f| f.clone())
+                && self.failed.is_none()
+            {
+                self.failed = Some(e);
+            }
+            sent.and(joined)
+        } else if let Some(mut w) = self.writer.take() {
+            let meta_result = w.write_metadata(&meta).map_err(|e| merr(&path, e));
+            let finished = w.finish().map(drop).map_err(|e| merr(&path, e));
+            let flushed = w.into_inner().into_inner().map(drop).map_err(|e| err(&path, e.error()));
+            meta_result.and(finished).and(flushed)
+        } else {
+            return Ok(());
+        };
         let pending = self.pending.take();
-        let ok = written.and(meta_result).and(finished).and(flushed);
+        let ok = written.and(done);
         if let Some(first) = self.failed.clone().or_else(|| ok.as_ref().err().map(|e| e.to_string())) {
             if let Some(p) = pending {
                 p.discard();
