@@ -72,6 +72,18 @@ fn geometry_rules_out_what_cannot_work_before_anything_moves() {
     assert!(stdout.contains("plan (0 actions"), "{stdout}");
 }
 
+/// Runs `tests/tasks/scenes/SCENE` (with `extra` arguments) and asserts it is refused as bad input (exit 2)
+/// with a message containing `says`; returns stdout and stderr.
+fn refused(scene: &str, says: &str, extra: &[&str]) -> (String, String) {
+    let path = format!("tests/tasks/scenes/{scene}/scene.toml");
+    let mut args = vec!["--scene", path.as_str()];
+    args.extend_from_slice(extra);
+    let (code, stdout, stderr) = run(&args);
+    assert_eq!(code, Some(2), "{scene}: {stdout}\n{stderr}");
+    assert!(stderr.contains(says), "{scene}: {stderr}");
+    (stdout, stderr)
+}
+
 #[test]
 fn binding_mistakes_are_refused_when_the_task_loads() {
     for (scene, says) in [
@@ -79,11 +91,8 @@ fn binding_mistakes_are_refused_when_the_task_loads() {
         ("unbound-predicate", "`holding = \"carrying\"`"),
         ("bad-role", "the action has no parameter ?x (parameters: ?r ?i ?h)"),
     ] {
-        let path = format!("tests/tasks/scenes/{scene}/scene.toml");
         let rec = tmp("tasks", &format!("{scene}.rrd"));
-        let (code, stdout, stderr) = run(&["--scene", &path, "--record", rec.to_str().unwrap()]);
-        assert_eq!(code, Some(2), "{scene}: {stdout}\n{stderr}");
-        assert!(stderr.contains(says), "{scene}: {stderr}");
+        let (stdout, _) = refused(scene, says, &["--record", rec.to_str().unwrap()]);
         // Refused before the robot moved: no action ran.
         assert!(!stdout.contains("[1/"), "{scene}: {stdout}");
     }
@@ -96,10 +105,7 @@ fn scene_mistakes_name_both_entities() {
         ("drawer-in-cabinet", "drawer[indigo_drawer] cuts 26 mm into fixture[indigo_side_right] when closed"),
         ("box-in-counter", "object[spam_box] and fixture[indigo_countertop] interpenetrate by 20 mm"),
     ] {
-        let path = format!("tests/tasks/scenes/{scene}/scene.toml");
-        let (code, stdout, stderr) = run(&["--scene", &path]);
-        assert_eq!(code, Some(2), "{scene}: {stdout}\n{stderr}");
-        assert!(stderr.contains(says), "{scene}: {stderr}");
+        let (stdout, stderr) = refused(scene, says, &[]);
         assert!(!stderr.contains("NaN") && !stdout.contains("NaN"), "{scene}: {stdout}\n{stderr}");
     }
     // A box dropped from 30 cm is a warning, and the task still succeeds.

@@ -4,16 +4,19 @@
 //! that are neither subtype nor supertype of each other). Without it a typo such as `(hand-empty sugar_box)`
 //! grounds to nothing and the task is reported unsolvable.
 
+use std::collections::HashMap;
+
 use super::ast::{Atom, Domain, Problem, Term};
 use super::{PddlError, Pos};
 
-fn type_of<'a>(domain: &'a Domain, problem: Option<&'a Problem>, name: &str) -> Option<&'a str> {
+/// Object and constant name -> declared type, looked up once per argument.
+fn types_of<'a>(domain: &'a Domain, problem: Option<&'a Problem>) -> HashMap<&'a str, &'a str> {
     domain
         .constants
         .iter()
         .chain(problem.map(|p| p.objects.as_slice()).unwrap_or(&[]))
-        .find(|o| o.name == name)
-        .map(|o| o.ty.as_str())
+        .map(|o| (o.name.as_str(), o.ty.as_str()))
+        .collect()
 }
 
 fn check_atom(
@@ -59,10 +62,11 @@ fn check_atom(
 
 /// Checks the domain's action schemas.
 pub fn check_domain(domain: &Domain) -> Result<(), PddlError> {
+    let constants = types_of(domain, None);
     for a in &domain.actions {
         let arg_type = |t: &Term| match t {
             Term::Var(v) => a.params.iter().find(|p| p.name == *v).map(|p| p.ty.clone()),
-            Term::Obj(o) => type_of(domain, None, o).map(str::to_string),
+            Term::Obj(o) => constants.get(o.as_str()).map(|t| t.to_string()),
         };
         for (lits, what) in [(&a.pre, "precondition"), (&a.eff, "effect")] {
             for l in lits.iter() {
@@ -84,8 +88,9 @@ pub fn check_domain(domain: &Domain) -> Result<(), PddlError> {
 
 /// Checks the problem's initial state and goal.
 pub fn check_problem(domain: &Domain, problem: &Problem) -> Result<(), PddlError> {
+    let objects = types_of(domain, Some(problem));
     let arg_type = |t: &Term| match t {
-        Term::Obj(o) => type_of(domain, Some(problem), o).map(str::to_string),
+        Term::Obj(o) => objects.get(o.as_str()).map(|t| t.to_string()),
         Term::Var(_) => None,
     };
     for a in &problem.init {
