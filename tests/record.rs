@@ -47,6 +47,16 @@ fn a_full_run_writes_an_rrd_and_an_mcap_that_read_back() {
     assert!(r.task_text["task/plan"].contains("(close-drawer franka indigo_drawer indigo_drawer_handle)"));
     assert!(r.task_text["task/summary"].contains("SUCCESS"), "{}", r.task_text["task/summary"]);
     assert!(r.blueprint_messages > 0);
+    // The default layout sets the 3D view's starting eye, and the carried boxes are marked while held.
+    assert!(
+        r.blueprint_entities.iter().any(|e| e.starts_with("view/") && e.ends_with("/EyeControls3D")),
+        "{:?}",
+        r.blueprint_entities
+    );
+    for b in ["spam_box", "sugar_box"] {
+        assert!(r.has_entity(&format!("world/objects/{b}/held")), "{b} is shown as carried");
+        assert!(r.has_entity(&format!("world/objects/{b}/held/grasp")), "{b}'s grasp frame is drawn");
+    }
 
     let m = read_mcap(&mcap).unwrap();
     assert!(m.problems().is_empty(), "{:?}", m.problems());

@@ -2,7 +2,7 @@
 //! shapes and colours, under stable entity paths, and how to sample their poses and the plotted scalars from a
 //! running [`Sim`].
 
-use crate::math::Iso;
+use crate::math::{DVec3, Iso};
 use crate::scene::{Scene, ShapeSpec};
 use crate::sim::Sim;
 
@@ -57,6 +57,30 @@ pub struct SceneGeometry {
     pub robot_urdf: String,
     /// The robot's link tree: (link, parent link, joint name).
     pub link_tree: Vec<(String, String, String)>,
+    /// A viewpoint on the task at its start, `(eye position, look target)` in world coordinates.
+    pub eye: Option<(DVec3, DVec3)>,
+}
+
+/// An eye that frames the robot and what it works on: it looks at the middle of `robot` and `task` (world points)
+/// from behind the robot's shoulder (the side away from the task, 40 degrees off its line to the task and 30
+/// degrees up), far enough back that a 55-degree field of view holds them all with a margin.
+pub fn workspace_eye(robot: &[DVec3], task: &[DVec3]) -> Option<(DVec3, DVec3)> {
+    let all: Vec<DVec3> = robot.iter().chain(task).copied().collect();
+    let (first, rest) = all.split_first()?;
+    let (lo, hi) = rest.iter().fold((*first, *first), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    let target = (lo + hi) * 0.5;
+    let radius = all.iter().map(|p| (*p - target).length()).fold(0.0, f64::max) + 0.35;
+    let centroid = |ps: &[DVec3]| ps.iter().copied().sum::<DVec3>() / ps.len().max(1) as f64;
+    let mut forward = centroid(task) - centroid(robot);
+    forward.z = 0.0;
+    let forward =
+        if task.is_empty() || robot.is_empty() || forward.length() < 1e-6 { DVec3::X } else { forward.normalize() };
+    let side = DVec3::Z.cross(forward);
+    let (az, el) = (40f64.to_radians(), 30f64.to_radians());
+    let back = (-forward * az.cos() + side * az.sin()) * el.cos() + DVec3::Z * el.sin();
+    let distance = (1.25 * radius / (27.5f64.to_radians()).sin()).clamp(1.0, 60.0);
+    let eye = target + back * distance;
+    (eye.is_finite() && target.is_finite()).then_some((eye, target))
 }
 
 fn urdf_shape(g: &urdf_rs::Geometry) -> Option<ShapeSpec> {
@@ -115,7 +139,15 @@ impl SceneGeometry {
             });
         }
         let urdf = sim.robot_urdf();
-        for (index, (name, _)) in sim.robot_link_poses().into_iter().enumerate() {
+        let link_poses = sim.robot_link_poses();
+        let robot_points: Vec<DVec3> = link_poses.iter().map(|(_, p)| p.translation).collect();
+        let task_points: Vec<DVec3> = spec
+            .objects
+            .iter()
+            .map(|o| o.pose.iso().translation)
+            .chain(spec.drawers.iter().map(|d| d.frame.iso().translation))
+            .collect();
+        for (index, (name, _)) in link_poses.into_iter().enumerate() {
             let Some(link) = urdf.links.iter().find(|l| l.name == name) else { continue };
             let geometry: Vec<Geometry> = link
                 .visual
@@ -195,6 +227,7 @@ impl SceneGeometry {
             scalar_names,
             robot_urdf: urdf_rs::write_to_string(urdf).unwrap_or_default(),
             link_tree,
+            eye: workspace_eye(&robot_points, &task_points),
         }
     }
 
@@ -225,5 +258,28 @@ impl SceneGeometry {
             scalars.push(sim.drawer_position(d).unwrap_or(0.0));
         }
         Frame { step: sim.steps(), time: sim.time(), poses, scalars }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_eye_frames_robot_and_task_from_the_robots_side() {
+        let robot = [DVec3::new(0.0, 0.0, 0.3), DVec3::new(0.1, 0.0, 1.0)];
+        let task = [DVec3::new(1.2, 0.4, 0.9), DVec3::new(1.0, -0.5, 0.5)];
+        let (eye, target) = workspace_eye(&robot, &task).unwrap();
+        let forward = DVec3::new(1.0, 0.0, 0.0);
+        assert!((eye - target).dot(forward) < 0.0, "behind the robot, looking towards the task: {eye:?}");
+        assert!(eye.z > target.z, "from above");
+        // Every point lies within 27.5 degrees of the line of sight.
+        let sight = (target - eye).normalize();
+        for p in robot.iter().chain(&task) {
+            let angle = sight.dot((*p - eye).normalize()).clamp(-1.0, 1.0).acos().to_degrees();
+            assert!(angle < 27.5, "{p:?} at {angle} degrees");
+        }
+        assert!(workspace_eye(&[], &[]).is_none());
+        assert!(workspace_eye(&[DVec3::splat(f64::NAN)], &task).is_none());
     }
 }

@@ -42,6 +42,8 @@ pub struct RrdSummary {
     /// Whether the file ends with a footer (a finished recording).
     pub has_footer: bool,
     pub blueprint_messages: usize,
+    /// Entity paths in the embedded blueprint (e.g. `view/<id>/EyeControls3D`).
+    pub blueprint_entities: BTreeSet<String>,
     /// The last text logged to each `task/*` document (the plan, the summary, ...).
     pub task_text: BTreeMap<String, String>,
     /// The recording's name (its `RecordingInfo`).
@@ -108,6 +110,10 @@ fn read_rrd_unguarded(path: &Path) -> Result<RrdSummary, InspectError> {
             LogMsg::ArrowMsg(store, arrow) => {
                 if !store.is_recording() {
                     s.blueprint_messages += 1;
+                    if let Ok(chunk) = Chunk::from_arrow_msg(arrow) {
+                        s.blueprint_entities
+                            .insert(chunk.entity_path().to_string().trim_start_matches('/').to_string());
+                    }
                     continue;
                 }
                 let chunk = Chunk::from_arrow_msg(arrow).map_err(|e| bad(e.to_string()))?;

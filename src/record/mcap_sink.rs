@@ -615,6 +615,10 @@ impl Sink for McapSink {
                 self.log(ch.log, ns, l, "kitchen-sim", &text)
             }
             Event::State { facts } => self.log(ch.state, ns, FgLevel::Info, "state", &facts.join(" ")),
+            Event::Grasp { object, held, .. } => {
+                let text = if *held { format!("grasp: holding {object}") } else { format!("grasp: released {object}") };
+                self.log(ch.log, ns, FgLevel::Info, "kitchen-sim", &text)
+            }
             Event::Path { name, kind, points } => {
                 let (id, rgb) = match kind {
                     PathKind::Planned => (format!("{name}/planned"), [0.2, 0.6, 1.0]),

@@ -3,6 +3,7 @@
 //! time, owns the scene's geometry description, and makes sure every sink is finished exactly once, whatever
 //! way the run ends.
 
+pub mod blueprint;
 pub mod geometry;
 pub mod inspect;
 pub mod mcap_sink;
@@ -91,6 +92,9 @@ pub enum Event<'a> {
     Tree { name: &'a str, segments: &'a [[DVec3; 2]] },
     /// The symbolic state (true facts) after an action.
     State { facts: &'a [String] },
+    /// The hand took hold of `object` (`held`), or let it go. `grasp` is the tool frame in the object's frame at
+    /// that instant.
+    Grasp { object: &'a str, held: bool, grasp: Iso },
 }
 
 /// The moving state at one logged instant.
@@ -144,6 +148,8 @@ pub struct Recorder {
     error: Option<RecordError>,
     /// Per sink: whether it has failed (its file is then not written).
     failed: Vec<bool>,
+    /// The object in the hand at the last sample, and the tool frame in its frame.
+    held: Option<(String, Iso)>,
 }
 
 impl Recorder {
@@ -166,6 +172,7 @@ impl Recorder {
             frames: 0,
             error: None,
             failed,
+            held: None,
         }
     }
 
@@ -228,6 +235,9 @@ impl Recorder {
         let t = sim.time();
         self.step = sim.steps();
         self.time = t;
+        if self.held.as_ref().map(|h| h.0.as_str()) != sim.grasped() {
+            self.grasp_changed(sim);
+        }
         if !force && t + 1e-9 < self.next_time {
             return;
         }
@@ -235,6 +245,18 @@ impl Recorder {
         let frame = self.scene.frame(sim);
         self.frames += 1;
         self.each(|s, g| s.frame(g, &frame));
+    }
+
+    /// Records the hand letting go of what it held, and taking hold of what it holds now.
+    fn grasp_changed(&mut self, sim: &Sim) {
+        if let Some((object, grasp)) = self.held.take() {
+            self.event(Event::Grasp { object: &object, held: false, grasp });
+        }
+        if let Some(object) = sim.grasped().map(str::to_string) {
+            let grasp = sim.body_pose(&object).map(|p| p.inverse() * sim.tcp_pose()).unwrap_or(Iso::IDENTITY);
+            self.event(Event::Grasp { object: &object, held: true, grasp });
+            self.held = Some((object, grasp));
+        }
     }
 
     /// Records an event at the last sampled time.

@@ -9,14 +9,12 @@
 
 use std::path::{Path, PathBuf};
 
-use rerun::blueprint::{
-    Blueprint, Horizontal, Spatial3DView, Tabs, TextDocumentView, TextLogView, TimePanel, TimeSeriesView, Vertical,
-};
 use rerun::{RecordingStream, RecordingStreamBuilder};
 
 use crate::math::{DVec3, Iso};
 use crate::scene::ShapeSpec;
 
+use super::blueprint::{Eye, Node};
 use super::rrd_file::RrdFile;
 use super::{Event, Frame, Geometry, Level, Outcome, PathKind, RecordError, RunInfo, SceneGeometry, Sink};
 
@@ -51,6 +49,8 @@ pub struct RerunSink {
     /// Per moving body: the moving body it is posed relative to (a robot link's parent link), if any.
     moving_parent: Vec<Option<usize>>,
     scalar_paths: Vec<String>,
+    /// Each object's name and the half extents of its bounding box.
+    objects: Vec<(String, [f32; 3])>,
 }
 
 fn err(path: &Path, e: impl std::fmt::Display) -> RecordError {
@@ -78,38 +78,65 @@ fn color(c: [f64; 3]) -> rerun::Color {
     rerun::Color::from_rgb((c[0] * 255.0).round() as u8, (c[1] * 255.0).round() as u8, (c[2] * 255.0).round() as u8)
 }
 
-fn default_blueprint() -> Blueprint {
-    Blueprint::new(
-        Horizontal::new([
-            Spatial3DView::new("kitchen").with_origin("/world").into(),
-            Vertical::new([
-                Tabs::new([
-                    TimeSeriesView::new("joints (rad)").with_origin("/plots/joints").into(),
-                    TimeSeriesView::new("velocity (rad/s)").with_origin("/plots/velocity").into(),
-                    TimeSeriesView::new("effort (N·m)").with_origin("/plots/effort").into(),
-                    TimeSeriesView::new("tracking error (rad)").with_origin("/plots/tracking").into(),
-                    TimeSeriesView::new("drawer opening (m)").with_origin("/plots/drawer").into(),
-                    TimeSeriesView::new("base (m, rad) & gripper (m)")
-                        .with_contents(["/plots/base/**", "/plots/gripper/**"])
-                        .into(),
-                ])
-                .into(),
-                TextLogView::new("log").with_origin("/logs").into(),
-                // One text document per view: the viewer shows one at a time.
-                Tabs::new([
-                    TextDocumentView::new("plan").with_contents(["/task/plan"]).into(),
-                    TextDocumentView::new("current action").with_contents(["/task/current"]).into(),
-                    TextDocumentView::new("symbolic state").with_contents(["/task/state"]).into(),
-                    TextDocumentView::new("summary").with_contents(["/task/summary"]).into(),
-                ])
-                .into(),
-            ])
-            .with_row_shares([2.0, 1.0, 1.2])
-            .into(),
-        ])
-        .with_column_shares([3.0, 2.0]),
+/// The default layout: the kitchen in 3D beside tabbed plots, the log and the task's four text documents (one
+/// text document per view: the viewer shows one at a time).
+/// Half extents of the axis-aligned box (in the body frame) around a body's shapes.
+fn half_extents(geometry: &[Geometry]) -> [f32; 3] {
+    let mut half = [0.0f32; 3];
+    for g in geometry {
+        let h = match g.shape {
+            ShapeSpec::Box([x, y, z]) => DVec3::new(x, y, z) * 0.5,
+            ShapeSpec::Cylinder { radius, length } => DVec3::new(radius, radius, length * 0.5),
+            ShapeSpec::Capsule { radius, length } => DVec3::new(radius, radius, length * 0.5 + radius),
+            ShapeSpec::Sphere(r) => DVec3::splat(r),
+        };
+        // The corners of the shape's box, moved into the body frame.
+        for corner in 0..8 {
+            let c = DVec3::new(
+                if corner & 1 == 0 { -h.x } else { h.x },
+                if corner & 2 == 0 { -h.y } else { h.y },
+                if corner & 4 == 0 { -h.z } else { h.z },
+            );
+            let p = g.local.transform_point(c);
+            for (k, v) in [p.x, p.y, p.z].into_iter().enumerate() {
+                half[k] = half[k].max(v.abs() as f32);
+            }
+        }
+    }
+    half
+}
+
+fn default_layout(eye: Option<Eye>) -> Node {
+    Node::horizontal(
+        vec![
+            Node::view("3D", "kitchen", "/world").with_eye(eye),
+            Node::vertical(
+                vec![
+                    Node::tabs(vec![
+                        Node::view("TimeSeries", "joints (rad)", "/plots/joints"),
+                        Node::view("TimeSeries", "velocity (rad/s)", "/plots/velocity"),
+                        Node::view("TimeSeries", "effort (N·m)", "/plots/effort"),
+                        Node::view("TimeSeries", "tracking error (rad)", "/plots/tracking"),
+                        Node::view("TimeSeries", "drawer opening (m)", "/plots/drawer"),
+                        Node::view_of(
+                            "TimeSeries",
+                            "base (m, rad) & gripper (m)",
+                            &["/plots/base/**", "/plots/gripper/**"],
+                        ),
+                    ]),
+                    Node::view("TextLog", "log", "/logs"),
+                    Node::tabs(vec![
+                        Node::view_of("TextDocument", "plan", &["/task/plan"]),
+                        Node::view_of("TextDocument", "current action", &["/task/current"]),
+                        Node::view_of("TextDocument", "symbolic state", &["/task/state"]),
+                        Node::view_of("TextDocument", "summary", &["/task/summary"]),
+                    ]),
+                ],
+                vec![2.0, 1.0, 1.2],
+            ),
+        ],
+        vec![3.0, 2.0],
     )
-    .with_time_panel(TimePanel::new().with_timeline("sim_time"))
 }
 
 impl RerunSink {
@@ -122,7 +149,6 @@ impl RerunSink {
         let rec = RecordingStreamBuilder::new(APP_ID)
             .recording_id(run.unique_id())
             .recording_name(run.name())
-            .with_default_blueprint(default_blueprint())
             .set_sinks(sinks)
             .map_err(|e| err(&path, e))?;
         rec.send_recording_name(run.name()).map_err(|e| err(&path, e))?;
@@ -146,6 +172,7 @@ impl RerunSink {
             moving_paths: Vec::new(),
             moving_parent: Vec::new(),
             scalar_paths: Vec::new(),
+            objects: Vec::new(),
         })
     }
 
@@ -231,6 +258,11 @@ impl RerunSink {
         Ok(())
     }
 
+    /// Half extents of the box around an object's shapes (from the scene at `begin`).
+    fn object_half_extents(&self, object: &str) -> [f32; 3] {
+        self.objects.iter().find(|(n, _)| n == object).map_or([0.05; 3], |(_, h)| *h)
+    }
+
     fn text_log(&self, level: Level, text: &str) -> Result<(), RecordError> {
         let lvl = match level {
             Level::Info => rerun::TextLogLevel::INFO,
@@ -273,8 +305,18 @@ impl Sink for RerunSink {
             .map(|&i| scene.bodies[i].parent.and_then(|p| scene.moving.iter().position(|&m| m == p)))
             .collect();
         self.scalar_paths = scene.scalar_names.iter().map(|n| format!("plots/{n}")).collect();
+        self.objects = scene
+            .bodies
+            .iter()
+            .filter_map(|b| match &b.source {
+                super::geometry::Source::Object(name) => Some((name.clone(), half_extents(&b.geometry))),
+                _ => None,
+            })
+            .collect();
         let rec = self.rec()?;
         let e = |x| err(&self.path, x);
+        let eye = scene.eye.map(|(position, target)| Eye { position: vec3(position), target: vec3(target) });
+        super::blueprint::send_default(rec, APP_ID, &default_layout(eye), "sim_time").map_err(e)?;
         rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()).map_err(e)?;
         for b in &scene.bodies {
             if matches!(b.source, super::geometry::Source::Static) {
@@ -367,6 +409,41 @@ impl Sink for RerunSink {
                             .with_radii([0.0015]),
                     )
                     .map_err(e)?;
+            }
+            Event::Grasp { object, held, grasp } => {
+                let base = format!("world/objects/{}/held", component(object));
+                let rec = self.rec()?;
+                if *held {
+                    // An outline around the carried box, and the hand's tool frame where it holds it; both move
+                    // with the box (they are its children) until it is let go.
+                    let half = self.object_half_extents(object);
+                    rec.log(
+                        base.as_str(),
+                        &rerun::Boxes3D::from_half_sizes([half.map(|h| h + 0.006)])
+                            .with_colors([rerun::Color::from_rgb(255, 200, 0)])
+                            .with_radii([0.003])
+                            .with_labels([format!("carried: {object}")])
+                            .with_show_labels(true),
+                    )
+                    .map_err(e)?;
+                    // The tool frame as three arrows (x red, y green, z blue), in the box's frame.
+                    let o = vec3(grasp.translation);
+                    let axes = [DVec3::X, DVec3::Y, DVec3::Z].map(|a| vec3(grasp.rotation * a * 0.08));
+                    rec.log(
+                        format!("{base}/grasp").as_str(),
+                        &rerun::Arrows3D::from_vectors(axes)
+                            .with_origins([o, o, o])
+                            .with_colors([
+                                rerun::Color::from_rgb(230, 40, 40),
+                                rerun::Color::from_rgb(40, 200, 40),
+                                rerun::Color::from_rgb(40, 90, 255),
+                            ])
+                            .with_radii([0.004]),
+                    )
+                    .map_err(e)?;
+                } else {
+                    rec.log(base.as_str(), &rerun::Clear::recursive()).map_err(e)?;
+                }
             }
             Event::State { facts } => {
                 let md = facts.iter().map(|f| format!("- `{f}`")).collect::<Vec<_>>().join("\n");
