@@ -78,8 +78,21 @@ fn a_full_run_writes_an_rrd_and_an_mcap_that_read_back() {
     let mut children = std::collections::BTreeSet::new();
     let mut urdf = String::new();
     let mut moving = false;
+    let mut clouds = std::collections::BTreeMap::new();
     for msg in mcap::MessageStream::new(&bytes).unwrap() {
         let msg = msg.unwrap();
+        if let Some(frame) = msg.channel.topic.strip_prefix("/points/") {
+            // Rerun draws these: x, y, z as f32 and an RGBA colour, in the frame the topic names.
+            let pc = foxglove::messages::PointCloud::decode(&msg.data[..]).unwrap();
+            assert_eq!(pc.frame_id, frame);
+            assert_eq!(pc.point_stride, 16);
+            assert_eq!(
+                pc.fields.iter().map(|f| f.name.as_str()).collect::<Vec<_>>(),
+                ["x", "y", "z", "red", "green", "blue", "alpha"]
+            );
+            assert!(!pc.data.is_empty() && pc.data.len() % 16 == 0);
+            clouds.insert(frame.to_string(), pc.data.len() / 16);
+        }
         if msg.channel.topic == "/tf" && children.is_empty() {
             let tf = foxglove::messages::FrameTransforms::decode(&msg.data[..]).unwrap();
             for t in tf.transforms {
@@ -107,6 +120,46 @@ fn a_full_run_writes_an_rrd_and_an_mcap_that_read_back() {
         assert!(children.contains(link), "/tf has no transform to {link}: {children:?}");
     }
     assert!(moving, "/joint_states shows the arm moving, with efforts");
+    for frame in ["world", "panda_link3", "panda_hand", "sugar_box", "indigo_drawer"] {
+        assert!(clouds.get(frame).is_some_and(|n| *n > 50), "no point cloud in {frame}: {clouds:?}");
+    }
+    // The Foxglove layout names only topics the recording has, and joints it publishes.
+    let layout: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(common::root().join("assets/foxglove/kitchen-sim.json")).unwrap(),
+    )
+    .unwrap();
+    let mut named = Vec::new();
+    fn topics(v: &serde_json::Value, out: &mut Vec<String>) {
+        match v {
+            serde_json::Value::String(s)
+                if s.starts_with('/')
+                    && !s.starts_with("/move_base")
+                    && !s.contains("clicked")
+                    && !s.contains("initialpose") =>
+            {
+                out.push(s.clone())
+            }
+            serde_json::Value::Object(m) => {
+                for (k, x) in m {
+                    if k.starts_with('/') {
+                        out.push(k.clone());
+                    }
+                    topics(x, out);
+                }
+            }
+            serde_json::Value::Array(a) => a.iter().for_each(|x| topics(x, out)),
+            _ => {}
+        }
+    }
+    topics(&layout["configById"], &mut named);
+    assert!(named.len() > 10, "{named:?}");
+    for t in &named {
+        let topic = t.split(['.', '{']).next().unwrap();
+        assert!(m.channels.iter().any(|c| c.topic == topic), "the layout names {topic}, which the MCAP lacks");
+        if let Some(j) = t.split("name==\"").nth(1).and_then(|r| r.split('"').next()) {
+            assert!(children.contains(&format!("{j}_link")) || urdf.contains(&format!("name=\"{j}\"")), "{j}");
+        }
+    }
     let robot = urdf_rs::read_from_string(&urdf).expect("the published URDF parses");
     assert!(
         robot.links.iter().all(|l| l.visual.iter().all(|v| !matches!(v.geometry, urdf_rs::Geometry::Capsule { .. })))

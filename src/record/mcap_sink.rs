@@ -9,6 +9,10 @@
 //! - `/joint_states` (`foxglove.JointStates`): arm, fingers, base and drawers;
 //! - `/log`, `/task/plan`, `/task/action`, `/task/state`, `/task/summary` (`foxglove.Log`);
 //! - `/motion/paths` (`foxglove.SceneUpdate`): planned and executed TCP paths, search trees;
+//! - `/points/<frame>` (`foxglove.PointCloud`): the same bodies as surface points with their colours, one topic
+//!   per frame (`world` for the fixtures, each drawer, box and robot link in its own), once at the start. Rerun's
+//!   MCAP importer draws point clouds in the frames `/tf` moves, but not SceneUpdate or a URDF, so this is what it
+//!   shows of the kitchen and the robot; the Foxglove layout in `assets/foxglove/` hides them;
 //! - `/robot_description` (`std_msgs/msg/String`, ros2msg schema, CDR message): the robot's URDF for viewers
 //!   that draw it (Rerun's MCAP importer, Foxglove's URDF layer), with capsules drawn as a cylinder and two
 //!   spheres (URDF viewers do not all know capsules).
@@ -376,6 +380,62 @@ impl McapSink {
         self.write(channel, ns, &msg)
     }
 
+    /// The bodies as surface points, one `foxglove.PointCloud` per frame (see the module doc).
+    fn write_points(&mut self, scene: &SceneGeometry) -> Result<(), RecordError> {
+        use foxglove::messages::packed_element_field::NumericType;
+        let mut frames: Vec<(String, Vec<Geometry>, f64)> = Vec::new();
+        for b in &scene.bodies {
+            let (frame, at, spacing) = match b.source {
+                Source::Static => ("world".to_string(), b.pose, 0.04),
+                _ => (b.name.clone(), Iso::IDENTITY, 0.012),
+            };
+            let geometry = b.geometry.iter().map(|g| Geometry { local: at * g.local, ..g.clone() });
+            match frames.iter_mut().find(|f| f.0 == frame) {
+                Some(f) => f.1.extend(geometry),
+                None => frames.push((frame, geometry.collect(), spacing)),
+            }
+        }
+        let field = |name: &str, offset: u32, t: NumericType| foxglove::messages::PackedElementField {
+            name: name.to_string(),
+            offset,
+            r#type: t as i32,
+        };
+        let fields = vec![
+            field("x", 0, NumericType::Float32),
+            field("y", 4, NumericType::Float32),
+            field("z", 8, NumericType::Float32),
+            field("red", 12, NumericType::Uint8),
+            field("green", 13, NumericType::Uint8),
+            field("blue", 14, NumericType::Uint8),
+            field("alpha", 15, NumericType::Uint8),
+        ];
+        for (frame, geometry, spacing) in frames {
+            let points = super::points::surface_points(&geometry, spacing);
+            if points.is_empty() {
+                continue;
+            }
+            let mut data = Vec::with_capacity(points.len() * 16);
+            for (p, c) in &points {
+                for v in [p.x, p.y, p.z] {
+                    data.extend_from_slice(&(v as f32).to_le_bytes());
+                }
+                data.extend(c.map(|x| (x.clamp(0.0, 1.0) * 255.0).round() as u8));
+                data.push(255);
+            }
+            let cloud = foxglove::messages::PointCloud {
+                timestamp: stamp(0),
+                frame_id: frame.clone(),
+                pose: pose(&Iso::IDENTITY),
+                point_stride: 16,
+                fields: fields.clone(),
+                data: data.into(),
+            };
+            let ch = self.channel::<foxglove::messages::PointCloud>(&format!("/points/{frame}"))?;
+            self.write(ch, 0, &cloud)?;
+        }
+        Ok(())
+    }
+
     fn line_entity(id: String, ns: u64, points: &[DVec3], kind: line_primitive::Type, rgb: [f64; 3]) -> SceneEntity {
         SceneEntity {
             timestamp: stamp(ns),
@@ -512,6 +572,7 @@ impl Sink for McapSink {
         }
         let ch = self.ch.scene;
         self.write(ch, 0, &update)?;
+        self.write_points(scene)?;
         // From here on the writer runs on its own thread.
         if let Some(w) = self.writer.take() {
             let path = self.path.clone();

@@ -7,6 +7,7 @@ pub mod blueprint;
 pub mod geometry;
 pub mod inspect;
 pub mod mcap_sink;
+pub mod points;
 pub mod rerun_sink;
 pub mod rrd_file;
 
