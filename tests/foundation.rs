@@ -191,9 +191,9 @@ fn a_stopped_run_still_writes_a_finished_rrd() {
         "world/drawers/indigo_drawer",
         "world/objects/sugar_box",
         "world/objects/spam_box",
-        "plots/joints/panda_joint1/position",
-        "plots/joints/panda_joint7/target",
-        "plots/drawer/indigo_drawer",
+        "plots/joints/position",
+        "plots/joints/target",
+        "plots/drawer",
         "logs",
     ] {
         assert!(s.has_entity(e), "entity {e} missing; have {:?}", s.entities.keys().collect::<Vec<_>>());

@@ -44,10 +44,10 @@ enum Sinks {
 impl Sinks {
     fn label(self) -> &'static str {
         match self {
-            Sinks::None => "kitchen-sim (rapier), all motors",
-            Sinks::Rerun => "  + Rerun recording 60 Hz",
-            Sinks::Mcap => "  + MCAP recording 60 Hz",
-            Sinks::Both => "  + Rerun and MCAP",
+            Sinks::None => "rapier, all motors",
+            Sinks::Rerun => "  + Rerun 60 Hz",
+            Sinks::Mcap => "  + MCAP 60 Hz",
+            Sinks::Both => "  + Rerun and MCAP 60 Hz",
         }
     }
     fn key(self) -> &'static str {
@@ -60,8 +60,20 @@ impl Sinks {
     }
 }
 
-/// One run: steps per second, and the bytes written per sink.
-fn one_run(scene: &Scene, steps: usize, which: Sinks, dir: &std::path::Path) -> anyhow::Result<(f64, Vec<u64>)> {
+/// What one run measured.
+struct Run {
+    /// Steps per second over the whole run, finishing the recordings included.
+    rate: f64,
+    /// Steps per second while stepping (recording as it goes), before the files are finished.
+    running: f64,
+    /// Seconds to finish the files: the last batch, footers and indexes, fsync and rename.
+    finish: f64,
+    /// Bytes written per sink.
+    sizes: Vec<u64>,
+}
+
+/// One run of `steps` steps recording to `which`.
+fn one_run(scene: &Scene, steps: usize, which: Sinks, dir: &std::path::Path) -> anyhow::Result<Run> {
     let mut sim = Sim::new(scene)?;
     let (rrd, mcap) = (dir.join("bench.rrd"), dir.join("bench.mcap"));
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
@@ -90,12 +102,13 @@ fn one_run(scene: &Scene, steps: usize, which: Sinks, dir: &std::path::Path) -> 
         sim.step();
         rec.sample(&sim, false);
     }
+    let looped = start.elapsed().as_secs_f64();
     let paths = rec.paths();
     rec.finish(&kitchen_sim::record::Outcome { success: true, reason: "benchmark".into(), summary: vec![] })?;
     let secs = start.elapsed().as_secs_f64();
     sim.check_stable()?;
     let sizes = paths.iter().map(|p| std::fs::metadata(p).map(|m| m.len()).unwrap_or(0)).collect();
-    Ok((steps as f64 / secs, sizes))
+    Ok(Run { rate: steps as f64 / secs, running: steps as f64 / looped, finish: secs - looped, sizes })
 }
 
 /// Reference rows: (engine, scene, steps/s).
@@ -120,15 +133,22 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
     let runs = a.runs.max(1);
     let configs = [Sinks::None, Sinks::Rerun, Sinks::Mcap, Sinks::Both];
     let mut rates: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
+    let mut running: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
+    let mut finish: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
     let mut sizes: Vec<Vec<u64>> = vec![Vec::new(); configs.len()];
-    // Interleaved, so that a noisy neighbour hits every configuration alike.
+    // Interleaved, so that a noisy neighbour hits every configuration alike; overheads are the median of each
+    // round's ratio to the same round's run without recording.
     for _ in 0..runs {
         for (k, c) in configs.iter().enumerate() {
-            let (r, s) = one_run(&scene, a.steps, *c, &dir)?;
-            rates[k].push(r);
-            sizes[k] = s;
+            let r = one_run(&scene, a.steps, *c, &dir)?;
+            rates[k].push(r.rate);
+            running[k].push(r.running);
+            finish[k].push(r.finish);
+            sizes[k] = r.sizes;
         }
     }
+    let paired =
+        |v: &[Vec<f64>], k: usize| median(v[0].iter().zip(&v[k]).map(|(b, x)| b / x - 1.0).collect::<Vec<f64>>());
     let _ = std::fs::remove_dir_all(&dir);
     let dt = Sim::new(&scene)?.dt();
     let medians: Vec<f64> = rates.iter().map(|r| median(r.clone())).collect();
@@ -142,7 +162,8 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
             "us_per_step": 1e6 / mp, "real_time_factor": mp * dt,
             "recording": configs.iter().enumerate().skip(1).map(|(k, c)| serde_json::json!({
                 "sinks": c.key(), "steps_per_s": {"median": medians[k], "all": rates[k]},
-                "overhead": mp / medians[k] - 1.0, "bytes": sizes[k],
+                "overhead": paired(&rates, k), "overhead_while_running": paired(&running, k),
+                "finish_s": {"median": median(finish[k].clone()), "all": finish[k]}, "bytes": sizes[k],
                 "bytes_per_sim_minute": sizes[k].iter().map(|b| *b as f64 / minutes).collect::<Vec<_>>(),
             })).collect::<Vec<_>>(),
             "references": refs.iter().map(|(e, s, d, r)| serde_json::json!({"engine": e, "scene": s, "dt": d, "steps_per_s": r, "ratio": mp / r})).collect::<Vec<_>>(),
@@ -158,21 +179,45 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
         a.steps as f64 * dt
     );
     outln!(
-        "{:<44} {:>12} {:>10} {:>8} {:>10} {:>18}",
+        "{:<30} {:>8} {:>8} {:>7} {:>9} {:>9} {:>9} {:>16}",
         "configuration",
         "steps/s",
         "us/step",
         "RTF",
         "overhead",
-        "MiB per sim minute"
+        "running",
+        "finish",
+        "MiB/sim minute"
     );
     for (k, c) in configs.iter().enumerate() {
         let m = medians[k];
         let size: String =
             sizes[k].iter().map(|b| format!("{:.2}", *b as f64 / minutes / 1048576.0)).collect::<Vec<_>>().join(" + ");
-        let overhead = if k == 0 { String::new() } else { format!("{:+.1} %", (mp / m - 1.0) * 100.0) };
-        outln!("{:<44} {:>12.0} {:>10.1} {:>7.1}x {:>10} {:>18}", c.label(), m, 1e6 / m, m * dt, overhead, size);
+        let (overhead, while_running, done) = if k == 0 {
+            (String::new(), String::new(), String::new())
+        } else {
+            (
+                format!("{:+.1} %", paired(&rates, k) * 100.0),
+                format!("{:+.1} %", paired(&running, k) * 100.0),
+                format!("{:.0} ms", median(finish[k].clone()) * 1e3),
+            )
+        };
+        outln!(
+            "{:<30} {:>8.0} {:>8.1} {:>6.1}x {:>9} {:>9} {:>9} {:>16}",
+            c.label(),
+            m,
+            1e6 / m,
+            m * dt,
+            overhead,
+            while_running,
+            done,
+            size
+        );
     }
+    outln!(
+        "overhead: the whole run, finishing the files included (median of the rounds' ratios); running: while \
+         stepping; finish: last batch, footer and indexes, fsync and rename"
+    );
     if refs.is_empty() {
         outln!("(no reference figures found at {})", a.reference.display());
     } else {

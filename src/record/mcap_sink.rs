@@ -45,18 +45,23 @@ use crate::scene::ShapeSpec;
 
 /// What the writer thread is asked to do.
 enum Cmd {
-    Message(mcap::records::MessageHeader, Vec<u8>),
+    Messages(Vec<(mcap::records::MessageHeader, Vec<u8>)>),
     Flush,
     Finish(mcap::records::Metadata),
 }
 
-/// Messages the simulation may be ahead of the writer thread by; past that, sending blocks (back-pressure:
-/// no message is dropped).
-const QUEUE: usize = 4096;
+/// Batches of messages the simulation may be ahead of the writer thread by; past that, sending blocks
+/// (back-pressure: no message is dropped).
+const QUEUE: usize = 64;
+
+/// Messages sent to the writer thread at a time (one hand-over per batch, not per message: waking the writer
+/// for each message cost the simulation more than encoding it).
+const BATCH: usize = 64;
 
 /// The writer thread: writes, chunks and compresses; keeps the first error (with its cause).
 struct Worker {
     tx: std::sync::mpsc::SyncSender<Cmd>,
+    pending: Vec<(mcap::records::MessageHeader, Vec<u8>)>,
     handle: std::thread::JoinHandle<Result<(), String>>,
     failed: std::sync::Arc<std::sync::Mutex<Option<String>>>,
 }
@@ -72,7 +77,9 @@ fn chain(e: &dyn std::error::Error) -> String {
 }
 
 impl Worker {
-    fn start(mut w: mcap::Writer<BufWriter<File>>) -> std::io::Result<Worker> {
+    /// Starts the writer thread; `sync` is a second handle on the file, synced at each write-through so that
+    /// finishing the file only syncs its tail.
+    fn start(mut w: mcap::Writer<BufWriter<File>>, sync: Option<File>) -> std::io::Result<Worker> {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Cmd>(QUEUE);
         let failed = std::sync::Arc::new(std::sync::Mutex::new(None::<String>));
         let seen = failed.clone();
@@ -87,16 +94,22 @@ impl Worker {
             let mut ok = true;
             for cmd in rx {
                 match cmd {
-                    Cmd::Message(h, data) if ok => {
-                        if let Err(e) = w.write_to_known_channel(&h, &data) {
-                            ok = false;
-                            fail(chain(&e));
+                    Cmd::Messages(batch) if ok => {
+                        for (h, data) in batch {
+                            if let Err(e) = w.write_to_known_channel(&h, &data) {
+                                ok = false;
+                                fail(chain(&e));
+                                break;
+                            }
                         }
                     }
                     Cmd::Flush if ok => {
                         if let Err(e) = w.flush() {
                             ok = false;
                             fail(chain(&e));
+                        } else if let Some(Err(e)) = sync.as_ref().map(File::sync_data) {
+                            ok = false;
+                            fail(e.to_string());
                         }
                     }
                     Cmd::Finish(meta) => {
@@ -116,11 +129,34 @@ impl Worker {
             }
             Err("the recording was dropped unfinished".into())
         })?;
-        Ok(Worker { tx, handle, failed })
+        Ok(Worker { tx, pending: Vec::with_capacity(BATCH), handle, failed })
     }
 
     fn error(&self) -> Option<String> {
         self.failed.lock().ok().and_then(|f| f.clone())
+    }
+
+    /// Queues a message; every [`BATCH`] messages go to the writer (blocking while it is [`QUEUE`] batches
+    /// behind). Returns the writer's first error.
+    fn message(&mut self, h: mcap::records::MessageHeader, data: Vec<u8>) -> Result<(), String> {
+        self.pending.push((h, data));
+        if self.pending.len() >= BATCH { self.command(None) } else { Ok(()) }
+    }
+
+    /// Sends the queued messages, then `cmd`.
+    fn command(&mut self, cmd: Option<Cmd>) -> Result<(), String> {
+        if let Some(e) = self.error() {
+            return Err(e);
+        }
+        let stopped = |_| "the writer thread stopped".to_string();
+        if !self.pending.is_empty() {
+            let batch = std::mem::replace(&mut self.pending, Vec::with_capacity(BATCH));
+            self.tx.send(Cmd::Messages(batch)).map_err(stopped)?;
+        }
+        match cmd {
+            Some(c) => self.tx.send(c).map_err(stopped),
+            None => Ok(()),
+        }
     }
 }
 
@@ -297,6 +333,9 @@ impl McapSink {
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(1)
+            // Compress on the writer's own thread: zstd's worker pool (one thread per core by default) would
+            // compete with the simulation for the cores.
+            .compression_threads(0)
             .library(format!("kitchen-sim {}", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
             .map_err(|e| merr(&path, e))?;
@@ -339,13 +378,8 @@ impl McapSink {
         let header =
             mcap::records::MessageHeader { channel_id: channel, sequence: self.sequence, log_time: t, publish_time: t };
         let path = self.path.clone();
-        if let Some(wk) = &self.worker {
-            let r = match wk.error() {
-                Some(e) => Err(err(&path, e)),
-                None => {
-                    wk.tx.send(Cmd::Message(header, data.to_vec())).map_err(|_| err(&path, "the writer thread stopped"))
-                }
-            };
+        if let Some(wk) = &mut self.worker {
+            let r = wk.message(header, data.to_vec()).map_err(|e| err(&path, e));
             return self.note(r);
         }
         let r = self.writer()?.write_to_known_channel(&header, data).map_err(|e| merr(&path, e));
@@ -576,7 +610,8 @@ impl Sink for McapSink {
         // From here on the writer runs on its own thread.
         if let Some(w) = self.writer.take() {
             let path = self.path.clone();
-            self.worker = Some(Worker::start(w).map_err(|e| merr(&path, e))?);
+            let sync = self.pending.as_ref().and_then(|p| File::open(p.tmp_path()).ok());
+            self.worker = Some(Worker::start(w, sync).map_err(|e| merr(&path, e))?);
         }
         Ok(())
     }
@@ -586,11 +621,8 @@ impl Sink for McapSink {
             // Close the chunk and write it through: a kill loses at most this much, and a full disk shows now.
             self.flushed_at = frame.time;
             let path = self.path.clone();
-            let r = match &self.worker {
-                Some(wk) => match wk.error() {
-                    Some(e) => Err(err(&path, e)),
-                    None => wk.tx.send(Cmd::Flush).map_err(|_| err(&path, "the writer thread stopped")),
-                },
+            let r = match &mut self.worker {
+                Some(wk) => wk.command(Some(Cmd::Flush)).map_err(|e| err(&path, e)),
                 None => self.writer()?.flush().map(drop).map_err(|e| merr(&path, e)),
             };
             self.note(r)?;
@@ -720,7 +752,9 @@ impl Sink for McapSink {
             ]),
         };
         // Finish the file even if a message could not be written: the summary section is what readers need.
-        let done: Result<(), RecordError> = if let Some(wk) = self.worker.take() {
+        let done: Result<(), RecordError> = if let Some(mut wk) = self.worker.take() {
+            // Queued messages first; the file is finished even after a failed write.
+            let _ = wk.command(None);
             let sent = wk.tx.send(Cmd::Finish(meta)).map_err(|_| err(&path, "the writer thread stopped"));
             drop(wk.tx);
             let joined = match wk.handle.join() {

@@ -48,7 +48,10 @@ pub struct RerunSink {
     moving_paths: Vec<String>,
     /// Per moving body: the moving body it is posed relative to (a robot link's parent link), if any.
     moving_parent: Vec<Option<usize>>,
-    scalar_paths: Vec<String>,
+    /// Plotted series grouped by entity: (entity path, indices into the frame's scalars). One entity holds a
+    /// family of series (e.g. the seven joints' positions) as instances, named by a static `SeriesLines`: one
+    /// chunk per family per batch instead of one per series, which is most of what the recording costs.
+    scalar_groups: Vec<(String, Vec<usize>)>,
     /// Each object's name and the half extents of its bounding box.
     objects: Vec<(String, [f32; 3])>,
 }
@@ -78,8 +81,17 @@ fn color(c: [f64; 3]) -> rerun::Color {
     rerun::Color::from_rgb((c[0] * 255.0).round() as u8, (c[1] * 255.0).round() as u8, (c[2] * 255.0).round() as u8)
 }
 
-/// The default layout: the kitchen in 3D beside tabbed plots, the log and the task's four text documents (one
-/// text document per view: the viewer shows one at a time).
+/// The entity and series name of a plotted scalar: `joints/<joint>/position` is the series "<joint> position" of
+/// `plots/joints/position`; `velocity/<joint>` is the series "<joint>" of `plots/velocity`.
+fn series_of(name: &str) -> (String, String) {
+    let parts: Vec<&str> = name.split('/').collect();
+    match parts.as_slice() {
+        [family, series, kind] => (format!("plots/{family}/{kind}"), format!("{series} {kind}")),
+        [family, series] => (format!("plots/{family}"), series.to_string()),
+        _ => (format!("plots/{name}"), name.to_string()),
+    }
+}
+
 /// Half extents of the axis-aligned box (in the body frame) around a body's shapes.
 fn half_extents(geometry: &[Geometry]) -> [f32; 3] {
     let mut half = [0.0f32; 3];
@@ -106,6 +118,8 @@ fn half_extents(geometry: &[Geometry]) -> [f32; 3] {
     half
 }
 
+/// The default layout: the kitchen in 3D beside tabbed plots, the log and the task's four text documents (one
+/// text document per view: the viewer shows one at a time).
 fn default_layout(eye: Option<Eye>) -> Node {
     Node::horizontal(
         vec![
@@ -171,7 +185,7 @@ impl RerunSink {
             batch: FrameBatch::default(),
             moving_paths: Vec::new(),
             moving_parent: Vec::new(),
-            scalar_paths: Vec::new(),
+            scalar_groups: Vec::new(),
             objects: Vec::new(),
         })
     }
@@ -200,8 +214,13 @@ impl RerunSink {
                 .map_err(ec)?;
             rec.send_columns(path.as_str(), times(), cols).map_err(e)?;
         }
-        for (path, values) in self.scalar_paths.iter().zip(&b.scalars) {
-            let cols = rerun::Scalars::new(values.iter().copied()).columns_of_unit_batches().map_err(ec)?;
+        let rows = b.times.len();
+        for (path, members) in &self.scalar_groups {
+            let mut values = Vec::with_capacity(rows * members.len());
+            for r in 0..rows {
+                values.extend(members.iter().map(|&i| b.scalars[i].get(r).copied().unwrap_or(f64::NAN)));
+            }
+            let cols = rerun::Scalars::new(values).columns(std::iter::repeat_n(members.len(), rows)).map_err(ec)?;
             rec.send_columns(path.as_str(), times(), cols).map_err(e)?;
         }
         Ok(())
@@ -304,7 +323,20 @@ impl Sink for RerunSink {
             .iter()
             .map(|&i| scene.bodies[i].parent.and_then(|p| scene.moving.iter().position(|&m| m == p)))
             .collect();
-        self.scalar_paths = scene.scalar_names.iter().map(|n| format!("plots/{n}")).collect();
+        let mut names: Vec<Vec<String>> = Vec::new();
+        for (i, n) in scene.scalar_names.iter().enumerate() {
+            let (path, series) = series_of(n);
+            match self.scalar_groups.iter().position(|g| g.0 == path) {
+                Some(k) => {
+                    self.scalar_groups[k].1.push(i);
+                    names[k].push(series);
+                }
+                None => {
+                    self.scalar_groups.push((path, vec![i]));
+                    names.push(vec![series]);
+                }
+            }
+        }
         self.objects = scene
             .bodies
             .iter()
@@ -323,6 +355,10 @@ impl Sink for RerunSink {
                 rec.log_static(b.path.as_str(), &transform(&b.pose)).map_err(e)?;
             }
             self.log_geometry(&b.path, &b.geometry)?;
+        }
+        for ((path, _), names) in self.scalar_groups.iter().zip(&names) {
+            rec.log_static(path.as_str(), &rerun::SeriesLines::new().with_names(names.iter().map(String::as_str)))
+                .map_err(e)?;
         }
         if !scene.robot_urdf.is_empty() {
             rec.log_static("robot/urdf", &rerun::TextDocument::new(scene.robot_urdf.clone())).map_err(e)?;

@@ -20,7 +20,14 @@ struct State {
     encoder: Option<Encoder<BufWriter<File>>>,
     file: Option<AtomicFile>,
     error: Option<String>,
+    /// A second handle on the temporary file, to make it durable as it grows (on the recording stream's
+    /// thread), so that finishing only syncs the tail.
+    sync: Option<File>,
+    unsynced: u64,
 }
+
+/// Bytes written between syncs of the temporary file.
+const SYNC_BYTES: u64 = 1 << 20;
 
 /// The shared end of the writer: the sink half goes to the recording stream, this half finishes the file.
 #[derive(Clone)]
@@ -41,7 +48,9 @@ impl RrdFile {
         let encoder =
             Encoder::new_eager(rerun::build_info().version, EncodingOptions::PROTOBUF_COMPRESSED, BufWriter::new(file))
                 .map_err(std::io::Error::other)?;
-        let state = Arc::new(Mutex::new(State { encoder: Some(encoder), file: Some(pending), error: None }));
+        let sync = File::open(pending.tmp_path()).ok();
+        let state =
+            Arc::new(Mutex::new(State { encoder: Some(encoder), file: Some(pending), error: None, sync, unsynced: 0 }));
         Ok((RrdFile { state: state.clone(), dest: dest.to_path_buf() }, RrdFileSink { state }))
     }
 
@@ -98,10 +107,18 @@ impl LogSink for RrdFileSink {
         }
         // Each message goes through to the file (a chunk: one entity's columns of a batch), so what a kill
         // leaves is what was sent.
-        if let Some(enc) = s.encoder.as_mut()
-            && let Err(e) = enc.append(&msg).and_then(|_| enc.flush_blocking())
+        let written = match s.encoder.as_mut().map(|enc| enc.append(&msg).and_then(|n| enc.flush_blocking().map(|_| n)))
         {
-            s.fail(e);
+            Some(Ok(n)) => n,
+            Some(Err(e)) => return s.fail(e),
+            None => return,
+        };
+        s.unsynced += written;
+        if s.unsynced >= SYNC_BYTES {
+            s.unsynced = 0;
+            if let Some(Err(e)) = s.sync.as_ref().map(File::sync_data) {
+                s.fail(e);
+            }
         }
     }
 
