@@ -26,6 +26,9 @@ pub const APP_ID: &str = "kitchen_sim";
 /// run killed without warning loses at most this much of its recording.
 const BATCH_SECONDS: f64 = 2.0;
 
+/// How far (m, and quaternion components) a body may drift in a batch and still count as still: a micrometre.
+const STILL: f32 = 1e-6;
+
 #[derive(Default)]
 struct FrameBatch {
     times: Vec<f64>,
@@ -52,6 +55,9 @@ pub struct RerunSink {
     /// family of series (e.g. the seven joints' positions) as instances, named by a static `SeriesLines`: one
     /// chunk per family per batch instead of one per series, which is most of what the recording costs.
     scalar_groups: Vec<(String, Vec<usize>)>,
+    /// Per moving body: the last pose sent. A batch in which a body stays within [`STILL`] of it is not sent
+    /// (the viewer shows the latest pose): boxes at rest, a closed drawer, links on fixed joints.
+    last_sent: Vec<Option<([f32; 3], [f32; 4])>>,
     /// Each object's name and the half extents of its bounding box.
     objects: Vec<(String, [f32; 3])>,
 }
@@ -186,6 +192,7 @@ impl RerunSink {
             moving_paths: Vec::new(),
             moving_parent: Vec::new(),
             scalar_groups: Vec::new(),
+            last_sent: Vec::new(),
             objects: Vec::new(),
         })
     }
@@ -196,6 +203,19 @@ impl RerunSink {
             return Ok(());
         }
         let b = std::mem::take(&mut self.batch);
+        // Which bodies moved in this batch (the others keep the pose last sent).
+        let near = |a: &[f32], c: &[f32]| a.iter().zip(c).all(|(x, y)| (x - y).abs() <= STILL);
+        let mut send = vec![true; self.moving_paths.len()];
+        for (k, slot) in self.last_sent.iter_mut().enumerate().take(send.len()) {
+            let (ts, qs) = (&b.translations[k], &b.rotations[k]);
+            if let Some((t, q)) = *slot
+                && ts.iter().zip(qs).all(|(bt, bq)| near(bt, &t) && near(&bq.0, &q))
+            {
+                send[k] = false;
+            } else if let (Some(t), Some(q)) = (ts.last(), qs.last()) {
+                *slot = Some((*t, q.0));
+            }
+        }
         let rec = self.rec()?;
         let path_ = self.path.clone();
         let e = |x: rerun::RecordingStreamError| err(&path_, x);
@@ -207,6 +227,9 @@ impl RerunSink {
             ]
         };
         for (k, path) in self.moving_paths.iter().enumerate() {
+            if !send[k] {
+                continue;
+            }
             let cols = rerun::Transform3D::update_fields()
                 .with_many_translation(b.translations[k].iter().copied())
                 .with_many_quaternion(b.rotations[k].iter().copied())
@@ -323,6 +346,7 @@ impl Sink for RerunSink {
             .iter()
             .map(|&i| scene.bodies[i].parent.and_then(|p| scene.moving.iter().position(|&m| m == p)))
             .collect();
+        self.last_sent = vec![None; self.moving_paths.len()];
         let mut names: Vec<Vec<String>> = Vec::new();
         for (i, n) in scene.scalar_names.iter().enumerate() {
             let (path, series) = series_of(n);
