@@ -43,9 +43,17 @@ use crate::math::{DVec3, Iso};
 use crate::output::AtomicFile;
 use crate::scene::ShapeSpec;
 
+/// One message for the writer thread: encoded, or a frame it encodes itself (the transforms and joint states
+/// of a frame are most of the encoding work, and the simulation need not wait for it).
+enum Item {
+    Message(mcap::records::MessageHeader, Vec<u8>),
+    /// The headers of the frame's `/tf` and `/joint_states` messages, and the frame.
+    Frame(mcap::records::MessageHeader, mcap::records::MessageHeader, Box<Frame>),
+}
+
 /// What the writer thread is asked to do.
 enum Cmd {
-    Messages(Vec<(mcap::records::MessageHeader, Vec<u8>)>),
+    Messages(Vec<Item>),
     Flush,
     Finish(mcap::records::Metadata),
 }
@@ -61,7 +69,7 @@ const BATCH: usize = 64;
 /// The writer thread: writes, chunks and compresses; keeps the first error (with its cause).
 struct Worker {
     tx: std::sync::mpsc::SyncSender<Cmd>,
-    pending: Vec<(mcap::records::MessageHeader, Vec<u8>)>,
+    pending: Vec<Item>,
     handle: std::thread::JoinHandle<Result<(), String>>,
     failed: std::sync::Arc<std::sync::Mutex<Option<String>>>,
 }
@@ -79,7 +87,7 @@ fn chain(e: &dyn std::error::Error) -> String {
 impl Worker {
     /// Starts the writer thread; `sync` is a second handle on the file, synced at each write-through so that
     /// finishing the file only syncs its tail.
-    fn start(mut w: mcap::Writer<BufWriter<File>>, sync: Option<File>) -> std::io::Result<Worker> {
+    fn start(mut w: mcap::Writer<BufWriter<File>>, sync: Option<File>, enc: FrameEncoder) -> std::io::Result<Worker> {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Cmd>(QUEUE);
         let failed = std::sync::Arc::new(std::sync::Mutex::new(None::<String>));
         let seen = failed.clone();
@@ -95,8 +103,16 @@ impl Worker {
             for cmd in rx {
                 match cmd {
                     Cmd::Messages(batch) if ok => {
-                        for (h, data) in batch {
-                            if let Err(e) = w.write_to_known_channel(&h, &data) {
+                        for item in batch {
+                            let r = match item {
+                                Item::Message(h, data) => w.write_to_known_channel(&h, &data),
+                                Item::Frame(tf, joints, frame) => {
+                                    let (a, b) = enc.encode(&frame);
+                                    w.write_to_known_channel(&tf, &a)
+                                        .and_then(|_| w.write_to_known_channel(&joints, &b))
+                                }
+                            };
+                            if let Err(e) = r {
                                 ok = false;
                                 fail(chain(&e));
                                 break;
@@ -138,8 +154,8 @@ impl Worker {
 
     /// Queues a message; every [`BATCH`] messages go to the writer (blocking while it is [`QUEUE`] batches
     /// behind). Returns the writer's first error.
-    fn message(&mut self, h: mcap::records::MessageHeader, data: Vec<u8>) -> Result<(), String> {
-        self.pending.push((h, data));
+    fn message(&mut self, item: Item) -> Result<(), String> {
+        self.pending.push(item);
         if self.pending.len() >= BATCH { self.command(None) } else { Ok(()) }
     }
 
@@ -190,6 +206,81 @@ struct TfJoint {
     fixed: bool,
 }
 
+/// Encodes a frame's `/tf` (FrameTransforms) and `/joint_states` (JointStates) messages; lives on the writer
+/// thread once the scene is written.
+#[derive(Clone, Default)]
+struct FrameEncoder {
+    /// Frame pose index -> (parent frame, child frame) for `world`-rooted bodies (drawers, boxes).
+    world_bodies: Vec<(usize, String)>,
+    tf_joints: Vec<TfJoint>,
+    /// The robot's root link and its pose index.
+    root: Option<(String, usize)>,
+    /// (joint name, indices into the frame's scalars of its position, velocity and effort) for `/joint_states`.
+    joint_scalars: Vec<(String, usize, Option<usize>, Option<usize>)>,
+}
+
+/// A message's protobuf bytes (into a growing buffer, which cannot run out of room).
+fn encoded<T: Encode>(msg: &T) -> Vec<u8> {
+    let mut buf = Vec::with_capacity(msg.encoded_len().unwrap_or(256));
+    let _ = msg.encode(&mut buf);
+    buf
+}
+
+impl FrameEncoder {
+    /// The frame's `/tf` and `/joint_states` messages, encoded.
+    fn encode(&self, frame: &Frame) -> (Vec<u8>, Vec<u8>) {
+        let ns = nanos(frame.time);
+        let tf = |parent: &str, child: &str, p: &Iso| FrameTransform {
+            timestamp: stamp(ns),
+            parent_frame_id: parent.to_string(),
+            child_frame_id: child.to_string(),
+            translation: Some(Vector3 { x: p.translation.x, y: p.translation.y, z: p.translation.z }),
+            rotation: Some(Quaternion { x: p.rotation.x, y: p.rotation.y, z: p.rotation.z, w: p.rotation.w }),
+        };
+        let mut msg = FrameTransforms::default();
+        for (k, name) in &self.world_bodies {
+            if let Some(p) = frame.poses.get(*k) {
+                msg.transforms.push(tf("world", name, p));
+            }
+        }
+        let mut world: BTreeMap<&str, Iso> = BTreeMap::new();
+        if let Some((root, k)) = &self.root
+            && let Some(p) = frame.poses.get(*k)
+        {
+            world.insert(root.as_str(), *p);
+            if root != "world" {
+                msg.transforms.push(tf("world", root, p));
+            }
+        }
+        for j in &self.tf_joints {
+            let Some(parent) = world.get(j.parent.as_str()).copied() else { continue };
+            let child = match j.child_body.and_then(|k| frame.poses.get(k)) {
+                Some(p) => *p,
+                None if j.fixed => parent * j.origin,
+                None => continue,
+            };
+            world.insert(j.child.as_str(), child);
+            msg.transforms.push(tf(&j.parent, &j.child, &(parent.inverse() * child)));
+        }
+        let tf_bytes = encoded(&msg);
+        let joints = JointStates {
+            timestamp: stamp(ns),
+            joints: self
+                .joint_scalars
+                .iter()
+                .map(|(name, i, v, e)| JointState {
+                    name: name.clone(),
+                    position: frame.scalars.get(*i).copied(),
+                    velocity: v.and_then(|k| frame.scalars.get(k).copied()),
+                    effort: e.and_then(|k| frame.scalars.get(k).copied()),
+                    ..Default::default()
+                })
+                .collect(),
+        };
+        (tf_bytes, encoded(&joints))
+    }
+}
+
 /// Writes an `.mcap` file.
 pub struct McapSink {
     path: PathBuf,
@@ -204,13 +295,7 @@ pub struct McapSink {
     writer: Option<mcap::Writer<BufWriter<File>>>,
     ch: Channels,
     sequence: u32,
-    /// Frame pose index -> (parent frame, child frame) for `world`-rooted bodies (drawers, boxes).
-    world_bodies: Vec<(usize, String)>,
-    tf_joints: Vec<TfJoint>,
-    /// The robot's root link and its pose index.
-    root: Option<(String, usize)>,
-    /// (joint name, indices into the frame's scalars of its position, velocity and effort) for `/joint_states`.
-    joint_scalars: Vec<(String, usize, Option<usize>, Option<usize>)>,
+    enc: FrameEncoder,
     last_time: u64,
 }
 
@@ -348,10 +433,7 @@ impl McapSink {
             writer: Some(writer),
             ch: Channels::default(),
             sequence: 0,
-            world_bodies: Vec::new(),
-            tf_joints: Vec::new(),
-            root: None,
-            joint_scalars: Vec::new(),
+            enc: FrameEncoder::default(),
             last_time: 0,
         })
     }
@@ -370,16 +452,20 @@ impl McapSink {
         w.add_channel(sid, topic, &encoding, &BTreeMap::new()).map_err(|e| merr(&path, e))
     }
 
-    fn write_raw(&mut self, channel: u16, ns: u64, data: &[u8]) -> Result<(), RecordError> {
-        // Log times never go back (events can be stamped at the last frame's time).
+    /// The next message's header: its sequence number, and its time (log times never go back: events can be
+    /// stamped at the last frame's time).
+    fn header(&mut self, channel: u16, ns: u64) -> mcap::records::MessageHeader {
         let t = ns.max(self.last_time);
         self.last_time = t;
         self.sequence += 1;
-        let header =
-            mcap::records::MessageHeader { channel_id: channel, sequence: self.sequence, log_time: t, publish_time: t };
+        mcap::records::MessageHeader { channel_id: channel, sequence: self.sequence, log_time: t, publish_time: t }
+    }
+
+    fn write_raw(&mut self, channel: u16, ns: u64, data: &[u8]) -> Result<(), RecordError> {
+        let header = self.header(channel, ns);
         let path = self.path.clone();
         if let Some(wk) = &mut self.worker {
-            let r = wk.message(header, data.to_vec()).map_err(|e| err(&path, e));
+            let r = wk.message(Item::Message(header, data.to_vec())).map_err(|e| err(&path, e));
             return self.note(r);
         }
         let r = self.writer()?.write_to_known_channel(&header, data).map_err(|e| merr(&path, e));
@@ -521,7 +607,7 @@ impl Sink for McapSink {
         };
         for (k, &i) in scene.moving.iter().enumerate() {
             if matches!(scene.bodies[i].source, Source::Drawer(_) | Source::Object(_)) {
-                self.world_bodies.push((k, scene.bodies[i].name.clone()));
+                self.enc.world_bodies.push((k, scene.bodies[i].name.clone()));
             }
         }
         if let Ok(robot) = urdf_rs::read_from_string(&scene.robot_urdf) {
@@ -529,10 +615,10 @@ impl Sink for McapSink {
             if let Some(root) = robot.links.iter().find(|l| !children.contains(&l.name.as_str()))
                 && let Some(k) = index_of(&root.name)
             {
-                self.root = Some((root.name.clone(), k));
+                self.enc.root = Some((root.name.clone(), k));
             }
             for j in &robot.joints {
-                self.tf_joints.push(TfJoint {
+                self.enc.tf_joints.push(TfJoint {
                     parent: j.parent.link.clone(),
                     child: j.child.link.clone(),
                     child_body: index_of(&j.child.link),
@@ -542,8 +628,8 @@ impl Sink for McapSink {
             }
             // Parents before children, so fixed-joint children without bodies can be posed from their parent.
             let mut ordered = Vec::new();
-            let mut known: Vec<String> = self.root.iter().map(|r| r.0.clone()).collect();
-            let mut rest = std::mem::take(&mut self.tf_joints);
+            let mut known: Vec<String> = self.enc.root.iter().map(|r| r.0.clone()).collect();
+            let mut rest = std::mem::take(&mut self.enc.tf_joints);
             while !rest.is_empty() {
                 let before = rest.len();
                 let (ready, later): (Vec<_>, Vec<_>) = rest.into_iter().partition(|j| known.contains(&j.parent));
@@ -556,7 +642,7 @@ impl Sink for McapSink {
                     break;
                 }
             }
-            self.tf_joints = ordered;
+            self.enc.tf_joints = ordered;
             if let Some(text) = viewer_urdf(&scene.robot_urdf) {
                 let path = self.path.clone();
                 let w = self.writer()?;
@@ -582,7 +668,7 @@ impl Sink for McapSink {
             if let Some(j) = joint {
                 let find = |what: &str| scene.scalar_names.iter().position(|n| *n == format!("{what}/{j}"));
                 let (v, e) = (find("velocity"), find("effort"));
-                self.joint_scalars.push((j, i, v, e));
+                self.enc.joint_scalars.push((j, i, v, e));
             }
         }
         // The scene, once.
@@ -611,7 +697,7 @@ impl Sink for McapSink {
         if let Some(w) = self.writer.take() {
             let path = self.path.clone();
             let sync = self.pending.as_ref().and_then(|p| File::open(p.tmp_path()).ok());
-            self.worker = Some(Worker::start(w, sync).map_err(|e| merr(&path, e))?);
+            self.worker = Some(Worker::start(w, sync, self.enc.clone()).map_err(|e| merr(&path, e))?);
         }
         Ok(())
     }
@@ -628,56 +714,19 @@ impl Sink for McapSink {
             self.note(r)?;
         }
         let ns = nanos(frame.time);
-        let tf = |parent: &str, child: &str, p: &Iso| FrameTransform {
-            timestamp: stamp(ns),
-            parent_frame_id: parent.to_string(),
-            child_frame_id: child.to_string(),
-            translation: Some(Vector3 { x: p.translation.x, y: p.translation.y, z: p.translation.z }),
-            rotation: Some(Quaternion { x: p.rotation.x, y: p.rotation.y, z: p.rotation.z, w: p.rotation.w }),
-        };
-        let mut msg = FrameTransforms::default();
-        for (k, name) in &self.world_bodies {
-            if let Some(p) = frame.poses.get(*k) {
-                msg.transforms.push(tf("world", name, p));
-            }
+        let (tf, joints) = (self.header(self.ch.tf, ns), self.header(self.ch.joints, ns));
+        let path = self.path.clone();
+        if let Some(wk) = &mut self.worker {
+            let r = wk.message(Item::Frame(tf, joints, Box::new(frame.clone()))).map_err(|e| err(&path, e));
+            return self.note(r);
         }
-        let mut world: BTreeMap<&str, Iso> = BTreeMap::new();
-        if let Some((root, k)) = &self.root
-            && let Some(p) = frame.poses.get(*k)
-        {
-            world.insert(root.as_str(), *p);
-            if root != "world" {
-                msg.transforms.push(tf("world", root, p));
-            }
-        }
-        for j in &self.tf_joints {
-            let Some(parent) = world.get(j.parent.as_str()).copied() else { continue };
-            let child = match j.child_body.and_then(|k| frame.poses.get(k)) {
-                Some(p) => *p,
-                None if j.fixed => parent * j.origin,
-                None => continue,
-            };
-            world.insert(j.child.as_str(), child);
-            msg.transforms.push(tf(&j.parent, &j.child, &(parent.inverse() * child)));
-        }
-        let ch = self.ch.tf;
-        self.write(ch, ns, &msg)?;
-        let joints = JointStates {
-            timestamp: stamp(ns),
-            joints: self
-                .joint_scalars
-                .iter()
-                .map(|(name, i, v, e)| JointState {
-                    name: name.clone(),
-                    position: frame.scalars.get(*i).copied(),
-                    velocity: v.and_then(|k| frame.scalars.get(k).copied()),
-                    effort: e.and_then(|k| frame.scalars.get(k).copied()),
-                    ..Default::default()
-                })
-                .collect(),
-        };
-        let ch = self.ch.joints;
-        self.write(ch, ns, &joints)
+        let (a, b) = self.enc.encode(frame);
+        let r = self
+            .writer()?
+            .write_to_known_channel(&tf, &a)
+            .and_then(|_| self.writer.as_mut().map_or(Ok(()), |w| w.write_to_known_channel(&joints, &b)))
+            .map_err(|e| merr(&path, e));
+        self.note(r)
     }
 
     fn event(&mut self, _step: u64, time: f64, event: &Event<'_>) -> Result<(), RecordError> {

@@ -40,6 +40,105 @@ struct FrameBatch {
     scalars: Vec<Vec<f64>>,
 }
 
+/// The column writer: a thread that turns batches of frames into Rerun chunks (`send_columns` builds and
+/// checks each chunk on the calling thread, which cost the simulation ~15 us per frame) and sends them on.
+struct ColumnWriter {
+    tx: std::sync::mpsc::SyncSender<FrameBatch>,
+    handle: std::thread::JoinHandle<()>,
+    failed: std::sync::Arc<std::sync::Mutex<Option<String>>>,
+}
+
+impl ColumnWriter {
+    fn error(&self) -> Option<String> {
+        self.failed.lock().ok().and_then(|f| f.clone())
+    }
+
+    fn start(mut columns: Columns) -> std::io::Result<ColumnWriter> {
+        // One batch in flight and one queued: past that, the simulation waits (no frame is dropped).
+        let (tx, rx) = std::sync::mpsc::sync_channel::<FrameBatch>(1);
+        let failed = std::sync::Arc::new(std::sync::Mutex::new(None::<String>));
+        let seen = failed.clone();
+        let handle = std::thread::Builder::new().name("rerun-columns".into()).spawn(move || {
+            for b in rx {
+                let r = columns.send(b).and_then(|_| columns.rec.flush_async().map_err(|e| e.to_string()));
+                if let Err(e) = r {
+                    if let Ok(mut f) = seen.lock() {
+                        f.get_or_insert(e);
+                    }
+                    return;
+                }
+            }
+        })?;
+        Ok(ColumnWriter { tx, handle, failed })
+    }
+}
+
+/// What the column writer needs: the stream, the entity of each moving body and plotted family, and the
+/// pose last sent per body.
+struct Columns {
+    rec: RecordingStream,
+    moving_paths: Vec<String>,
+    /// Plotted series grouped by entity: (entity path, indices into the frame's scalars). One entity holds a
+    /// family of series (e.g. the seven joints' positions) as instances, named by a static `SeriesLines`: one
+    /// chunk per family per batch instead of one per series, which is most of what the recording costs.
+    scalar_groups: Vec<(String, Vec<usize>)>,
+    /// Per moving body: the last pose sent. A batch in which a body stays within [`STILL`] of it is not sent
+    /// (the viewer shows the latest pose): boxes at rest, a closed drawer, links on fixed joints.
+    last_sent: Vec<Option<([f32; 3], [f32; 4])>>,
+}
+
+impl Columns {
+    /// Sends a batch of frames as columns (one chunk per moving body and per plotted family).
+    fn send(&mut self, b: FrameBatch) -> Result<(), String> {
+        if b.times.is_empty() {
+            return Ok(());
+        }
+        // Which bodies moved in this batch (the others keep the pose last sent).
+        let near = |a: &[f32], c: &[f32]| a.iter().zip(c).all(|(x, y)| (x - y).abs() <= STILL);
+        let mut send = vec![true; self.moving_paths.len()];
+        for (k, slot) in self.last_sent.iter_mut().enumerate().take(send.len()) {
+            let (ts, qs) = (&b.translations[k], &b.rotations[k]);
+            if let Some((t, q)) = *slot
+                && ts.iter().zip(qs).all(|(bt, bq)| near(bt, &t) && near(&bq.0, &q))
+            {
+                send[k] = false;
+            } else if let (Some(t), Some(q)) = (ts.last(), qs.last()) {
+                *slot = Some((*t, q.0));
+            }
+        }
+        let rec = &self.rec;
+        let e = |x: rerun::RecordingStreamError| x.to_string();
+        let ec = |x: rerun::external::re_types_core::SerializationError| x.to_string();
+        let times = || {
+            [
+                rerun::TimeColumn::new_duration_secs("sim_time", b.times.iter().copied()),
+                rerun::TimeColumn::new_sequence("step", b.steps.iter().copied()),
+            ]
+        };
+        for (k, path) in self.moving_paths.iter().enumerate() {
+            if !send[k] {
+                continue;
+            }
+            let cols = rerun::Transform3D::update_fields()
+                .with_many_translation(b.translations[k].iter().copied())
+                .with_many_quaternion(b.rotations[k].iter().copied())
+                .columns_of_unit_batches()
+                .map_err(ec)?;
+            rec.send_columns(path.as_str(), times(), cols).map_err(e)?;
+        }
+        let rows = b.times.len();
+        for (path, members) in &self.scalar_groups {
+            let mut values = Vec::with_capacity(rows * members.len());
+            for r in 0..rows {
+                values.extend(members.iter().map(|&i| b.scalars[i].get(r).copied().unwrap_or(f64::NAN)));
+            }
+            let cols = rerun::Scalars::new(values).columns(std::iter::repeat_n(members.len(), rows)).map_err(ec)?;
+            rec.send_columns(path.as_str(), times(), cols).map_err(e)?;
+        }
+        Ok(())
+    }
+}
+
 pub struct RerunSink {
     rec: Option<RecordingStream>,
     file: RrdFile,
@@ -51,13 +150,8 @@ pub struct RerunSink {
     moving_paths: Vec<String>,
     /// Per moving body: the moving body it is posed relative to (a robot link's parent link), if any.
     moving_parent: Vec<Option<usize>>,
-    /// Plotted series grouped by entity: (entity path, indices into the frame's scalars). One entity holds a
-    /// family of series (e.g. the seven joints' positions) as instances, named by a static `SeriesLines`: one
-    /// chunk per family per batch instead of one per series, which is most of what the recording costs.
-    scalar_groups: Vec<(String, Vec<usize>)>,
-    /// Per moving body: the last pose sent. A batch in which a body stays within [`STILL`] of it is not sent
-    /// (the viewer shows the latest pose): boxes at rest, a closed drawer, links on fixed joints.
-    last_sent: Vec<Option<([f32; 3], [f32; 4])>>,
+    /// The column writer (from `begin`).
+    columns: Option<ColumnWriter>,
     /// Each object's name and the half extents of its bounding box.
     objects: Vec<(String, [f32; 3])>,
 }
@@ -191,62 +285,38 @@ impl RerunSink {
             batch: FrameBatch::default(),
             moving_paths: Vec::new(),
             moving_parent: Vec::new(),
-            scalar_groups: Vec::new(),
-            last_sent: Vec::new(),
+            columns: None,
             objects: Vec::new(),
         })
     }
 
-    /// Sends the buffered frames as columns.
+    /// Hands the buffered frames to the column writer (blocking while it is a batch behind).
     fn flush_frames(&mut self) -> Result<(), RecordError> {
         if self.batch.times.is_empty() {
             return Ok(());
         }
         let b = std::mem::take(&mut self.batch);
-        // Which bodies moved in this batch (the others keep the pose last sent).
-        let near = |a: &[f32], c: &[f32]| a.iter().zip(c).all(|(x, y)| (x - y).abs() <= STILL);
-        let mut send = vec![true; self.moving_paths.len()];
-        for (k, slot) in self.last_sent.iter_mut().enumerate().take(send.len()) {
-            let (ts, qs) = (&b.translations[k], &b.rotations[k]);
-            if let Some((t, q)) = *slot
-                && ts.iter().zip(qs).all(|(bt, bq)| near(bt, &t) && near(&bq.0, &q))
-            {
-                send[k] = false;
-            } else if let (Some(t), Some(q)) = (ts.last(), qs.last()) {
-                *slot = Some((*t, q.0));
-            }
+        let path = self.path.clone();
+        match &self.columns {
+            Some(c) => match c.error() {
+                Some(e) => Err(err(&path, e)),
+                None => c.tx.send(b).map_err(|_| err(&path, "the column writer stopped")),
+            },
+            None => Err(err(&path, "the recording has not begun")),
         }
-        let rec = self.rec()?;
-        let path_ = self.path.clone();
-        let e = |x: rerun::RecordingStreamError| err(&path_, x);
-        let ec = |x: rerun::external::re_types_core::SerializationError| err(&path_, x);
-        let times = || {
-            [
-                rerun::TimeColumn::new_duration_secs("sim_time", b.times.iter().copied()),
-                rerun::TimeColumn::new_sequence("step", b.steps.iter().copied()),
-            ]
-        };
-        for (k, path) in self.moving_paths.iter().enumerate() {
-            if !send[k] {
-                continue;
-            }
-            let cols = rerun::Transform3D::update_fields()
-                .with_many_translation(b.translations[k].iter().copied())
-                .with_many_quaternion(b.rotations[k].iter().copied())
-                .columns_of_unit_batches()
-                .map_err(ec)?;
-            rec.send_columns(path.as_str(), times(), cols).map_err(e)?;
+    }
+
+    /// Stops the column writer once it has sent every batch; returns its first error.
+    fn stop_columns(&mut self) -> Result<(), RecordError> {
+        let Some(c) = self.columns.take() else { return Ok(()) };
+        drop(c.tx);
+        let joined = c.handle.join();
+        let failed = c.failed.lock().ok().and_then(|f| f.clone());
+        match (joined, failed) {
+            (Err(_), _) => Err(err(&self.path, "the column writer panicked")),
+            (_, Some(e)) => Err(err(&self.path, e)),
+            _ => Ok(()),
         }
-        let rows = b.times.len();
-        for (path, members) in &self.scalar_groups {
-            let mut values = Vec::with_capacity(rows * members.len());
-            for r in 0..rows {
-                values.extend(members.iter().map(|&i| b.scalars[i].get(r).copied().unwrap_or(f64::NAN)));
-            }
-            let cols = rerun::Scalars::new(values).columns(std::iter::repeat_n(members.len(), rows)).map_err(ec)?;
-            rec.send_columns(path.as_str(), times(), cols).map_err(e)?;
-        }
-        Ok(())
     }
 
     fn rec(&self) -> Result<&RecordingStream, RecordError> {
@@ -346,17 +416,17 @@ impl Sink for RerunSink {
             .iter()
             .map(|&i| scene.bodies[i].parent.and_then(|p| scene.moving.iter().position(|&m| m == p)))
             .collect();
-        self.last_sent = vec![None; self.moving_paths.len()];
         let mut names: Vec<Vec<String>> = Vec::new();
+        let mut groups: Vec<(String, Vec<usize>)> = Vec::new();
         for (i, n) in scene.scalar_names.iter().enumerate() {
             let (path, series) = series_of(n);
-            match self.scalar_groups.iter().position(|g| g.0 == path) {
+            match groups.iter().position(|g| g.0 == path) {
                 Some(k) => {
-                    self.scalar_groups[k].1.push(i);
+                    groups[k].1.push(i);
                     names[k].push(series);
                 }
                 None => {
-                    self.scalar_groups.push((path, vec![i]));
+                    groups.push((path, vec![i]));
                     names.push(vec![series]);
                 }
             }
@@ -380,13 +450,21 @@ impl Sink for RerunSink {
             }
             self.log_geometry(&b.path, &b.geometry)?;
         }
-        for ((path, _), names) in self.scalar_groups.iter().zip(&names) {
+        for ((path, _), names) in groups.iter().zip(&names) {
             rec.log_static(path.as_str(), &rerun::SeriesLines::new().with_names(names.iter().map(String::as_str)))
                 .map_err(e)?;
         }
         if !scene.robot_urdf.is_empty() {
             rec.log_static("robot/urdf", &rerun::TextDocument::new(scene.robot_urdf.clone())).map_err(e)?;
         }
+        let columns = Columns {
+            rec: rec.clone(),
+            moving_paths: self.moving_paths.clone(),
+            last_sent: vec![None; self.moving_paths.len()],
+            scalar_groups: groups,
+        };
+        let writer = ColumnWriter::start(columns).map_err(|x| err(&self.path, x))?;
+        self.columns = Some(writer);
         Ok(())
     }
 
@@ -413,10 +491,10 @@ impl Sink for RerunSink {
             series.push(*v);
         }
         if self.batch.times.last().zip(self.batch.times.first()).is_some_and(|(l, f)| l - f >= BATCH_SECONDS) {
+            // The column writer sends it on and through the batcher into the file without waiting (the file
+            // writer flushes each chunk through), so a kill loses about one batch; a write error (a full disk)
+            // surfaces at the next batch.
             self.flush_frames()?;
-            // Through the batcher into the file without waiting for it (the writer flushes each chunk through),
-            // so a kill loses about one batch; a write error (a full disk) surfaces at the next batch.
-            self.rec()?.flush_async().map_err(|e| err(&self.path, e))?;
             if let Some(e) = self.file.error() {
                 return Err(err(&self.path, e));
             }
@@ -516,6 +594,7 @@ impl Sink for RerunSink {
     fn finish(&mut self, step: u64, time: f64, outcome: &Outcome) -> Result<(), RecordError> {
         let result = (|| {
             self.flush_frames()?;
+            self.stop_columns()?;
             self.set_time(step, time)?;
             let verdict = if outcome.success { "SUCCESS" } else { "FAILURE" };
             self.text_log(
@@ -529,6 +608,7 @@ impl Sink for RerunSink {
             self.rec()?.log("task/summary", &rerun::TextDocument::from_markdown(md)).map_err(|e| err(&self.path, e))
         })();
         // Flush everything into the file, then write the footer and rename the file into place.
+        let _ = self.stop_columns();
         if let Some(rec) = self.rec.take() {
             let _ = rec.flush_blocking();
             rec.disconnect();
@@ -542,6 +622,7 @@ impl Drop for RerunSink {
     fn drop(&mut self) {
         // Not finished (the recorder finishes every sink; this is a sink used on its own): keep what was logged.
         let _ = self.flush_frames();
+        let _ = self.stop_columns();
         if let Some(rec) = self.rec.take() {
             let _ = rec.flush_blocking();
             rec.disconnect();
