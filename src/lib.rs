@@ -10,6 +10,11 @@
 //! - [`exec`]: execution, which ties the plan to motion to simulation: skills, base, monitor, replanning;
 //! - [`regress`]: regression scenarios run through all of it and compared with stored expectations.
 
+// Numeric kernels (trajectory limits, SCP, collision tables, search) index several arrays in step with one
+// loop variable; zipping iterators would hide which rows line up, so this lint is off crate-wide.
+#![allow(clippy::needless_range_loop)]
+#![forbid(unsafe_code)]
+
 pub mod collision;
 pub mod exec;
 pub mod math;

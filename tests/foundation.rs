@@ -217,7 +217,8 @@ fn write_scene_variant(name: &str, edit: impl Fn(String) -> String) -> PathBuf {
 
 #[test]
 fn malformed_scene_exits_nonzero_naming_the_field() {
-    let cases: Vec<(&str, Box<dyn Fn(String) -> String>, &str)> = vec![
+    type Edit = Box<dyn Fn(String) -> String>;
+    let cases: Vec<(&str, Edit, &str)> = vec![
         ("neg_mass.toml", Box::new(|t: String| t.replace("mass = 0.514", "mass = -0.514")), "object[sugar_box].mass"),
         ("nan.toml", Box::new(|t: String| t.replace("mass = 0.37", "mass = nan")), "object[spam_box].mass"),
         (

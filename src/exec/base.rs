@@ -18,6 +18,9 @@ pub struct Rect {
     pub max: [f64; 2],
 }
 
+/// The chassis outline, its top height, and the arm's spheres (centre in the base frame, radius).
+pub type ChassisDetail = (Rect, f64, Vec<(DVec3, f64)>);
+
 /// The base footprint in the plane: a rectangle in the base frame, against obstacle rectangles.
 #[derive(Clone, Debug)]
 pub struct BaseChecker {
@@ -28,7 +31,7 @@ pub struct BaseChecker {
     pub heights: Vec<(f64, f64)>,
     /// With [`BaseChecker::with_spheres`]: the chassis (its outline and top) and the arm's spheres (centre
     /// in the base frame, radius) are checked one by one, in 3D, wherever the whole outline meets something.
-    pub detail: Option<(Rect, f64, Vec<(DVec3, f64)>)>,
+    pub detail: Option<ChassisDetail>,
     /// The floor's fixtures (top within 1 cm of z = 0): a parking pose must stand on them.
     pub floors: Vec<Rect>,
     pub margin: f64,

@@ -58,7 +58,7 @@ struct Relation {
 
 impl Relation {
     fn len(&self) -> usize {
-        if self.arity == 0 { self.tuples.len().min(1) } else { self.tuples.len() / self.arity }
+        self.tuples.len().checked_div(self.arity).unwrap_or(self.tuples.len().min(1))
     }
     fn tuple(&self, i: usize) -> &[u32] {
         &self.tuples[i * self.arity..(i + 1) * self.arity]

@@ -179,13 +179,13 @@ impl SceneGeometry {
             .filter(|(_, b)| matches!(b.source, Source::RobotLink(_)))
             .map(|(i, b)| (b.name.clone(), i))
             .collect();
-        for i in 0..bodies.len() {
-            if !matches!(bodies[i].source, Source::RobotLink(_)) {
+        for body in bodies.iter_mut() {
+            if !matches!(body.source, Source::RobotLink(_)) {
                 continue;
             }
-            let mut chain = vec![bodies[i].name.clone()];
+            let mut chain = vec![body.name.clone()];
             let mut nearest = None;
-            let mut cur = bodies[i].name.clone();
+            let mut cur = body.name.clone();
             while let Some(p) = parent_link.get(cur.as_str()) {
                 if chain.len() > urdf.links.len() {
                     break; // a cycle (the URDF check refuses them; never loop)
@@ -197,8 +197,8 @@ impl SceneGeometry {
                 cur = p.to_string();
             }
             chain.reverse();
-            bodies[i].path = format!("world/robot/{}", chain.join("/"));
-            bodies[i].parent = nearest;
+            body.path = format!("world/robot/{}", chain.join("/"));
+            body.parent = nearest;
         }
         let moving = bodies.iter().enumerate().filter(|(_, b)| b.source != Source::Static).map(|(i, _)| i).collect();
         let link_tree =

@@ -142,11 +142,12 @@ fn read_rrd_unguarded(path: &Path) -> Result<RrdSummary, InspectError> {
                 }
                 if entity.trim_start_matches('/').starts_with("task/") {
                     for desc in chunk.component_descriptors() {
-                        if desc.component.as_str() == "TextDocument:text" {
-                            if let Some(text) = chunk
+                        if desc.component.as_str() == "TextDocument:text"
+                            && let Some(text) = chunk
                                 .iter_slices::<String>(desc.component)
                                 .last()
                                 .and_then(|v| v.last().map(|t| t.to_string()))
+                        {
                             {
                                 s.task_text.insert(entity.trim_start_matches('/').to_string(), text);
                             }
