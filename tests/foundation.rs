@@ -259,3 +259,39 @@ fn malformed_scene_exits_nonzero_naming_the_field() {
     assert!(String::from_utf8_lossy(&st.stderr).contains("/nonexistent/scene.toml"));
     let _ = Path::new("");
 }
+
+#[test]
+fn the_builtin_kitchen_runs_from_any_folder_and_exports() {
+    // An empty folder, no --scene: the built-in kitchen (written once to the cache folder) is used.
+    let dir = tmp("foundation", "empty-folder");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cache = tmp("foundation", "cache");
+    let run = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_kitchen-sim"))
+            .args(args)
+            .current_dir(&dir)
+            .env("XDG_CACHE_HOME", &cache)
+            .output()
+            .unwrap()
+    };
+    let st = run(&["--record", "run.rrd", "--sim-time-limit", "3"]);
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(err.contains("using the built-in kitchen"), "{err}");
+    assert!(dir.join("run.rrd").exists(), "{err}");
+    assert!(String::from_utf8_lossy(&st.stdout).contains("plan: 12 actions"));
+    // Exported, the files run as a scene of their own; a second export writes nothing.
+    let st = run(&["scenes", "export", "mine"]);
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let scene = kitchen_sim::scene::Scene::load(dir.join("mine/scenes/kitchen/scene.toml")).unwrap();
+    assert_eq!(scene.spec.name, "kitchen");
+    let before = std::fs::read(dir.join("mine/scenes/kitchen/domain.pddl")).unwrap();
+    let st = run(&["scenes", "export", "mine"]);
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("exists already"));
+    assert_eq!(std::fs::read(dir.join("mine/scenes/kitchen/domain.pddl")).unwrap(), before);
+    // The built-in files are the repository's.
+    for (p, text) in kitchen_sim::scene::builtin::FILES {
+        assert_eq!(std::fs::read_to_string(root().join(p)).unwrap(), *text, "{p}");
+    }
+}

@@ -29,6 +29,7 @@ mod sweep;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 
 /// Exit code for errors (bad input, I/O).
@@ -55,8 +56,8 @@ pub struct Cli {
 
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
-    /// Scene file.
-    #[arg(long, default_value = "scenes/kitchen/scene.toml")]
+    /// Scene file (without one, and with no scenes/kitchen/scene.toml here, the built-in kitchen).
+    #[arg(long, default_value = DEFAULT_SCENE)]
     pub scene: PathBuf,
     /// Write a recording of the run: Rerun (.rrd), or MCAP if the name ends in .mcap.
     #[arg(long, value_name = "FILE")]
@@ -105,6 +106,56 @@ pub enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// The built-in kitchen (scene, PDDL and URDF).
+    #[command(subcommand)]
+    Scenes(ScenesCommand),
+}
+
+#[derive(Subcommand, Debug)]
+pub enum ScenesCommand {
+    /// Write the built-in kitchen's files into DIR (scenes/kitchen/*, assets/franka_panda/panda.urdf), to edit
+    /// and run with --scene DIR/scenes/kitchen/scene.toml. Never overwrites a file.
+    Export {
+        #[arg(value_name = "DIR")]
+        dir: PathBuf,
+    },
+}
+
+/// The default `--scene`: the repository's kitchen, relative to where the command runs.
+pub const DEFAULT_SCENE: &str = "scenes/kitchen/scene.toml";
+
+/// The default scene if it is here; otherwise the built-in kitchen (written once to the tool's cache folder).
+/// A scene the user named is left alone.
+fn scene_or_builtin(scene: &mut PathBuf) -> anyhow::Result<()> {
+    if scene.as_os_str() != DEFAULT_SCENE || scene.exists() {
+        return Ok(());
+    }
+    let cache = std::env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
+        .unwrap_or_else(std::env::temp_dir)
+        .join("kitchen-sim");
+    std::fs::create_dir_all(&cache)
+        .and_then(|_| kitchen_sim::scene::builtin::scene_in(&cache))
+        .map(|p| {
+            eprintln!(
+                "note: no {DEFAULT_SCENE} here: using the built-in kitchen ({}; `kitchen-sim scenes export DIR` writes \
+                 it out to edit)",
+                p.display()
+            );
+            *scene = p;
+        })
+        .with_context(|| format!("writing the built-in kitchen to {}", cache.display()))
+}
+
+fn export(dir: &std::path::Path) -> anyhow::Result<ExitCode> {
+    let written =
+        kitchen_sim::scene::builtin::export(dir).with_context(|| format!("exporting into {}", dir.display()))?;
+    for p in &written {
+        outln!("wrote {}", p.display());
+    }
+    outln!("run it with: kitchen-sim --scene {}", dir.join(kitchen_sim::scene::builtin::SCENE).display());
+    Ok(ExitCode::SUCCESS)
 }
 
 #[derive(Subcommand, Debug)]
@@ -131,7 +182,12 @@ pub fn init_tracing(verbose: u8) {
     let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
 }
 
-pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
+pub fn dispatch(mut cli: Cli) -> anyhow::Result<ExitCode> {
+    match &mut cli.command {
+        None => scene_or_builtin(&mut cli.run.scene)?,
+        Some(Command::Sweep(a)) => scene_or_builtin(&mut a.scene)?,
+        _ => {}
+    }
     match cli.command {
         None => run::run(&cli.run),
         Some(Command::Plan(a)) => plan::plan(&a),
@@ -143,5 +199,6 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Bench(BenchCommand::Pddl(a))) => bench_pddl::run(&a),
         Some(Command::Bench(BenchCommand::Motion(a))) => bench_motion::run(&a),
         Some(Command::Bench(BenchCommand::Trajopt(a))) => bench_trajopt::run(&a),
+        Some(Command::Scenes(ScenesCommand::Export { dir })) => export(&dir),
     }
 }

@@ -23,8 +23,8 @@ use super::run::cancel_flag;
 
 #[derive(Args, Debug)]
 pub struct SweepArgs {
-    /// Scene file.
-    #[arg(long, default_value = "scenes/kitchen/scene.toml")]
+    /// Scene file (without one, and with no scenes/kitchen/scene.toml here, the built-in kitchen).
+    #[arg(long, default_value = super::DEFAULT_SCENE)]
     pub scene: PathBuf,
     /// Number of runs.
     #[arg(long, default_value_t = 100, value_parser = super::numbers::count(1..=100_000))]

@@ -7,6 +7,7 @@
 //! Loading never panics: TOML syntax and type errors come back with the file, line, column and key from the
 //! `toml` crate; semantic errors (a negative mass, a NaN, an unknown body name) name the file and the field path.
 
+pub mod builtin;
 mod check;
 pub mod extend;
 pub mod format;
