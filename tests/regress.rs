@@ -144,3 +144,51 @@ fn a_bad_scenario_file_is_a_clear_error() {
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
 }
+
+#[test]
+fn junit_reports_each_scenario_as_a_test_case() {
+    let problem = root().join("tests/scenarios/problems/sugar-into-drawer.pddl");
+    let abs = move |t: String| {
+        t.replace("\"problems/sugar-into-drawer.pddl\"", &format!("{:?}", problem.display().to_string()))
+    };
+    let slow = scenario_copy("junit-fail", "impossible.toml", move |t| {
+        abs(t).replace("sim_time_max = 1.0", "sim_time_max = 0.0")
+    });
+    // Its problem file is not beside the copy: the scenario cannot run.
+    let broken = scenario_copy("junit-error", "impossible.toml", |t| t);
+    let rename = |p: PathBuf, to: &str| {
+        let q = p.with_file_name(to);
+        std::fs::rename(&p, &q).unwrap();
+        q
+    };
+    let (slow, broken) = (rename(slow, "too-slow.toml"), rename(broken, "broken.toml"));
+    let report = tmp("regress", "junit.xml");
+    let good = root().join("tests/scenarios/impossible.toml");
+    let (code, out, err) = run(&[
+        "regress",
+        good.to_str().unwrap(),
+        slow.to_str().unwrap(),
+        broken.to_str().unwrap(),
+        "--out",
+        tmp("regress", "junit-out").to_str().unwrap(),
+        "--junit",
+        report.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(1), "{out}{err}");
+    let xml = std::fs::read_to_string(&report).unwrap();
+    assert!(xml.starts_with("<?xml version=\"1.0\" encoding=\"UTF-8\"?>"));
+    assert!(
+        xml.contains("<testsuites name=\"kitchen-sim regress\" tests=\"3\" failures=\"1\" errors=\"1\" skipped=\"0\""),
+        "{xml}"
+    );
+    assert_eq!(xml.matches("<testcase ").count(), 3);
+    assert!(xml.contains("<failure message=\"expect.sim_time_max"), "{xml}");
+    assert!(xml.contains("<error message=\"could not run"), "{xml}");
+    // A file that is not a JUnit report is never replaced.
+    let notes = tmp("regress", "notes.xml");
+    std::fs::write(&notes, "my notes").unwrap();
+    let (code, _, err) = run(&["regress", good.to_str().unwrap(), "--junit", notes.to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("is not a JUnit report"), "{err}");
+    assert_eq!(std::fs::read_to_string(&notes).unwrap(), "my notes");
+}

@@ -18,6 +18,7 @@ mod bench_sim;
 mod bench_trajopt;
 pub mod console;
 mod inspect;
+mod junit;
 mod numbers;
 mod parallel;
 mod plan;

@@ -1,4 +1,4 @@
-//! `kitchen-sim regress [SCENARIOS...] [--full] [--bless] [--jobs N] [--out DIR]`: runs regression scenarios
+//! `kitchen-sim regress [SCENARIOS...] [--full] [--bless] [--jobs N] [--out DIR] [--junit FILE]`: runs regression scenarios
 //! in parallel, prints a table of what passed and what differed, keeps the recording of every failing
 //! scenario, and exits non-zero on any failure; `--bless` rewrites the expectations from the current results
 //! and shows the diff.
@@ -13,7 +13,7 @@ use clap::Args;
 
 use kitchen_sim::regress::{self, Finding, Observed, Scenario, bless};
 
-use super::EXIT_FAILED;
+use super::{EXIT_FAILED, junit};
 
 #[derive(Args, Debug)]
 pub struct RegressArgs {
@@ -32,6 +32,34 @@ pub struct RegressArgs {
     /// Where the recordings of failing scenarios go.
     #[arg(long, default_value = "recordings/regress")]
     out: PathBuf,
+    /// Also write the results as JUnit XML (GitHub Actions, GitLab and Jenkins read it).
+    #[arg(long, value_name = "FILE")]
+    junit: Option<PathBuf>,
+}
+
+/// Refuses a `--junit` path that would replace something that is not a JUnit report, or a scenario.
+fn check_junit(path: &Path, scenarios: &[Scenario]) -> anyhow::Result<()> {
+    let same = |a: &Path, b: &Path| {
+        std::fs::canonicalize(a).ok().zip(std::fs::canonicalize(b).ok()).is_some_and(|(x, y)| x == y)
+    };
+    if let Some(s) = scenarios.iter().find(|s| same(&s.path, path)) {
+        anyhow::bail!("--junit {}: that is the scenario {} (write the report elsewhere)", path.display(), s.name);
+    }
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_dir() => anyhow::bail!("--junit {}: is a folder (name a file)", path.display()),
+        Ok(_) => {
+            let head: Vec<u8> = std::fs::read(path).map(|b| b.into_iter().take(4096).collect()).unwrap_or_default();
+            let text = String::from_utf8_lossy(&head);
+            if !(text.starts_with("<?xml") && text.contains("<testsuites")) {
+                anyhow::bail!(
+                    "--junit {}: exists and is not a JUnit report; it is kept (name another file)",
+                    path.display()
+                );
+            }
+            Ok(())
+        }
+        Err(_) => Ok(()),
+    }
 }
 
 /// Whether a folder entry is a scenario file: a regular file (or a link to one) named `*.toml` in any case,
@@ -237,6 +265,9 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
     if scenarios.is_empty() {
         anyhow::bail!("no scenarios to run (all are `full = true`; add --full)");
     }
+    if let Some(j) = &args.junit {
+        check_junit(j, &scenarios)?;
+    }
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let jobs = args
         .jobs
@@ -271,14 +302,23 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
     outln!("{:<24} {:<6} {:>7} {:>9} {:>8}  what differed", "scenario", "result", "checks", "sim s", "wall s");
     let mut failed = 0;
     let mut errors = 0;
+    let mut cases: Vec<junit::Case> = Vec::new();
     for (s, o) in scenarios.iter().zip(&results) {
+        let case = |time: f64, verdict| junit::Case {
+            name: s.name.clone(),
+            file: s.path.display().to_string(),
+            time,
+            verdict,
+        };
         let o = match o {
             None => {
                 outln!("{:<24} {:<6}", s.name, "not run (interrupted)");
+                cases.push(case(0.0, junit::Verdict::Skipped { message: "not run (interrupted)".into() }));
                 continue;
             }
             Some(Err(panic)) => {
                 outln!("{:<24} {:<6} {:>7} {:>9} {:>8}  {panic}", s.name, "FAIL", "-", "-", "-");
+                cases.push(case(0.0, junit::Verdict::Error { message: panic.clone() }));
                 failed += 1;
                 errors += 1;
                 continue;
@@ -295,8 +335,24 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         // An interrupted run says nothing about the scenario: its differences are not listed as regressions.
         if o.interrupted {
             outln!("{:<24} {:<6} {:>7} {:>9.2} {:>8.2}  interrupted (not compared)", s.name, "INTR", "-", sim, wall);
+            cases.push(case(wall, junit::Verdict::Skipped { message: "interrupted (not compared)".into() }));
             continue;
         }
+        cases.push(case(
+            wall,
+            match &o.observed {
+                Err(e) => junit::Verdict::Error { message: format!("could not run: {e}") },
+                Ok(_) if bad.is_empty() => junit::Verdict::Passed,
+                Ok(_) => junit::Verdict::Failed {
+                    message: first.clone(),
+                    details: bad
+                        .iter()
+                        .map(|f| format!("{}: expected {}, got {}", f.field, f.expected, f.actual))
+                        .collect::<Vec<_>>()
+                        .join("\n"),
+                },
+            },
+        ));
         let result = if o.passed() { "pass" } else { "FAIL" };
         outln!(
             "{:<24} {:<6} {:>3}/{:<3} {:>9.2} {:>8.2}  {first}",
@@ -359,6 +415,11 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
                 outln!("  outcome: {} ({})", if obs.success { "success" } else { "failure" }, obs.reason);
             }
         }
+    }
+    if let Some(j) = &args.junit {
+        let xml = junit::report(&cases, &regress::build_id());
+        kitchen_sim::output::atomic::write(j, xml.as_bytes()).with_context(|| format!("writing {}", j.display()))?;
+        outln!("junit: {} ({} test cases)", j.display(), cases.len());
     }
     let blessed = args.bless.then(|| {
         outln!();
