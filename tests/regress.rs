@@ -192,3 +192,57 @@ fn junit_reports_each_scenario_as_a_test_case() {
     assert!(err.contains("is not a JUnit report"), "{err}");
     assert_eq!(std::fs::read_to_string(&notes).unwrap(), "my notes");
 }
+
+#[test]
+fn shards_merged_give_the_unsharded_rows_and_exit_code() {
+    let problem = root().join("tests/scenarios/problems/sugar-into-drawer.pddl");
+    let abs = move |t: String| {
+        t.replace("\"problems/sugar-into-drawer.pddl\"", &format!("{:?}", problem.display().to_string()))
+    };
+    let dir = tmp("regress", "shards");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, limit) in [("a", "1.0"), ("b", "1.0"), ("c", "0.0"), ("d", "1.0"), ("e", "1.0")] {
+        let edit = abs.clone();
+        let p = scenario_copy(&format!("shard-{name}"), "impossible.toml", move |t| {
+            edit(t).replace("sim_time_max = 1.0", &format!("sim_time_max = {limit}"))
+        });
+        std::fs::rename(&p, dir.join(format!("{name}.toml"))).unwrap();
+    }
+    let out = tmp("regress", "shards-out");
+    let json = |n: &str| tmp("regress", &format!("shards-{n}.jsonl"));
+    let d = dir.to_str().unwrap().to_string();
+    let o = out.to_str().unwrap().to_string();
+    let all = json("all");
+    let (code, text, err) = run(&["regress", &d, "--out", &o, "--json", all.to_str().unwrap()]);
+    assert_eq!(code, Some(1), "c fails: {text}{err}");
+    let want = std::fs::read(&all).unwrap();
+    assert_eq!(String::from_utf8_lossy(&want).lines().count(), 5);
+    for n in [1usize, 2, 3, 7] {
+        let mut files = Vec::new();
+        for k in 1..=n {
+            let f = json(&format!("{n}-{k}"));
+            let (code, text, err) =
+                run(&["regress", &d, "--out", &o, "--shard", &format!("{k}/{n}"), "--json", f.to_str().unwrap()]);
+            assert!(code == Some(0) || code == Some(1), "{text}{err}");
+            files.push(f.to_str().unwrap().to_string());
+        }
+        let merged = json(&format!("{n}-merged"));
+        let mut args = vec!["regress".to_string(), "merge".into()];
+        args.extend(files.iter().cloned());
+        args.extend(["--json".to_string(), merged.to_str().unwrap().to_string()]);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let (code, text, err) = run(&args);
+        assert_eq!(code, Some(1), "{text}{err}");
+        assert!(text.contains("5 scenarios, 4 passed, 1 failed"), "{text}");
+        assert_eq!(std::fs::read(&merged).unwrap(), want, "N = {n}: the merged rows are the unsharded run's bytes");
+        if n > 1 {
+            // A shard left out (the first: with 7 shards of 5 scenarios, the last ones are empty) is named.
+            let mut short: Vec<&str> = args[..args.len() - 2].to_vec();
+            short.remove(2);
+            let (code, _, err) = run(&short);
+            assert_eq!(code, Some(2), "{err}");
+            assert!(err.contains("are in none of the files"), "{err}");
+        }
+    }
+}

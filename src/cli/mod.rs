@@ -195,7 +195,10 @@ pub fn dispatch(mut cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Validate(a)) => plan::validate(&a),
         Some(Command::Sweep(a)) => sweep::run(&a),
         Some(Command::Inspect(a)) => inspect::run(&a),
-        Some(Command::Regress(a)) => regress::run(&a),
+        Some(Command::Regress(a)) => match &a.action {
+            Some(regress::RegressAction::Merge(m)) => regress::merge(m),
+            None => regress::run(&a),
+        },
         Some(Command::Bench(BenchCommand::Sim(a))) => bench_sim::run(&a),
         Some(Command::Bench(BenchCommand::Pddl(a))) => bench_pddl::run(&a),
         Some(Command::Bench(BenchCommand::Motion(a))) => bench_motion::run(&a),

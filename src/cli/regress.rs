@@ -16,6 +16,7 @@ use kitchen_sim::regress::{self, Finding, Observed, Scenario, bless};
 use super::{EXIT_FAILED, junit};
 
 #[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct RegressArgs {
     /// Scenario files, or folders of them (`*.toml`).
     #[arg(default_value = "tests/scenarios")]
@@ -35,6 +36,34 @@ pub struct RegressArgs {
     /// Also write the results as JUnit XML (GitHub Actions, GitLab and Jenkins read it).
     #[arg(long, value_name = "FILE")]
     junit: Option<PathBuf>,
+    /// Run only shard K of N (scenarios K, K+N, K+2N, ... in the order they are collected); without it, from
+    /// KITCHEN_SIM_SHARD, a Kubernetes Indexed Job or a Slurm job array (see the README).
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Also write one JSON line per scenario (what `regress merge` combines).
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    #[command(subcommand)]
+    pub action: Option<RegressAction>,
+}
+
+#[derive(clap::Subcommand, Debug)]
+pub enum RegressAction {
+    /// Combine the `--json` files of the shards of one run into its table and exit code.
+    Merge(MergeArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct MergeArgs {
+    /// The shards' `--json` files.
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// Write the merged results as JUnit XML.
+    #[arg(long, value_name = "FILE")]
+    junit: Option<PathBuf>,
+    /// Write the merged rows as JSON lines (the same bytes as an unsharded run's `--json`).
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
 }
 
 /// Refuses a `--junit` path that would replace something that is not a JUnit report, or a scenario.
@@ -261,9 +290,20 @@ fn bless_all(scenarios: &[Scenario], results: &[Option<Result<Outcome, String>>]
 pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
     // First: a signal from here on stops the runs cleanly and is never blessed.
     let cancel = super::run::cancel_flag();
-    let scenarios = collect(args)?;
-    if scenarios.is_empty() {
+    let all = collect(args)?;
+    if all.is_empty() {
         anyhow::bail!("no scenarios to run (all are `full = true`; add --full)");
+    }
+    let total = all.len();
+    let shard = shard(args.shard.as_deref())?;
+    let (index, scenarios): (Vec<usize>, Vec<Scenario>) =
+        all.into_iter().enumerate().filter(|(i, _)| shard.is_none_or(|(k, n)| i % n == k - 1)).unzip();
+    let shard_text = shard.map_or(String::new(), |(k, n)| format!(" (shard {k}/{n} of {total})"));
+    if scenarios.is_empty() {
+        // More shards than scenarios: this one has none, and says so in its outputs.
+        outln!("regress: no scenarios in{shard_text}");
+        write_reports(args.junit.as_deref(), args.json.as_deref(), &[], None)?;
+        return Ok(ExitCode::SUCCESS);
     }
     if let Some(j) = &args.junit {
         check_junit(j, &scenarios)?;
@@ -273,7 +313,7 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .clamp(1, scenarios.len());
-    outln!("regress: {} scenarios on {jobs} workers, build {}", scenarios.len(), regress::build_id());
+    outln!("regress: {} scenarios{shard_text} on {jobs} workers, build {}", scenarios.len(), regress::build_id());
     let t0 = Instant::now();
     let done = AtomicUsize::new(0);
     let results = super::parallel::run_indexed(scenarios.len(), jobs, &cancel, |i| {
@@ -295,159 +335,327 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         outln!("  [{k}/{}] {:<24} {verdict} ({what})", scenarios.len(), s.name);
         o
     });
-    let interrupted = results.iter().any(|r| matches!(r, None | Some(Ok(Outcome { interrupted: true, .. }))));
-    let panicked = results.iter().filter(|r| matches!(r, Some(Err(_)))).count();
 
-    outln!();
-    outln!("{:<24} {:<6} {:>7} {:>9} {:>8}  what differed", "scenario", "result", "checks", "sim s", "wall s");
-    let mut failed = 0;
-    let mut errors = 0;
-    let mut cases: Vec<junit::Case> = Vec::new();
-    for (s, o) in scenarios.iter().zip(&results) {
-        let case = |time: f64, verdict| junit::Case {
-            name: s.name.clone(),
-            file: s.path.display().to_string(),
-            time,
-            verdict,
-        };
-        let o = match o {
-            None => {
-                outln!("{:<24} {:<6}", s.name, "not run (interrupted)");
-                cases.push(case(0.0, junit::Verdict::Skipped { message: "not run (interrupted)".into() }));
-                continue;
-            }
-            Some(Err(panic)) => {
-                outln!("{:<24} {:<6} {:>7} {:>9} {:>8}  {panic}", s.name, "FAIL", "-", "-", "-");
-                cases.push(case(0.0, junit::Verdict::Error { message: panic.clone() }));
-                failed += 1;
-                errors += 1;
-                continue;
-            }
-            Some(Ok(o)) => o,
-        };
-        let (sim, wall) = o.observed.as_ref().map_or((f64::NAN, f64::NAN), |x| (x.sim_time, x.wall_time));
-        let bad: Vec<&Finding> = o.findings.iter().filter(|f| !f.ok).collect();
-        let first = match (&o.observed, bad.first()) {
-            (Err(e), _) => format!("could not run: {e}"),
-            (Ok(_), Some(f)) => format!("{}: expected {}, got {}", f.field, f.expected, f.actual),
-            (Ok(_), None) => String::new(),
-        };
-        // An interrupted run says nothing about the scenario: its differences are not listed as regressions.
-        if o.interrupted {
-            outln!("{:<24} {:<6} {:>7} {:>9.2} {:>8.2}  interrupted (not compared)", s.name, "INTR", "-", sim, wall);
-            cases.push(case(wall, junit::Verdict::Skipped { message: "interrupted (not compared)".into() }));
-            continue;
-        }
-        cases.push(case(
-            wall,
-            match &o.observed {
-                Err(e) => junit::Verdict::Error { message: format!("could not run: {e}") },
-                Ok(_) if bad.is_empty() => junit::Verdict::Passed,
-                Ok(_) => junit::Verdict::Failed {
-                    message: first.clone(),
-                    details: bad
-                        .iter()
-                        .map(|f| format!("{}: expected {}, got {}", f.field, f.expected, f.actual))
-                        .collect::<Vec<_>>()
-                        .join("\n"),
-                },
-            },
-        ));
-        let result = if o.passed() { "pass" } else { "FAIL" };
-        outln!(
-            "{:<24} {:<6} {:>3}/{:<3} {:>9.2} {:>8.2}  {first}",
-            s.name,
-            result,
-            o.findings.len() - bad.len(),
-            o.findings.len(),
-            sim,
-            wall
-        );
-        failed += usize::from(!o.passed());
-        errors += usize::from(o.observed.is_err());
-    }
-    // Details: every differing expectation, notes, and where the recording is.
-    for (s, o) in scenarios.iter().zip(&results) {
-        let Some(Ok(o)) = o else { continue };
-        if o.interrupted {
-            continue;
-        }
-        let notes: Vec<&Finding> = o.findings.iter().filter(|f| !f.compared).collect();
-        if o.passed() && notes.is_empty() {
-            continue;
-        }
-        outln!("\n{} ({}):", s.name, s.path.display());
-        for f in o.findings.iter().filter(|f| !f.ok) {
-            outln!(
-                "  {}: expected {}, got {}{}",
-                f.field,
-                f.expected,
-                f.actual,
-                if f.note.is_empty() { String::new() } else { format!("  ({})", f.note) }
-            );
-        }
-        for f in notes {
-            outln!("  note: {}: {}", f.field, f.note);
-        }
-        if !o.passed() {
-            if let Err(e) = &o.observed {
-                outln!("  could not run: {e}");
-            }
-            if o.kept {
-                outln!("  recording: {}   (open with: rerun {})", o.recording.display(), o.recording.display());
-            }
-            if let Ok(obs) = &o.observed {
-                outln!("  replay: kitchen-sim regress {}", s.path.display());
-                if s.spec.problem.is_none() {
-                    outln!(
-                        "      or: kitchen-sim --scene {} --seed {} --motion {}{}{} --record run.rrd",
-                        s.resolve(&s.spec.scene).display(),
-                        s.spec.seed,
-                        s.spec.motion,
-                        s.spec.inject.as_deref().map(|f| format!(" --inject {f}")).unwrap_or_default(),
-                        if s.spec.shift > 0.0 || s.spec.turn > 0.0 {
-                            format!(" --shift {} --turn {}", s.spec.shift, s.spec.turn)
-                        } else {
-                            String::new()
-                        }
-                    );
-                }
-                outln!("  outcome: {} ({})", if obs.success { "success" } else { "failure" }, obs.reason);
-            }
-        }
-    }
-    if let Some(j) = &args.junit {
-        let xml = junit::report(&cases, &regress::build_id());
-        kitchen_sim::output::atomic::write(j, xml.as_bytes()).with_context(|| format!("writing {}", j.display()))?;
-        outln!("junit: {} ({} test cases)", j.display(), cases.len());
-    }
+    let rows: Vec<Row> =
+        scenarios.iter().zip(&results).zip(&index).map(|((s, o), &i)| row_of(i, total, s, o)).collect();
+    let walls: Vec<f64> = results
+        .iter()
+        .map(|o| match o {
+            Some(Ok(o)) => o.observed.as_ref().map_or(f64::NAN, |x| x.wall_time),
+            _ => f64::NAN,
+        })
+        .collect();
+    print_rows(&rows, Some(&walls));
+    write_reports(args.junit.as_deref(), args.json.as_deref(), &rows, Some(&walls))?;
     let blessed = args.bless.then(|| {
         outln!();
         bless_all(&scenarios, &results)
     });
-    outln!(
-        "\nregress: {} scenarios, {} passed, {} failed{}{} in {:.1} s on {jobs} workers",
-        scenarios.len(),
-        results.iter().flatten().flatten().filter(|o| o.passed()).count(),
-        failed,
-        if errors > 0 {
-            format!(
-                " ({errors} could not run{})",
-                if panicked > 0 { format!(", {panicked} panicked") } else { String::new() }
-            )
-        } else {
-            String::new()
-        },
-        if interrupted { ", interrupted" } else { "" },
-        t0.elapsed().as_secs_f64()
-    );
+    let t = Tally::of(&rows);
+    outln!("\nregress: {}{} in {:.1} s on {jobs} workers", t.line(), shard_text, t0.elapsed().as_secs_f64());
     if let Some((written, not_written)) = blessed {
         outln!("bless: {written} scenario files rewritten, {not_written} not written");
-        return Ok(if errors == 0 && !interrupted && not_written == 0 {
+        return Ok(if t.errors == 0 && !t.interrupted && not_written == 0 {
             ExitCode::SUCCESS
         } else {
             ExitCode::from(EXIT_FAILED)
         });
     }
-    Ok(if failed == 0 && !interrupted { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILED) })
+    Ok(t.exit())
+}
+
+/// What one scenario came to, as `--json` writes it and `regress merge` reads it: everything the table and
+/// the details below it show except wall time, so that the same build gives the same bytes however the
+/// scenarios were spread over shards.
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug, PartialEq)]
+struct Row {
+    /// Position in the unsharded run, and how many scenarios it has.
+    index: usize,
+    of: usize,
+    build: String,
+    name: String,
+    file: String,
+    /// "pass", "FAIL", "INTR" (cut short, not compared) or "not run" (interrupted before it started).
+    result: String,
+    /// Checks that held, and checks.
+    checks: Option<(usize, usize)>,
+    sim_time: Option<f64>,
+    /// The first difference (or why it could not run).
+    first: String,
+    /// The lines printed below the table for this scenario.
+    details: Vec<String>,
+    could_not_run: bool,
+    panicked: bool,
+}
+
+fn row_of(index: usize, of: usize, s: &Scenario, o: &Option<Result<Outcome, String>>) -> Row {
+    let mut row = Row {
+        index,
+        of,
+        build: regress::build_id(),
+        name: s.name.clone(),
+        file: s.path.display().to_string(),
+        result: "not run".into(),
+        checks: None,
+        sim_time: None,
+        first: String::new(),
+        details: Vec::new(),
+        could_not_run: false,
+        panicked: false,
+    };
+    let o = match o {
+        None => return row,
+        Some(Err(panic)) => {
+            return Row { result: "FAIL".into(), first: panic.clone(), could_not_run: true, panicked: true, ..row };
+        }
+        Some(Ok(o)) => o,
+    };
+    row.sim_time = o.observed.as_ref().ok().map(|x| x.sim_time);
+    // An interrupted run says nothing about the scenario: its differences are not listed as regressions.
+    if o.interrupted {
+        return Row { result: "INTR".into(), first: "interrupted (not compared)".into(), ..row };
+    }
+    let bad: Vec<&Finding> = o.findings.iter().filter(|f| !f.ok).collect();
+    row.first = match (&o.observed, bad.first()) {
+        (Err(e), _) => format!("could not run: {e}"),
+        (Ok(_), Some(f)) => format!("{}: expected {}, got {}", f.field, f.expected, f.actual),
+        (Ok(_), None) => String::new(),
+    };
+    row.result = if o.passed() { "pass" } else { "FAIL" }.into();
+    row.checks = Some((o.findings.len() - bad.len(), o.findings.len()));
+    row.could_not_run = o.observed.is_err();
+    // Details: every differing expectation, notes, and where the recording is.
+    let notes: Vec<&Finding> = o.findings.iter().filter(|f| !f.compared).collect();
+    let d = &mut row.details;
+    for f in &bad {
+        d.push(format!(
+            "  {}: expected {}, got {}{}",
+            f.field,
+            f.expected,
+            f.actual,
+            if f.note.is_empty() { String::new() } else { format!("  ({})", f.note) }
+        ));
+    }
+    for f in notes {
+        d.push(format!("  note: {}: {}", f.field, f.note));
+    }
+    if !o.passed() {
+        if let Err(e) = &o.observed {
+            d.push(format!("  could not run: {e}"));
+        }
+        if o.kept {
+            d.push(format!("  recording: {}   (open with: rerun {})", o.recording.display(), o.recording.display()));
+        }
+        if let Ok(obs) = &o.observed {
+            d.push(format!("  replay: kitchen-sim regress {}", s.path.display()));
+            if s.spec.problem.is_none() {
+                d.push(format!(
+                    "      or: kitchen-sim --scene {} --seed {} --motion {}{}{} --record run.rrd",
+                    s.resolve(&s.spec.scene).display(),
+                    s.spec.seed,
+                    s.spec.motion,
+                    s.spec.inject.as_deref().map(|f| format!(" --inject {f}")).unwrap_or_default(),
+                    if s.spec.shift > 0.0 || s.spec.turn > 0.0 {
+                        format!(" --shift {} --turn {}", s.spec.shift, s.spec.turn)
+                    } else {
+                        String::new()
+                    }
+                ));
+            }
+            d.push(format!("  outcome: {} ({})", if obs.success { "success" } else { "failure" }, obs.reason));
+        }
+    }
+    row
+}
+
+/// The table, then each scenario's details. Wall times only where they are known (not in a merge).
+fn print_rows(rows: &[Row], walls: Option<&[f64]>) {
+    outln!();
+    outln!("{:<24} {:<6} {:>7} {:>9} {:>8}  what differed", "scenario", "result", "checks", "sim s", "wall s");
+    for (k, r) in rows.iter().enumerate() {
+        let wall = walls.and_then(|w| w.get(k)).copied().filter(|w| w.is_finite());
+        let wall = wall.map_or("-".to_string(), |w| format!("{w:.2}"));
+        let sim = r.sim_time.map_or("-".to_string(), |t| format!("{t:.2}"));
+        match (r.result.as_str(), r.checks) {
+            ("not run", _) => outln!("{:<24} {:<6}", r.name, "not run (interrupted)"),
+            (_, None) if r.panicked => {
+                outln!("{:<24} {:<6} {:>7} {:>9} {:>8}  {}", r.name, "FAIL", "-", "-", "-", r.first)
+            }
+            ("INTR", _) => outln!("{:<24} {:<6} {:>7} {:>9} {:>8}  {}", r.name, "INTR", "-", sim, wall, r.first),
+            (result, Some((ok, n))) => {
+                outln!("{:<24} {:<6} {:>3}/{:<3} {:>9} {:>8}  {}", r.name, result, ok, n, sim, wall, r.first)
+            }
+            (result, None) => outln!("{:<24} {:<6} {:>7} {:>9} {:>8}  {}", r.name, result, "-", sim, wall, r.first),
+        }
+    }
+    for r in rows.iter().filter(|r| !r.details.is_empty()) {
+        outln!("\n{} ({}):", r.name, r.file);
+        for l in &r.details {
+            outln!("{l}");
+        }
+    }
+}
+
+/// `--junit` and `--json`, each written atomically.
+fn write_reports(
+    junit_path: Option<&Path>,
+    json: Option<&Path>,
+    rows: &[Row],
+    walls: Option<&[f64]>,
+) -> anyhow::Result<()> {
+    if let Some(j) = junit_path {
+        let cases: Vec<junit::Case> = rows
+            .iter()
+            .enumerate()
+            .map(|(k, r)| junit::Case {
+                name: r.name.clone(),
+                file: r.file.clone(),
+                time: walls.and_then(|w| w.get(k)).copied().filter(|w| w.is_finite()).unwrap_or(0.0),
+                verdict: match r.result.as_str() {
+                    "pass" => junit::Verdict::Passed,
+                    "not run" | "INTR" => junit::Verdict::Skipped { message: r.first.clone() },
+                    _ if r.could_not_run => junit::Verdict::Error { message: r.first.clone() },
+                    _ => junit::Verdict::Failed {
+                        message: r.first.clone(),
+                        details: r.details.iter().map(|l| l.trim()).collect::<Vec<_>>().join("\n"),
+                    },
+                },
+            })
+            .collect();
+        let build = rows.first().map_or_else(regress::build_id, |r| r.build.clone());
+        let xml = junit::report(&cases, &build);
+        kitchen_sim::output::atomic::write(j, xml.as_bytes()).with_context(|| format!("writing {}", j.display()))?;
+        outln!("junit: {} ({} test cases)", j.display(), cases.len());
+    }
+    if let Some(p) = json {
+        let mut text = String::new();
+        for r in rows {
+            text.push_str(&serde_json::to_string(r)?);
+            text.push('\n');
+        }
+        kitchen_sim::output::atomic::write(p, text.as_bytes()).with_context(|| format!("writing {}", p.display()))?;
+        outln!("json: {} ({} rows)", p.display(), rows.len());
+    }
+    Ok(())
+}
+
+/// The counts of the last line, and the exit code.
+struct Tally {
+    scenarios: usize,
+    passed: usize,
+    failed: usize,
+    errors: usize,
+    panicked: usize,
+    interrupted: bool,
+}
+
+impl Tally {
+    fn of(rows: &[Row]) -> Tally {
+        Tally {
+            scenarios: rows.len(),
+            passed: rows.iter().filter(|r| r.result == "pass").count(),
+            failed: rows.iter().filter(|r| r.result == "FAIL").count(),
+            errors: rows.iter().filter(|r| r.could_not_run).count(),
+            panicked: rows.iter().filter(|r| r.panicked).count(),
+            interrupted: rows.iter().any(|r| r.result == "INTR" || r.result == "not run"),
+        }
+    }
+    fn line(&self) -> String {
+        format!(
+            "{} scenarios, {} passed, {} failed{}{}",
+            self.scenarios,
+            self.passed,
+            self.failed,
+            if self.errors > 0 {
+                format!(
+                    " ({} could not run{})",
+                    self.errors,
+                    if self.panicked > 0 { format!(", {} panicked", self.panicked) } else { String::new() }
+                )
+            } else {
+                String::new()
+            },
+            if self.interrupted { ", interrupted" } else { "" }
+        )
+    }
+    fn exit(&self) -> ExitCode {
+        if self.failed == 0 && !self.interrupted { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILED) }
+    }
+}
+
+/// `--shard K/N`, or from the environment of a job array when it is not given: `KITCHEN_SIM_SHARD=K/N`;
+/// Kubernetes Indexed Jobs (`JOB_COMPLETION_INDEX`, 0-based, with `KITCHEN_SIM_SHARDS=N`); Slurm job arrays
+/// (`SLURM_ARRAY_TASK_ID` from `SLURM_ARRAY_TASK_MIN`, `SLURM_ARRAY_TASK_COUNT`). Returns (K, N), K from 1.
+fn shard(arg: Option<&str>) -> anyhow::Result<Option<(usize, usize)>> {
+    let parse = |text: &str, from: &str| -> anyhow::Result<(usize, usize)> {
+        let bad = || anyhow::anyhow!("{from}: {text:?} is not a shard K/N with 1 <= K <= N <= 100000 (e.g. 2/7)");
+        let (k, n) = text.trim().split_once('/').ok_or_else(bad)?;
+        let (k, n): (usize, usize) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+        if k == 0 || k > n || n > 100_000 {
+            return Err(bad());
+        }
+        Ok((k, n))
+    };
+    if let Some(a) = arg {
+        return parse(a, "--shard").map(Some);
+    }
+    let var = |k: &str| std::env::var(k).ok().filter(|v| !v.trim().is_empty());
+    if let Some(v) = var("KITCHEN_SIM_SHARD") {
+        return parse(&v, "KITCHEN_SIM_SHARD").map(Some);
+    }
+    if let (Some(i), Some(n)) = (var("JOB_COMPLETION_INDEX"), var("KITCHEN_SIM_SHARDS")) {
+        let k = i.trim().parse::<usize>().map(|i| (i + 1).to_string()).unwrap_or(i.clone());
+        return parse(&format!("{k}/{n}"), "JOB_COMPLETION_INDEX and KITCHEN_SIM_SHARDS").map(Some);
+    }
+    if let (Some(i), Some(n)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
+        let min = var("SLURM_ARRAY_TASK_MIN").and_then(|m| m.trim().parse::<usize>().ok()).unwrap_or(0);
+        let k =
+            i.trim().parse::<usize>().ok().and_then(|i| i.checked_sub(min)).map_or(i.clone(), |i| (i + 1).to_string());
+        return parse(&format!("{k}/{n}"), "SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT").map(Some);
+    }
+    Ok(None)
+}
+
+/// `regress merge FILES...`: the rows of every shard's `--json`, as one table with the unsharded run's exit
+/// code; refuses rows of different builds, duplicates and missing scenarios.
+pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
+    let mut rows: Vec<Row> = Vec::new();
+    for f in &a.files {
+        let text = std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
+        for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+            let r: Row = serde_json::from_str(line)
+                .with_context(|| format!("{}:{}: not a row written by `regress --json`", f.display(), n + 1))?;
+            rows.push(r);
+        }
+    }
+    let Some(first) = rows.first().cloned() else { anyhow::bail!("no rows in the files given") };
+    if let Some(r) = rows.iter().find(|r| r.build != first.build || r.of != first.of) {
+        anyhow::bail!(
+            "{} comes from another run (build {}, {} scenarios) than {} (build {}, {} scenarios): merge the shards of one run",
+            r.name,
+            r.build,
+            r.of,
+            first.name,
+            first.build,
+            first.of
+        );
+    }
+    rows.sort_by_key(|r| r.index);
+    if let Some(w) = rows.windows(2).find(|w| w[0].index == w[1].index) {
+        anyhow::bail!("scenario {} ({}) is in more than one file: give each shard once", w[0].index + 1, w[0].name);
+    }
+    let have: std::collections::BTreeSet<usize> = rows.iter().map(|r| r.index).collect();
+    let missing: Vec<String> = (0..first.of).filter(|i| !have.contains(i)).map(|i| (i + 1).to_string()).collect();
+    if !missing.is_empty() {
+        anyhow::bail!(
+            "scenarios {} of {} are in none of the files: merge every shard's output",
+            missing.join(", "),
+            first.of
+        );
+    }
+    print_rows(&rows, None);
+    write_reports(a.junit.as_deref(), a.json.as_deref(), &rows, None)?;
+    let t = Tally::of(&rows);
+    outln!("\nregress: {} (merged from {} files)", t.line(), a.files.len());
+    Ok(t.exit())
 }
