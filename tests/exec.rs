@@ -230,3 +230,32 @@ fn sweep_reports_json() {
     // Perturbed runs differ from each other.
     assert_ne!(results[0]["state_hash"], results[1]["state_hash"]);
 }
+
+#[test]
+fn sweep_shards_merged_give_the_unsharded_rows_and_exit_code() {
+    // Wide perturbations, so that some runs fail and the exit code says so.
+    let common = ["sweep", "--runs", "4", "--shift", "0.25", "--turn", "90"];
+    let file = |n: &str| tmp("exec", &format!("sweep-{n}.jsonl"));
+    let all = file("all");
+    let st = bin().args(common).arg("--jsonl").arg(&all).output().unwrap();
+    let want = std::fs::read(&all).unwrap();
+    assert_eq!(String::from_utf8_lossy(&want).lines().count(), 4);
+    let failed = !st.status.success();
+    for n in [1usize, 3] {
+        let mut parts = Vec::new();
+        for k in 1..=n {
+            let f = file(&format!("{n}-{k}"));
+            bin().args(common).args(["--shard", &format!("{k}/{n}"), "--jsonl"]).arg(&f).output().unwrap();
+            parts.push(f);
+        }
+        let merged = file(&format!("{n}-merged"));
+        let st = bin().args(["sweep", "merge"]).args(&parts).arg("--jsonl").arg(&merged).output().unwrap();
+        assert_eq!(!st.status.success(), failed, "{}", String::from_utf8_lossy(&st.stdout));
+        assert!(st.status.code().unwrap_or(-1) <= 1, "{}", String::from_utf8_lossy(&st.stderr));
+        assert_eq!(std::fs::read(&merged).unwrap(), want, "N = {n}");
+    }
+    // A shard missing is named.
+    let st = bin().args(["sweep", "merge"]).arg(file("3-1")).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("are in none of the files"));
+}

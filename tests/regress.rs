@@ -214,7 +214,7 @@ fn shards_merged_give_the_unsharded_rows_and_exit_code() {
     let d = dir.to_str().unwrap().to_string();
     let o = out.to_str().unwrap().to_string();
     let all = json("all");
-    let (code, text, err) = run(&["regress", &d, "--out", &o, "--json", all.to_str().unwrap()]);
+    let (code, text, err) = run(&["regress", &d, "--out", &o, "--jsonl", all.to_str().unwrap()]);
     assert_eq!(code, Some(1), "c fails: {text}{err}");
     let want = std::fs::read(&all).unwrap();
     assert_eq!(String::from_utf8_lossy(&want).lines().count(), 5);
@@ -223,14 +223,14 @@ fn shards_merged_give_the_unsharded_rows_and_exit_code() {
         for k in 1..=n {
             let f = json(&format!("{n}-{k}"));
             let (code, text, err) =
-                run(&["regress", &d, "--out", &o, "--shard", &format!("{k}/{n}"), "--json", f.to_str().unwrap()]);
+                run(&["regress", &d, "--out", &o, "--shard", &format!("{k}/{n}"), "--jsonl", f.to_str().unwrap()]);
             assert!(code == Some(0) || code == Some(1), "{text}{err}");
             files.push(f.to_str().unwrap().to_string());
         }
         let merged = json(&format!("{n}-merged"));
         let mut args = vec!["regress".to_string(), "merge".into()];
         args.extend(files.iter().cloned());
-        args.extend(["--json".to_string(), merged.to_str().unwrap().to_string()]);
+        args.extend(["--jsonl".to_string(), merged.to_str().unwrap().to_string()]);
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let (code, text, err) = run(&args);
         assert_eq!(code, Some(1), "{text}{err}");

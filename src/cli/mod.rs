@@ -24,6 +24,7 @@ mod parallel;
 mod plan;
 mod regress;
 mod run;
+mod shard;
 mod stats;
 mod sweep;
 
@@ -186,14 +187,17 @@ pub fn init_tracing(verbose: u8) {
 pub fn dispatch(mut cli: Cli) -> anyhow::Result<ExitCode> {
     match &mut cli.command {
         None => scene_or_builtin(&mut cli.run.scene)?,
-        Some(Command::Sweep(a)) => scene_or_builtin(&mut a.scene)?,
+        Some(Command::Sweep(a)) if a.action.is_none() => scene_or_builtin(&mut a.scene)?,
         _ => {}
     }
     match cli.command {
         None => run::run(&cli.run),
         Some(Command::Plan(a)) => plan::plan(&a),
         Some(Command::Validate(a)) => plan::validate(&a),
-        Some(Command::Sweep(a)) => sweep::run(&a),
+        Some(Command::Sweep(a)) => match &a.action {
+            Some(sweep::SweepAction::Merge(m)) => sweep::merge(m),
+            None => sweep::run(&a),
+        },
         Some(Command::Inspect(a)) => inspect::run(&a),
         Some(Command::Regress(a)) => match &a.action {
             Some(regress::RegressAction::Merge(m)) => regress::merge(m),

@@ -42,28 +42,28 @@ pub struct RegressArgs {
     shard: Option<String>,
     /// Also write one JSON line per scenario (what `regress merge` combines).
     #[arg(long, value_name = "FILE")]
-    json: Option<PathBuf>,
+    jsonl: Option<PathBuf>,
     #[command(subcommand)]
     pub action: Option<RegressAction>,
 }
 
 #[derive(clap::Subcommand, Debug)]
 pub enum RegressAction {
-    /// Combine the `--json` files of the shards of one run into its table and exit code.
+    /// Combine the `--jsonl` files of the shards of one run into its table and exit code.
     Merge(MergeArgs),
 }
 
 #[derive(Args, Debug)]
 pub struct MergeArgs {
-    /// The shards' `--json` files.
+    /// The shards' `--jsonl` files.
     #[arg(required = true)]
     files: Vec<PathBuf>,
     /// Write the merged results as JUnit XML.
     #[arg(long, value_name = "FILE")]
     junit: Option<PathBuf>,
-    /// Write the merged rows as JSON lines (the same bytes as an unsharded run's `--json`).
+    /// Write the merged rows as JSON lines (the same bytes as an unsharded run's `--jsonl`).
     #[arg(long, value_name = "FILE")]
-    json: Option<PathBuf>,
+    jsonl: Option<PathBuf>,
 }
 
 /// Refuses a `--junit` path that would replace something that is not a JUnit report, or a scenario.
@@ -295,14 +295,14 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         anyhow::bail!("no scenarios to run (all are `full = true`; add --full)");
     }
     let total = all.len();
-    let shard = shard(args.shard.as_deref())?;
+    let shard = super::shard::from(args.shard.as_deref())?;
     let (index, scenarios): (Vec<usize>, Vec<Scenario>) =
-        all.into_iter().enumerate().filter(|(i, _)| shard.is_none_or(|(k, n)| i % n == k - 1)).unzip();
+        all.into_iter().enumerate().filter(|(i, _)| super::shard::holds(shard, *i)).unzip();
     let shard_text = shard.map_or(String::new(), |(k, n)| format!(" (shard {k}/{n} of {total})"));
     if scenarios.is_empty() {
         // More shards than scenarios: this one has none, and says so in its outputs.
         outln!("regress: no scenarios in{shard_text}");
-        write_reports(args.junit.as_deref(), args.json.as_deref(), &[], None)?;
+        write_reports(args.junit.as_deref(), args.jsonl.as_deref(), &[], None)?;
         return Ok(ExitCode::SUCCESS);
     }
     if let Some(j) = &args.junit {
@@ -346,7 +346,7 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         })
         .collect();
     print_rows(&rows, Some(&walls));
-    write_reports(args.junit.as_deref(), args.json.as_deref(), &rows, Some(&walls))?;
+    write_reports(args.junit.as_deref(), args.jsonl.as_deref(), &rows, Some(&walls))?;
     let blessed = args.bless.then(|| {
         outln!();
         bless_all(&scenarios, &results)
@@ -364,7 +364,7 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
     Ok(t.exit())
 }
 
-/// What one scenario came to, as `--json` writes it and `regress merge` reads it: everything the table and
+/// What one scenario came to, as `--jsonl` writes it and `regress merge` reads it: everything the table and
 /// the details below it show except wall time, so that the same build gives the same bytes however the
 /// scenarios were spread over shards.
 #[derive(serde::Serialize, serde::Deserialize, Clone, Debug, PartialEq)]
@@ -496,7 +496,7 @@ fn print_rows(rows: &[Row], walls: Option<&[f64]>) {
     }
 }
 
-/// `--junit` and `--json`, each written atomically.
+/// `--junit` and `--jsonl`, each written atomically.
 fn write_reports(
     junit_path: Option<&Path>,
     json: Option<&Path>,
@@ -583,40 +583,7 @@ impl Tally {
     }
 }
 
-/// `--shard K/N`, or from the environment of a job array when it is not given: `KITCHEN_SIM_SHARD=K/N`;
-/// Kubernetes Indexed Jobs (`JOB_COMPLETION_INDEX`, 0-based, with `KITCHEN_SIM_SHARDS=N`); Slurm job arrays
-/// (`SLURM_ARRAY_TASK_ID` from `SLURM_ARRAY_TASK_MIN`, `SLURM_ARRAY_TASK_COUNT`). Returns (K, N), K from 1.
-fn shard(arg: Option<&str>) -> anyhow::Result<Option<(usize, usize)>> {
-    let parse = |text: &str, from: &str| -> anyhow::Result<(usize, usize)> {
-        let bad = || anyhow::anyhow!("{from}: {text:?} is not a shard K/N with 1 <= K <= N <= 100000 (e.g. 2/7)");
-        let (k, n) = text.trim().split_once('/').ok_or_else(bad)?;
-        let (k, n): (usize, usize) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
-        if k == 0 || k > n || n > 100_000 {
-            return Err(bad());
-        }
-        Ok((k, n))
-    };
-    if let Some(a) = arg {
-        return parse(a, "--shard").map(Some);
-    }
-    let var = |k: &str| std::env::var(k).ok().filter(|v| !v.trim().is_empty());
-    if let Some(v) = var("KITCHEN_SIM_SHARD") {
-        return parse(&v, "KITCHEN_SIM_SHARD").map(Some);
-    }
-    if let (Some(i), Some(n)) = (var("JOB_COMPLETION_INDEX"), var("KITCHEN_SIM_SHARDS")) {
-        let k = i.trim().parse::<usize>().map(|i| (i + 1).to_string()).unwrap_or(i.clone());
-        return parse(&format!("{k}/{n}"), "JOB_COMPLETION_INDEX and KITCHEN_SIM_SHARDS").map(Some);
-    }
-    if let (Some(i), Some(n)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
-        let min = var("SLURM_ARRAY_TASK_MIN").and_then(|m| m.trim().parse::<usize>().ok()).unwrap_or(0);
-        let k =
-            i.trim().parse::<usize>().ok().and_then(|i| i.checked_sub(min)).map_or(i.clone(), |i| (i + 1).to_string());
-        return parse(&format!("{k}/{n}"), "SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT").map(Some);
-    }
-    Ok(None)
-}
-
-/// `regress merge FILES...`: the rows of every shard's `--json`, as one table with the unsharded run's exit
+/// `regress merge FILES...`: the rows of every shard's `--jsonl`, as one table with the unsharded run's exit
 /// code; refuses rows of different builds, duplicates and missing scenarios.
 pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
     let mut rows: Vec<Row> = Vec::new();
@@ -624,7 +591,7 @@ pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
         let text = std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
         for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
             let r: Row = serde_json::from_str(line)
-                .with_context(|| format!("{}:{}: not a row written by `regress --json`", f.display(), n + 1))?;
+                .with_context(|| format!("{}:{}: not a row written by `regress --jsonl`", f.display(), n + 1))?;
             rows.push(r);
         }
     }
@@ -654,7 +621,7 @@ pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
         );
     }
     print_rows(&rows, None);
-    write_reports(a.junit.as_deref(), a.json.as_deref(), &rows, None)?;
+    write_reports(a.junit.as_deref(), a.jsonl.as_deref(), &rows, None)?;
     let t = Tally::of(&rows);
     outln!("\nregress: {} (merged from {} files)", t.line(), a.files.len());
     Ok(t.exit())

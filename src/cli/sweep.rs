@@ -22,6 +22,7 @@ use super::EXIT_FAILED;
 use super::run::cancel_flag;
 
 #[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct SweepArgs {
     /// Scene file (without one, and with no scenes/kitchen/scene.toml here, the built-in kitchen).
     #[arg(long, default_value = super::DEFAULT_SCENE)]
@@ -47,6 +48,162 @@ pub struct SweepArgs {
     /// Print the results as JSON (one object) instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Run only shard K of N (runs K-1, K-1+N, ...); without it, from KITCHEN_SIM_SHARD, a Kubernetes
+    /// Indexed Job or a Slurm job array (see the README).
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Also write one JSON line per run (what `sweep merge` combines).
+    #[arg(long, value_name = "FILE")]
+    pub jsonl: Option<PathBuf>,
+    #[command(subcommand)]
+    pub action: Option<SweepAction>,
+}
+
+#[derive(clap::Subcommand, Debug)]
+pub enum SweepAction {
+    /// Combine the `--jsonl` files of the shards of one sweep into its summary and exit code.
+    Merge(MergeArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct MergeArgs {
+    /// The shards' `--jsonl` files.
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// Write the merged rows as JSON lines (the same bytes as an unsharded sweep's `--jsonl`).
+    #[arg(long, value_name = "FILE")]
+    jsonl: Option<PathBuf>,
+}
+
+/// One run as `--jsonl` writes it: the sweep it belongs to and everything about the run but its wall time,
+/// so that the same build gives the same bytes however the runs were spread over shards.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+struct Row {
+    /// Runs in the whole sweep.
+    of: usize,
+    build: String,
+    sweep: String,
+    run: usize,
+    seed: u64,
+    success: bool,
+    cause: String,
+    reason: String,
+    actions: usize,
+    replans: usize,
+    robot_contacts: usize,
+    max_tracking_error: f64,
+    sim_time: f64,
+    state_hash: String,
+}
+
+impl Row {
+    fn of(r: &RunResult, runs: usize, sweep: &str) -> Row {
+        Row {
+            of: runs,
+            build: kitchen_sim::regress::build_id(),
+            sweep: sweep.to_string(),
+            run: r.run,
+            seed: r.seed,
+            success: r.success,
+            cause: r.cause.clone(),
+            reason: r.reason.clone(),
+            actions: r.actions,
+            replans: r.replans,
+            robot_contacts: r.robot_contacts,
+            max_tracking_error: r.max_tracking_error,
+            sim_time: r.sim_time,
+            state_hash: r.state_hash.clone(),
+        }
+    }
+}
+
+/// What identifies a sweep (its rows are merged only with rows of the same sweep).
+fn sweep_id(scene: &Scene, a: &SweepArgs) -> String {
+    format!("scene {} seed {} shift {} turn {} motion {}", scene.spec.name, a.seed, a.shift, a.turn, a.motion.name())
+}
+
+fn write_rows(path: &std::path::Path, rows: &[Row]) -> anyhow::Result<()> {
+    let mut text = String::new();
+    for r in rows {
+        text.push_str(&serde_json::to_string(r)?);
+        text.push('\n');
+    }
+    kitchen_sim::output::atomic::write(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// Successes and failures by cause, and the exit code (every run of the sweep must have succeeded).
+fn print_counts(rows: &[Row], runs: usize, interrupted: bool) -> ExitCode {
+    let ok = rows.iter().filter(|r| r.success).count();
+    outln!("summary: {ok} of {} runs succeeded{}", rows.len(), if interrupted { " (interrupted)" } else { "" });
+    let mut causes: BTreeMap<&str, usize> = BTreeMap::new();
+    for r in rows.iter().filter(|r| !r.success) {
+        *causes.entry(r.cause.as_str()).or_default() += 1;
+    }
+    if !causes.is_empty() {
+        outln!("  failures by cause:");
+        let mut by_count: Vec<_> = causes.iter().collect();
+        by_count.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
+        for (c, n) in by_count {
+            outln!("    {n:>4}  {c}");
+        }
+    }
+    if ok == runs { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILED) }
+}
+
+/// `sweep merge FILES...`: the shards' rows as one sweep's summary and exit code; refuses rows of another
+/// sweep or build, a run given twice, and names the runs no file holds.
+pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
+    let mut rows: Vec<Row> = Vec::new();
+    for f in &a.files {
+        let text = std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
+        for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+            rows.push(
+                serde_json::from_str(line)
+                    .with_context(|| format!("{}:{}: not a row written by `sweep --jsonl`", f.display(), n + 1))?,
+            );
+        }
+    }
+    let Some(first) = rows.first().cloned() else { anyhow::bail!("no rows in the files given") };
+    if let Some(r) = rows.iter().find(|r| r.build != first.build || r.of != first.of || r.sweep != first.sweep) {
+        anyhow::bail!(
+            "run {} comes from another sweep ({}, {} runs, build {}) than run {} ({}, {} runs, build {}): merge the shards of one sweep",
+            r.run,
+            r.sweep,
+            r.of,
+            r.build,
+            first.run,
+            first.sweep,
+            first.of,
+            first.build
+        );
+    }
+    rows.sort_by_key(|r| r.run);
+    if let Some(w) = rows.windows(2).find(|w| w[0].run == w[1].run) {
+        anyhow::bail!("run {} is in more than one file: give each shard once", w[0].run);
+    }
+    let have: std::collections::BTreeSet<usize> = rows.iter().map(|r| r.run).collect();
+    let missing: Vec<String> = (0..first.of).filter(|i| !have.contains(i)).map(|i| i.to_string()).collect();
+    if !missing.is_empty() {
+        anyhow::bail!(
+            "runs {} of {} are in none of the files: merge every shard's output",
+            missing.join(", "),
+            first.of
+        );
+    }
+    if let Some(p) = &a.jsonl {
+        write_rows(p, &rows)?;
+    }
+    outln!("kitchen-sim sweep merge: {} ({} runs, from {} files)", first.sweep, first.of, a.files.len());
+    let code = print_counts(&rows, first.of, false);
+    let sims: Vec<f64> = rows.iter().map(|r| r.sim_time).collect();
+    outln!("  per run: sim time median {:.1} s (wall times stay with each shard's own summary)", median(sims));
+    outln!(
+        "  replans: {} runs needed any; robot contacts with fixtures: {} runs had any",
+        rows.iter().filter(|r| r.replans > 0).count(),
+        rows.iter().filter(|r| r.robot_contacts > 0).count()
+    );
+    Ok(code)
 }
 
 /// One run of the sweep.
@@ -123,8 +280,10 @@ fn one_run(base: &Scene, args: &SweepArgs, i: usize, cancel: &AtomicBool) -> any
 pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     let cancel = cancel_flag();
     let scene = Scene::load(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
-    let jobs = super::parallel::workers(args.jobs, args.runs);
-    let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(args.runs as u64) };
+    let shard = super::shard::from(args.shard.as_deref())?;
+    let picked: Vec<usize> = (0..args.runs).filter(|&i| super::shard::holds(shard, i)).collect();
+    let jobs = super::parallel::workers(args.jobs, picked.len().max(1));
+    let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(picked.len() as u64) };
     bar.set_style(
         ProgressStyle::with_template("  {bar:40} {pos}/{len} runs, {msg} [{elapsed_precise}]").expect("valid template"),
     );
@@ -132,16 +291,18 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     let wall = Instant::now();
     if !args.json {
         outln!(
-            "kitchen-sim sweep: scene {}, {} runs from seed {}, boxes shifted up to {:.0} mm and turned up to {:.1} deg, {} workers",
+            "kitchen-sim sweep: scene {}, {} runs{} from seed {}, boxes shifted up to {:.0} mm and turned up to {:.1} deg, {} workers",
             scene.spec.name,
             args.runs,
+            shard.map_or(String::new(), |(k, n)| format!(" (shard {k}/{n}: {} of them)", picked.len())),
             args.seed,
             args.shift * 1e3,
             args.turn,
             jobs
         );
     }
-    let outcomes = super::parallel::run_indexed(args.runs, jobs, &cancel, |i| {
+    let outcomes = super::parallel::run_indexed(picked.len(), jobs, &cancel, |k| {
+        let i = picked[k];
         let r = one_run(&scene, args, i, &cancel);
         match &r {
             Ok(r) if !r.success => {
@@ -171,8 +332,9 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         r
     });
     bar.finish_and_clear();
-    let mut results = Vec::with_capacity(args.runs);
-    for (i, r) in outcomes.into_iter().enumerate() {
+    let mut results = Vec::with_capacity(picked.len());
+    for (k, r) in outcomes.into_iter().enumerate() {
+        let i = picked[k];
         match r {
             None => {}
             Some(Ok(r)) => results.push(r?),
@@ -203,7 +365,11 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     let walls: Vec<f64> = results.iter().map(|r| r.wall_time).collect();
     let rtfs: Vec<f64> = results.iter().map(|r| r.real_time_factor).collect();
     let sims: Vec<f64> = results.iter().map(|r| r.sim_time).collect();
-    let interrupted = results.len() < args.runs;
+    let interrupted = results.len() < picked.len();
+    if let Some(p) = &args.jsonl {
+        let id = sweep_id(&scene, args);
+        write_rows(p, &results.iter().map(|r| Row::of(r, args.runs, &id)).collect::<Vec<_>>())?;
+    }
     if args.json {
         let v = serde_json::json!({
             "scene": scene.spec.name,
@@ -224,15 +390,9 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         });
         outln!("{}", serde_json::to_string_pretty(&v).context("writing JSON")?);
     } else {
-        outln!("summary: {ok} of {} runs succeeded{}", results.len(), if interrupted { " (interrupted)" } else { "" });
-        if !causes.is_empty() {
-            outln!("  failures by cause:");
-            let mut by_count: Vec<_> = causes.iter().collect();
-            by_count.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
-            for (c, n) in by_count {
-                outln!("    {n:>4}  {c}");
-            }
-        }
+        let id = sweep_id(&scene, args);
+        let rows: Vec<Row> = results.iter().map(|r| Row::of(r, args.runs, &id)).collect();
+        print_counts(&rows, picked.len(), interrupted);
         outln!(
             "  per run: wall time median {:.2} s (p95 {:.2} s), sim time median {:.1} s, real-time factor median {:.1}x",
             median(walls.clone()),
@@ -247,5 +407,5 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         );
         outln!("  total wall time {total_wall:.1} s on {jobs} workers");
     }
-    Ok(if ok == args.runs { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILED) })
+    Ok(if ok == picked.len() && !interrupted { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILED) })
 }

@@ -1,0 +1,40 @@
+//! Shards: which slice of a regress or sweep run this process takes, from `--shard K/N` or from the
+//! environment of a job array (so the same command line serves every member of the array).
+
+/// `--shard K/N`, or from the environment of a job array when it is not given: `KITCHEN_SIM_SHARD=K/N`;
+/// Kubernetes Indexed Jobs (`JOB_COMPLETION_INDEX`, 0-based, with `KITCHEN_SIM_SHARDS=N`); Slurm job arrays
+/// (`SLURM_ARRAY_TASK_ID` from `SLURM_ARRAY_TASK_MIN`, `SLURM_ARRAY_TASK_COUNT`). Returns (K, N), K from 1.
+pub fn from(arg: Option<&str>) -> anyhow::Result<Option<(usize, usize)>> {
+    let parse = |text: &str, from: &str| -> anyhow::Result<(usize, usize)> {
+        let bad = || anyhow::anyhow!("{from}: {text:?} is not a shard K/N with 1 <= K <= N <= 100000 (e.g. 2/7)");
+        let (k, n) = text.trim().split_once('/').ok_or_else(bad)?;
+        let (k, n): (usize, usize) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+        if k == 0 || k > n || n > 100_000 {
+            return Err(bad());
+        }
+        Ok((k, n))
+    };
+    if let Some(a) = arg {
+        return parse(a, "--shard").map(Some);
+    }
+    let var = |k: &str| std::env::var(k).ok().filter(|v| !v.trim().is_empty());
+    if let Some(v) = var("KITCHEN_SIM_SHARD") {
+        return parse(&v, "KITCHEN_SIM_SHARD").map(Some);
+    }
+    if let (Some(i), Some(n)) = (var("JOB_COMPLETION_INDEX"), var("KITCHEN_SIM_SHARDS")) {
+        let k = i.trim().parse::<usize>().map(|i| (i + 1).to_string()).unwrap_or(i.clone());
+        return parse(&format!("{k}/{n}"), "JOB_COMPLETION_INDEX and KITCHEN_SIM_SHARDS").map(Some);
+    }
+    if let (Some(i), Some(n)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
+        let min = var("SLURM_ARRAY_TASK_MIN").and_then(|m| m.trim().parse::<usize>().ok()).unwrap_or(0);
+        let k =
+            i.trim().parse::<usize>().ok().and_then(|i| i.checked_sub(min)).map_or(i.clone(), |i| (i + 1).to_string());
+        return parse(&format!("{k}/{n}"), "SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT").map(Some);
+    }
+    Ok(None)
+}
+
+/// Whether item `i` (from 0) belongs to shard `k` of `n` (from 1).
+pub fn holds(shard: Option<(usize, usize)>, i: usize) -> bool {
+    shard.is_none_or(|(k, n)| i % n == k - 1)
+}
