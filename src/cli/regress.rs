@@ -528,12 +528,7 @@ fn write_reports(
         outln!("junit: {} ({} test cases)", j.display(), cases.len());
     }
     if let Some(p) = json {
-        let mut text = String::new();
-        for r in rows {
-            text.push_str(&serde_json::to_string(r)?);
-            text.push('\n');
-        }
-        kitchen_sim::output::atomic::write(p, text.as_bytes()).with_context(|| format!("writing {}", p.display()))?;
+        super::shard::write_rows(p, rows)?;
         outln!("json: {} ({} rows)", p.display(), rows.len());
     }
     Ok(())
@@ -586,16 +581,8 @@ impl Tally {
 /// `regress merge FILES...`: the rows of every shard's `--jsonl`, as one table with the unsharded run's exit
 /// code; refuses rows of different builds, duplicates and missing scenarios.
 pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
-    let mut rows: Vec<Row> = Vec::new();
-    for f in &a.files {
-        let text = std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
-        for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-            let r: Row = serde_json::from_str(line)
-                .with_context(|| format!("{}:{}: not a row written by `regress --jsonl`", f.display(), n + 1))?;
-            rows.push(r);
-        }
-    }
-    let Some(first) = rows.first().cloned() else { anyhow::bail!("no rows in the files given") };
+    let mut rows: Vec<Row> = super::shard::read_rows(&a.files, "regress --jsonl")?;
+    let first = rows[0].clone();
     if let Some(r) = rows.iter().find(|r| r.build != first.build || r.of != first.of) {
         anyhow::bail!(
             "{} comes from another run (build {}, {} scenarios) than {} (build {}, {} scenarios): merge the shards of one run",

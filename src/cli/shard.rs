@@ -34,6 +34,37 @@ pub fn from(arg: Option<&str>) -> anyhow::Result<Option<(usize, usize)>> {
     Ok(None)
 }
 
+/// Writes `rows` as JSON lines, atomically.
+pub fn write_rows<T: serde::Serialize>(path: &std::path::Path, rows: &[T]) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let mut text = String::new();
+    for r in rows {
+        text.push_str(&serde_json::to_string(r)?);
+        text.push('\n');
+    }
+    kitchen_sim::output::atomic::write(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Reads the JSON lines of every file (blank lines skipped); `what` names the writer in errors
+/// (e.g. "regress --jsonl"). At least one row is required.
+pub fn read_rows<T: serde::de::DeserializeOwned>(files: &[std::path::PathBuf], what: &str) -> anyhow::Result<Vec<T>> {
+    use anyhow::Context;
+    let mut rows = Vec::new();
+    for f in files {
+        let text = std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
+        for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+            rows.push(
+                serde_json::from_str(line)
+                    .with_context(|| format!("{}:{}: not a row written by `{what}`", f.display(), n + 1))?,
+            );
+        }
+    }
+    if rows.is_empty() {
+        anyhow::bail!("no rows in the files given");
+    }
+    Ok(rows)
+}
+
 /// Whether item `i` (from 0) belongs to shard `k` of `n` (from 1).
 pub fn holds(shard: Option<(usize, usize)>, i: usize) -> bool {
     shard.is_none_or(|(k, n)| i % n == k - 1)

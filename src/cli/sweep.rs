@@ -83,53 +83,34 @@ struct Row {
     of: usize,
     build: String,
     sweep: String,
-    run: usize,
-    seed: u64,
-    success: bool,
-    cause: String,
-    reason: String,
-    actions: usize,
-    replans: usize,
-    robot_contacts: usize,
-    max_tracking_error: f64,
-    sim_time: f64,
-    state_hash: String,
+    #[serde(flatten)]
+    record: Record,
+}
+
+// Both are a run's record with more beside it; their fields read through.
+impl std::ops::Deref for Row {
+    type Target = Record;
+    fn deref(&self) -> &Record {
+        &self.record
+    }
+}
+
+impl std::ops::Deref for RunResult {
+    type Target = Record;
+    fn deref(&self) -> &Record {
+        &self.record
+    }
 }
 
 impl Row {
     fn of(r: &RunResult, runs: usize, sweep: &str) -> Row {
-        Row {
-            of: runs,
-            build: kitchen_sim::regress::build_id(),
-            sweep: sweep.to_string(),
-            run: r.run,
-            seed: r.seed,
-            success: r.success,
-            cause: r.cause.clone(),
-            reason: r.reason.clone(),
-            actions: r.actions,
-            replans: r.replans,
-            robot_contacts: r.robot_contacts,
-            max_tracking_error: r.max_tracking_error,
-            sim_time: r.sim_time,
-            state_hash: r.state_hash.clone(),
-        }
+        Row { of: runs, build: kitchen_sim::regress::build_id(), sweep: sweep.to_string(), record: r.record.clone() }
     }
 }
 
 /// What identifies a sweep (its rows are merged only with rows of the same sweep).
 fn sweep_id(scene: &Scene, a: &SweepArgs) -> String {
     format!("scene {} seed {} shift {} turn {} motion {}", scene.spec.name, a.seed, a.shift, a.turn, a.motion.name())
-}
-
-fn write_rows(path: &std::path::Path, rows: &[Row]) -> anyhow::Result<()> {
-    let mut text = String::new();
-    for r in rows {
-        text.push_str(&serde_json::to_string(r)?);
-        text.push('\n');
-    }
-    kitchen_sim::output::atomic::write(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
 }
 
 /// Successes and failures by cause, and the exit code (every run of the sweep must have succeeded).
@@ -154,17 +135,8 @@ fn print_counts(rows: &[Row], runs: usize, interrupted: bool) -> ExitCode {
 /// `sweep merge FILES...`: the shards' rows as one sweep's summary and exit code; refuses rows of another
 /// sweep or build, a run given twice, and names the runs no file holds.
 pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
-    let mut rows: Vec<Row> = Vec::new();
-    for f in &a.files {
-        let text = std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
-        for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-            rows.push(
-                serde_json::from_str(line)
-                    .with_context(|| format!("{}:{}: not a row written by `sweep --jsonl`", f.display(), n + 1))?,
-            );
-        }
-    }
-    let Some(first) = rows.first().cloned() else { anyhow::bail!("no rows in the files given") };
+    let mut rows: Vec<Row> = super::shard::read_rows(&a.files, "sweep --jsonl")?;
+    let first = rows[0].clone();
     if let Some(r) = rows.iter().find(|r| r.build != first.build || r.of != first.of || r.sweep != first.sweep) {
         anyhow::bail!(
             "run {} comes from another sweep ({}, {} runs, build {}) than run {} ({}, {} runs, build {}): merge the shards of one sweep",
@@ -192,7 +164,7 @@ pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
         );
     }
     if let Some(p) = &a.jsonl {
-        write_rows(p, &rows)?;
+        super::shard::write_rows(p, &rows)?;
     }
     outln!("kitchen-sim sweep merge: {} ({} runs, from {} files)", first.sweep, first.of, a.files.len());
     let code = print_counts(&rows, first.of, false);
@@ -206,9 +178,9 @@ pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
     Ok(code)
 }
 
-/// One run of the sweep.
-#[derive(Clone, Debug, serde::Serialize)]
-struct RunResult {
+/// What one run came to, but its wall-clock figures: the same bytes for the same build and inputs.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+struct Record {
     run: usize,
     seed: u64,
     success: bool,
@@ -220,9 +192,16 @@ struct RunResult {
     robot_contacts: usize,
     max_tracking_error: f64,
     sim_time: f64,
+    state_hash: String,
+}
+
+/// One run of the sweep.
+#[derive(Clone, Debug, serde::Serialize)]
+struct RunResult {
+    #[serde(flatten)]
+    record: Record,
     wall_time: f64,
     real_time_factor: f64,
-    state_hash: String,
 }
 
 /// A failure's cause, comparable across runs: the first failed action's name and what went wrong, numbers
@@ -261,19 +240,21 @@ fn one_run(base: &Scene, args: &SweepArgs, i: usize, cancel: &AtomicBool) -> any
         .with_context(|| format!("run {i}: preparing the task"))?;
     let r = ex.run();
     Ok(RunResult {
-        run: i,
-        seed,
-        success: r.success,
-        cause: cause_of(&r),
-        reason: r.reason.clone(),
-        actions: r.actions.len(),
-        replans: r.replans,
-        robot_contacts: r.contacts.len(),
-        max_tracking_error: r.max_tracking_error,
-        sim_time: r.sim_time,
+        record: Record {
+            run: i,
+            seed,
+            success: r.success,
+            cause: cause_of(&r),
+            reason: r.reason.clone(),
+            actions: r.actions.len(),
+            replans: r.replans,
+            robot_contacts: r.contacts.len(),
+            max_tracking_error: r.max_tracking_error,
+            sim_time: r.sim_time,
+            state_hash: format!("{:016x}", r.state_hash),
+        },
         wall_time: r.wall_time,
         real_time_factor: r.real_time_factor(),
-        state_hash: format!("{:016x}", r.state_hash),
     })
 }
 
@@ -340,19 +321,21 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
             Some(Ok(r)) => results.push(r?),
             // A run that panicked is one failed run; the others stand.
             Some(Err(panic)) => results.push(RunResult {
-                run: i,
-                seed: args.seed.wrapping_add(i as u64),
-                success: false,
-                cause: "internal error".into(),
-                reason: panic,
-                actions: 0,
-                replans: 0,
-                robot_contacts: 0,
-                max_tracking_error: 0.0,
-                sim_time: 0.0,
+                record: Record {
+                    run: i,
+                    seed: args.seed.wrapping_add(i as u64),
+                    success: false,
+                    cause: "internal error".into(),
+                    reason: panic,
+                    actions: 0,
+                    replans: 0,
+                    robot_contacts: 0,
+                    max_tracking_error: 0.0,
+                    sim_time: 0.0,
+                    state_hash: String::new(),
+                },
                 wall_time: 0.0,
                 real_time_factor: 0.0,
-                state_hash: String::new(),
             }),
         }
     }
@@ -368,7 +351,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     let interrupted = results.len() < picked.len();
     if let Some(p) = &args.jsonl {
         let id = sweep_id(&scene, args);
-        write_rows(p, &results.iter().map(|r| Row::of(r, args.runs, &id)).collect::<Vec<_>>())?;
+        super::shard::write_rows(p, &results.iter().map(|r| Row::of(r, args.runs, &id)).collect::<Vec<_>>())?;
     }
     if args.json {
         let v = serde_json::json!({
