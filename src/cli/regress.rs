@@ -55,15 +55,11 @@ pub enum RegressAction {
 
 #[derive(Args, Debug)]
 pub struct MergeArgs {
-    /// The shards' `--jsonl` files.
-    #[arg(required = true)]
-    files: Vec<PathBuf>,
+    #[command(flatten)]
+    rows: super::shard::MergeFiles,
     /// Write the merged results as JUnit XML.
     #[arg(long, value_name = "FILE")]
     junit: Option<PathBuf>,
-    /// Write the merged rows as JSON lines (the same bytes as an unsharded run's `--jsonl`).
-    #[arg(long, value_name = "FILE")]
-    jsonl: Option<PathBuf>,
 }
 
 /// Refuses a `--junit` path that would replace something that is not a JUnit report, or a scenario.
@@ -581,7 +577,7 @@ impl Tally {
 /// `regress merge FILES...`: the rows of every shard's `--jsonl`, as one table with the unsharded run's exit
 /// code; refuses rows of different builds, duplicates and missing scenarios.
 pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
-    let mut rows: Vec<Row> = super::shard::read_rows(&a.files, "regress --jsonl")?;
+    let mut rows: Vec<Row> = super::shard::read_rows(&a.rows.files, "regress --jsonl")?;
     let first = rows[0].clone();
     if let Some(r) = rows.iter().find(|r| r.build != first.build || r.of != first.of) {
         anyhow::bail!(
@@ -594,22 +590,10 @@ pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
             first.of
         );
     }
-    rows.sort_by_key(|r| r.index);
-    if let Some(w) = rows.windows(2).find(|w| w[0].index == w[1].index) {
-        anyhow::bail!("scenario {} ({}) is in more than one file: give each shard once", w[0].index + 1, w[0].name);
-    }
-    let have: std::collections::BTreeSet<usize> = rows.iter().map(|r| r.index).collect();
-    let missing: Vec<String> = (0..first.of).filter(|i| !have.contains(i)).map(|i| (i + 1).to_string()).collect();
-    if !missing.is_empty() {
-        anyhow::bail!(
-            "scenarios {} of {} are in none of the files: merge every shard's output",
-            missing.join(", "),
-            first.of
-        );
-    }
+    super::shard::complete(&mut rows, first.of, |r| r.index, |i| format!("scenario {}", i + 1))?;
     print_rows(&rows, None);
-    write_reports(a.junit.as_deref(), a.jsonl.as_deref(), &rows, None)?;
+    write_reports(a.junit.as_deref(), a.rows.jsonl.as_deref(), &rows, None)?;
     let t = Tally::of(&rows);
-    outln!("\nregress: {} (merged from {} files)", t.line(), a.files.len());
+    outln!("\nregress: {} (merged from {} files)", t.line(), a.rows.files.len());
     Ok(t.exit())
 }

@@ -34,6 +34,17 @@ pub fn from(arg: Option<&str>) -> anyhow::Result<Option<(usize, usize)>> {
     Ok(None)
 }
 
+/// What `regress merge` and `sweep merge` read and write.
+#[derive(clap::Args, Debug)]
+pub struct MergeFiles {
+    /// The shards' `--jsonl` files.
+    #[arg(required = true)]
+    pub files: Vec<std::path::PathBuf>,
+    /// Write the merged rows as JSON lines (the same bytes as the unsharded run's `--jsonl`).
+    #[arg(long, value_name = "FILE")]
+    pub jsonl: Option<std::path::PathBuf>,
+}
+
 /// Writes `rows` as JSON lines, atomically.
 pub fn write_rows<T: serde::Serialize>(path: &std::path::Path, rows: &[T]) -> anyhow::Result<()> {
     use anyhow::Context;
@@ -63,6 +74,26 @@ pub fn read_rows<T: serde::de::DeserializeOwned>(files: &[std::path::PathBuf], w
         anyhow::bail!("no rows in the files given");
     }
     Ok(rows)
+}
+
+/// Sorts merged `rows` by their place in the unsharded run (`place`, from 0) and checks that each of the `of`
+/// places is there exactly once; `name` says a place in messages ("scenario 3", "run 2").
+pub fn complete<T>(
+    rows: &mut [T],
+    of: usize,
+    place: impl Fn(&T) -> usize,
+    name: impl Fn(usize) -> String,
+) -> anyhow::Result<()> {
+    rows.sort_by_key(|r| place(r));
+    if let Some(w) = rows.windows(2).find(|w| place(&w[0]) == place(&w[1])) {
+        anyhow::bail!("{} is in more than one file: give each shard once", name(place(&w[0])));
+    }
+    let have: std::collections::BTreeSet<usize> = rows.iter().map(&place).collect();
+    let missing: Vec<String> = (0..of).filter(|i| !have.contains(i)).map(&name).collect();
+    if !missing.is_empty() {
+        anyhow::bail!("{} (of {of}) are in none of the files: merge every shard's output", missing.join(", "));
+    }
+    Ok(())
 }
 
 /// Whether item `i` (from 0) belongs to shard `k` of `n` (from 1).

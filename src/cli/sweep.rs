@@ -62,17 +62,7 @@ pub struct SweepArgs {
 #[derive(clap::Subcommand, Debug)]
 pub enum SweepAction {
     /// Combine the `--jsonl` files of the shards of one sweep into its summary and exit code.
-    Merge(MergeArgs),
-}
-
-#[derive(Args, Debug)]
-pub struct MergeArgs {
-    /// The shards' `--jsonl` files.
-    #[arg(required = true)]
-    files: Vec<PathBuf>,
-    /// Write the merged rows as JSON lines (the same bytes as an unsharded sweep's `--jsonl`).
-    #[arg(long, value_name = "FILE")]
-    jsonl: Option<PathBuf>,
+    Merge(super::shard::MergeFiles),
 }
 
 /// One run as `--jsonl` writes it: the sweep it belongs to and everything about the run but its wall time,
@@ -134,7 +124,7 @@ fn print_counts(rows: &[Row], runs: usize, interrupted: bool) -> ExitCode {
 
 /// `sweep merge FILES...`: the shards' rows as one sweep's summary and exit code; refuses rows of another
 /// sweep or build, a run given twice, and names the runs no file holds.
-pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
+pub fn merge(a: &super::shard::MergeFiles) -> anyhow::Result<ExitCode> {
     let mut rows: Vec<Row> = super::shard::read_rows(&a.files, "sweep --jsonl")?;
     let first = rows[0].clone();
     if let Some(r) = rows.iter().find(|r| r.build != first.build || r.of != first.of || r.sweep != first.sweep) {
@@ -150,19 +140,7 @@ pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
             first.build
         );
     }
-    rows.sort_by_key(|r| r.run);
-    if let Some(w) = rows.windows(2).find(|w| w[0].run == w[1].run) {
-        anyhow::bail!("run {} is in more than one file: give each shard once", w[0].run);
-    }
-    let have: std::collections::BTreeSet<usize> = rows.iter().map(|r| r.run).collect();
-    let missing: Vec<String> = (0..first.of).filter(|i| !have.contains(i)).map(|i| i.to_string()).collect();
-    if !missing.is_empty() {
-        anyhow::bail!(
-            "runs {} of {} are in none of the files: merge every shard's output",
-            missing.join(", "),
-            first.of
-        );
-    }
+    super::shard::complete(&mut rows, first.of, |r| r.run, |i| format!("run {i}"))?;
     if let Some(p) = &a.jsonl {
         super::shard::write_rows(p, &rows)?;
     }
