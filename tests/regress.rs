@@ -246,3 +246,20 @@ fn shards_merged_give_the_unsharded_rows_and_exit_code() {
         }
     }
 }
+
+#[test]
+fn jsonl_never_replaces_a_file_that_is_not_rows() {
+    let notes = tmp("regress", "notes.jsonl");
+    std::fs::write(&notes, "my notes\n").unwrap();
+    let good = root().join("tests/scenarios/impossible.toml");
+    for args in [
+        vec!["regress", good.to_str().unwrap(), "--jsonl", notes.to_str().unwrap()],
+        vec!["sweep", "--runs", "1", "--jsonl", notes.to_str().unwrap()],
+        vec!["regress", "merge", notes.to_str().unwrap(), "--jsonl", notes.to_str().unwrap()],
+    ] {
+        let (code, _, err) = run(&args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains("it is kept"), "{err}");
+        assert_eq!(std::fs::read_to_string(&notes).unwrap(), "my notes\n");
+    }
+}

@@ -304,6 +304,9 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
     if let Some(j) = &args.junit {
         check_junit(j, &scenarios)?;
     }
+    if let Some(j) = &args.jsonl {
+        super::shard::check_output(j)?;
+    }
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let jobs = args
         .jobs
@@ -577,6 +580,9 @@ impl Tally {
 /// `regress merge FILES...`: the rows of every shard's `--jsonl`, as one table with the unsharded run's exit
 /// code; refuses rows of different builds, duplicates and missing scenarios.
 pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
+    if let Some(j) = &a.rows.jsonl {
+        super::shard::check_output(j)?;
+    }
     let mut rows: Vec<Row> = super::shard::read_rows(&a.rows.files, "regress --jsonl")?;
     let first = rows[0].clone();
     if let Some(r) = rows.iter().find(|r| r.build != first.build || r.of != first.of) {

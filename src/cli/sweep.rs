@@ -125,6 +125,9 @@ fn print_counts(rows: &[Row], runs: usize, interrupted: bool) -> ExitCode {
 /// `sweep merge FILES...`: the shards' rows as one sweep's summary and exit code; refuses rows of another
 /// sweep or build, a run given twice, and names the runs no file holds.
 pub fn merge(a: &super::shard::MergeFiles) -> anyhow::Result<ExitCode> {
+    if let Some(j) = &a.jsonl {
+        super::shard::check_output(j)?;
+    }
     let mut rows: Vec<Row> = super::shard::read_rows(&a.files, "sweep --jsonl")?;
     let first = rows[0].clone();
     if let Some(r) = rows.iter().find(|r| r.build != first.build || r.of != first.of || r.sweep != first.sweep) {
@@ -240,6 +243,9 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     let cancel = cancel_flag();
     let scene = Scene::load(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
     let shard = super::shard::from(args.shard.as_deref())?;
+    if let Some(j) = &args.jsonl {
+        super::shard::check_output(j)?;
+    }
     let picked: Vec<usize> = (0..args.runs).filter(|&i| super::shard::holds(shard, i)).collect();
     let jobs = super::parallel::workers(args.jobs, picked.len().max(1));
     let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(picked.len() as u64) };
