@@ -17,8 +17,10 @@
 //!   that draw it (Rerun's MCAP importer, Foxglove's URDF layer), with capsules drawn as a cylinder and two
 //!   spheres (URDF viewers do not all know capsules).
 //!
-//! The writer (chunking, zstd, indexes) runs on its own thread once the scene is written, fed over a bounded
-//! queue that blocks when full, so no message is lost and the simulation does not compress.
+//! The writer (chunking, zstd, indexes) runs on its own thread once the scene is written, fed batches of 64
+//! messages over a bounded queue that blocks when full, so no message is lost; it also encodes each frame's
+//! `/tf` and `/joint_states` from the frame's poses and scalars, so the simulation neither encodes nor
+//! compresses. Message headers (sequence, time) are still assigned in order on the simulation's thread.
 //!
 //! Log and publish times, and every message stamp, are simulated time in nanoseconds from the epoch t = 0 at the
 //! run's first step (not wall-clock time, so a run records the same times on any machine). `/joint_states` carries
