@@ -493,6 +493,26 @@ fn corrupted_and_huge_recordings_are_refused_cleanly() {
             assert!(c.peak_kb < MAX_PEAK_KB, "peak memory {} kB", c.peak_kb);
         }
     }
+    // A message length with a high bit flipped (terabytes): the decoder would allocate it; it must be read as a
+    // file cut short there.
+    let bytes = std::fs::read(&rrd).unwrap();
+    let mut heads = Vec::new();
+    let mut pos = 12usize;
+    while pos + 16 <= bytes.len() && &bytes[pos..pos + 4] != b"RRF2" {
+        heads.push(pos);
+        pos += 16 + u64::from_le_bytes(bytes[pos + 8..pos + 16].try_into().unwrap()) as usize;
+    }
+    assert!(heads.len() > 10, "{} messages", heads.len());
+    let bad = dir.join("bad-length.rrd");
+    for k in [0, 1, heads.len() / 2, heads.len() - 1] {
+        let mut b = bytes.clone();
+        b[heads[k] + 8 + 5] ^= 1 << 5;
+        std::fs::write(&bad, &b).unwrap();
+        let c = run(&["inspect", bad.to_str().unwrap()]);
+        n += 1;
+        c.assert_clean(&format!("rrd with the length of message {k} made huge"));
+        assert_eq!(c.code, Some(1), "not complete: {}{}", c.stdout, c.stderr);
+    }
     // Huge and endless inputs: refused without holding them.
     let huge = dir.join("huge.mcap");
     {

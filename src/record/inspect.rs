@@ -91,11 +91,67 @@ pub fn read_rrd(path: impl AsRef<Path>) -> Result<RrdSummary, InspectError> {
     }
 }
 
+/// Walks an `.rrd`'s framing (stream headers, message headers with their lengths, stream footers) and returns
+/// where the first message that does not fit in the file starts, if one does not. Rerun's decoder allocates a
+/// message's length before reading it, so a damaged length (one flipped high bit: terabytes) would abort the
+/// process: the file is decoded only up to that message, as a file cut short there (which it is, or it is
+/// damaged there). Anything else odd is left to the decoder, which reads only fixed-size headers until it
+/// finds its footing again.
+fn check_framing(file: &std::fs::File) -> Result<Option<u64>, String> {
+    use std::io::{Read, Seek, SeekFrom};
+    const STREAM_HEADER: u64 = 12;
+    const MESSAGE_HEADER: u64 = 16;
+    let len = file.metadata().map_err(|e| e.to_string())?.len();
+    let mut f = std::io::BufReader::new(file);
+    f.seek(SeekFrom::Start(0)).map_err(|e| e.to_string())?;
+    let mut pos = 0u64;
+    let mut buf = [0u8; 16];
+    while len - pos >= 8 {
+        f.seek(SeekFrom::Start(pos)).map_err(|e| e.to_string())?;
+        let n = (len - pos).min(16) as usize;
+        f.read_exact(&mut buf[..n]).map_err(|e| e.to_string())?;
+        if &buf[..4] == b"RRF2" {
+            if &buf[4..8] == b"FOOT" {
+                // A stream footer: 12 bytes and 20 per entry.
+                if n < 12 {
+                    return Ok(None);
+                }
+                let entries = u32::from_le_bytes([buf[8], buf[9], buf[10], buf[11]]) as u64;
+                if entries > 1024 {
+                    return Err(format!("its data is damaged (a stream footer at byte {pos} lists {entries} entries)"));
+                }
+                pos += 12 + 20 * entries;
+            } else {
+                pos += STREAM_HEADER;
+            }
+            continue;
+        }
+        if n < 16 {
+            return Ok(None);
+        }
+        let kind = u64::from_le_bytes(buf[..8].try_into().unwrap_or_default());
+        let size = u64::from_le_bytes(buf[8..16].try_into().unwrap_or_default());
+        if kind > 3 {
+            return Ok(None);
+        }
+        let left = len - pos - MESSAGE_HEADER;
+        if size > left {
+            return Ok(Some(pos));
+        }
+        pos += MESSAGE_HEADER + size;
+    }
+    Ok(None)
+}
+
 fn read_rrd_unguarded(path: &Path) -> Result<RrdSummary, InspectError> {
     let path = path.to_path_buf();
     let file = std::fs::File::open(&path).map_err(|error| InspectError::Io { path: path.clone(), error })?;
     let bad = |m: String| InspectError::Decode { path: path.clone(), message: m };
-    let mut it = DecoderApp::decode_eager(std::io::BufReader::new(file)).map_err(|e| bad(e.to_string()))?;
+    let cut = check_framing(&file).map_err(bad)?;
+    let mut file = file;
+    std::io::Seek::seek(&mut file, std::io::SeekFrom::Start(0)).map_err(|e| bad(e.to_string()))?;
+    let mut it = DecoderApp::decode_eager(std::io::BufReader::new(std::io::Read::take(file, cut.unwrap_or(u64::MAX))))
+        .map_err(|e| bad(e.to_string()))?;
     let mut s = RrdSummary::default();
     for msg in it.by_ref() {
         let msg = msg.map_err(|e| bad(e.to_string()))?;
