@@ -28,7 +28,47 @@ fn print_text(title: &str, text: Option<&String>) {
     }
 }
 
+/// Set in the child processes that read one `.rrd` each.
+const ISOLATED: &str = "KITCHEN_SIM_INSPECT_ISOLATED";
+
+/// Reads each `.rrd` in a child process of its own. Rerun's decoder (arrow's IPC reader) allocates the lengths
+/// a damaged file claims, and an impossible allocation aborts the process, which no handler can catch; a child
+/// that dies that way is reported as a damaged file, and the other files are still read.
+fn run_isolated(a: &InspectArgs) -> anyhow::Result<ExitCode> {
+    let exe = std::env::current_exe().context("finding this program to read recordings in a child process")?;
+    let mut worst = 0u8;
+    for f in &a.files {
+        // Its report goes straight to our output; its errors are passed on unless it died of an abort, whose
+        // message ("memory allocation of ... bytes failed") is replaced by what it means.
+        let out = std::process::Command::new(&exe)
+            .arg("inspect")
+            .arg(f)
+            .env(ISOLATED, "1")
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::inherit())
+            .stderr(std::process::Stdio::piped())
+            .output()
+            .with_context(|| format!("reading {}: starting a child process", f.display()))?;
+        let code = match out.status.code() {
+            Some(c) => {
+                eprint!("{}", String::from_utf8_lossy(&out.stderr));
+                u8::try_from(c).unwrap_or(super::EXIT_ERROR)
+            }
+            None => {
+                eprintln!("error: reading {}: its data is damaged (the decoder aborted on it)", f.display());
+                super::EXIT_ERROR
+            }
+        };
+        worst = worst.max(code);
+    }
+    Ok(ExitCode::from(worst))
+}
+
 pub fn run(a: &InspectArgs) -> anyhow::Result<ExitCode> {
+    let has_rrd = a.files.iter().any(|f| !f.extension().is_some_and(|e| e.eq_ignore_ascii_case("mcap")));
+    if has_rrd && std::env::var_os(ISOLATED).is_none() {
+        return run_isolated(a);
+    }
     let mut ok = true;
     for f in &a.files {
         let is_mcap = f.extension().is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
