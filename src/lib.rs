@@ -17,6 +17,7 @@
 
 pub mod collision;
 pub mod exec;
+pub mod hash;
 pub mod math;
 pub mod motion;
 pub mod output;

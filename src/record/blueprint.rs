@@ -57,12 +57,10 @@ impl Node {
 fn id_of(place: &str) -> [u8; 16] {
     let mut out = [0u8; 16];
     for (half, salt) in [(0usize, 0u8), (8, 0x5a)] {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for b in std::iter::once(salt).chain(place.bytes()) {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-        out[half..half + 8].copy_from_slice(&h.to_be_bytes());
+        let mut h = crate::hash::Fnv1a::new();
+        h.bytes(&[salt]);
+        h.bytes(place.as_bytes());
+        out[half..half + 8].copy_from_slice(&h.finish().to_be_bytes());
     }
     out[6] = (out[6] & 0x0f) | 0x40;
     out[8] = (out[8] & 0x3f) | 0x80;

@@ -22,14 +22,13 @@ pub const SCENE: &str = "scenes/kitchen/scene.toml";
 
 /// FNV-1a 64 over every path and content, in [`FILES`] order.
 fn digest() -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut h = crate::hash::Fnv1a::new();
     for (path, text) in FILES {
-        for b in path.bytes().chain([0]).chain(text.bytes()).chain([0]) {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        for part in [path.as_bytes(), &[0], text.as_bytes(), &[0]] {
+            h.bytes(part);
         }
     }
-    h
+    h.finish()
 }
 
 /// Whether `dir` holds exactly the built-in files.

@@ -6,28 +6,13 @@ use rapier3d::prelude::*;
 /// The state hash's algorithm, recorded with every stored hash (the determinism guard's build id).
 pub const HASH_ALGORITHM: &str = "fnv1a-64";
 
-/// FNV-1a, 64 bits (offset basis 0xcbf29ce484222325, prime 0x100000001b3) over little-endian bytes:
-/// specified, so a hash means the same on every toolchain (std's `DefaultHasher` promises no stable output).
-/// Written here because it is ten lines and the input order is what matters.
-struct Fnv1a(u64);
-
-impl Fnv1a {
-    fn bytes(&mut self, b: &[u8]) {
-        for &x in b {
-            self.0 ^= u64::from(x);
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    fn u32(&mut self, v: u32) {
-        self.bytes(&v.to_le_bytes());
-    }
-}
+use crate::hash::Fnv1a;
 
 /// Hashes, in order: for every rigid body in handle order, its handle (index, generation as u32), the bit
 /// patterns (IEEE-754, little-endian) of its translation x, y, z, rotation x, y, z, w, linear and angular
 /// velocity x, y, z; then every multibody's links in order, each joint coordinate's bits. FNV-1a 64.
 pub fn hash_world(world: &PhysicsWorld) -> u64 {
-    let mut h = Fnv1a(0xcbf2_9ce4_8422_2325);
+    let mut h = Fnv1a::new();
     for (handle, rb) in world.bodies.iter() {
         let (index, generation) = handle.into_raw_parts();
         h.u32(index);
@@ -60,5 +45,5 @@ pub fn hash_world(world: &PhysicsWorld) -> u64 {
             }
         }
     }
-    h.0
+    h.finish()
 }
