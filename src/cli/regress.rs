@@ -62,29 +62,19 @@ pub struct MergeArgs {
     junit: Option<PathBuf>,
 }
 
-/// Refuses a `--junit` path that would replace something that is not a JUnit report, or a scenario.
-fn check_junit(path: &Path, scenarios: &[Scenario]) -> anyhow::Result<()> {
-    let same = |a: &Path, b: &Path| {
-        std::fs::canonicalize(a).ok().zip(std::fs::canonicalize(b).ok()).is_some_and(|(x, y)| x == y)
-    };
-    if let Some(s) = scenarios.iter().find(|s| same(&s.path, path)) {
-        anyhow::bail!("--junit {}: that is the scenario {} (write the report elsewhere)", path.display(), s.name);
+/// Claims the report outputs (`--junit`, `--jsonl`) against the scenario files and each other.
+fn claim_reports(junit: Option<&Path>, jsonl: Option<&Path>, scenarios: &[Scenario]) -> anyhow::Result<()> {
+    let mut claims = kitchen_sim::output::Claims::new();
+    for s in scenarios {
+        claims.input("scenario", &s.path);
     }
-    match std::fs::metadata(path) {
-        Ok(m) if m.is_dir() => anyhow::bail!("--junit {}: is a folder (name a file)", path.display()),
-        Ok(_) => {
-            let head: Vec<u8> = std::fs::read(path).map(|b| b.into_iter().take(4096).collect()).unwrap_or_default();
-            let text = String::from_utf8_lossy(&head);
-            if !(text.starts_with("<?xml") && text.contains("<testsuites")) {
-                anyhow::bail!(
-                    "--junit {}: exists and is not a JUnit report; it is kept (name another file)",
-                    path.display()
-                );
-            }
-            Ok(())
-        }
-        Err(_) => Ok(()),
+    if let Some(j) = junit {
+        claims.output(j, kitchen_sim::output::OutputKind::JUnit)?;
     }
+    if let Some(j) = jsonl {
+        claims.output(j, kitchen_sim::output::OutputKind::Rows)?;
+    }
+    Ok(())
 }
 
 /// Whether a folder entry is a scenario file: a regular file (or a link to one) named `*.toml` in any case,
@@ -301,12 +291,7 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         write_reports(args.junit.as_deref(), args.jsonl.as_deref(), &[], None)?;
         return Ok(ExitCode::SUCCESS);
     }
-    if let Some(j) = &args.junit {
-        check_junit(j, &scenarios)?;
-    }
-    if let Some(j) = &args.jsonl {
-        super::shard::check_output(j)?;
-    }
+    claim_reports(args.junit.as_deref(), args.jsonl.as_deref(), &scenarios)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let jobs = args
         .jobs
@@ -335,8 +320,9 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         o
     });
 
+    let build = regress::build_id();
     let rows: Vec<Row> =
-        scenarios.iter().zip(&results).zip(&index).map(|((s, o), &i)| row_of(i, total, s, o)).collect();
+        scenarios.iter().zip(&results).zip(&index).map(|((s, o), &i)| row_of(i, total, &build, s, o)).collect();
     let walls: Vec<f64> = results
         .iter()
         .map(|o| match o {
@@ -387,11 +373,11 @@ struct Row {
     panicked: bool,
 }
 
-fn row_of(index: usize, of: usize, s: &Scenario, o: &Option<Result<Outcome, String>>) -> Row {
+fn row_of(index: usize, of: usize, build: &str, s: &Scenario, o: &Option<Result<Outcome, String>>) -> Row {
     let mut row = Row {
         index,
         of,
-        build: regress::build_id(),
+        build: build.to_string(),
         name: s.name.clone(),
         file: s.path.display().to_string(),
         result: "not run".into(),
@@ -580,9 +566,7 @@ impl Tally {
 /// `regress merge FILES...`: the rows of every shard's `--jsonl`, as one table with the unsharded run's exit
 /// code; refuses rows of different builds, duplicates and missing scenarios.
 pub fn merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
-    if let Some(j) = &a.rows.jsonl {
-        super::shard::check_output(j)?;
-    }
+    claim_reports(a.junit.as_deref(), a.rows.jsonl.as_deref(), &[])?;
     let mut rows: Vec<Row> = super::shard::read_rows(&a.rows.files, "regress --jsonl")?;
     let first = rows[0].clone();
     if let Some(r) = rows.iter().find(|r| r.build != first.build || r.of != first.of) {

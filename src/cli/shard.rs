@@ -45,30 +45,6 @@ pub struct MergeFiles {
     pub jsonl: Option<std::path::PathBuf>,
 }
 
-/// Refuses a `--jsonl` path that is a folder, or a file that is not rows of ours (it would be replaced).
-pub fn check_output(path: &std::path::Path) -> anyhow::Result<()> {
-    match std::fs::metadata(path) {
-        Ok(m) if m.is_dir() => anyhow::bail!("--jsonl {}: is a folder (name a file)", path.display()),
-        Ok(_) => {
-            let head: Vec<u8> = std::fs::read(path).map(|b| b.into_iter().take(65536).collect()).unwrap_or_default();
-            let text = String::from_utf8_lossy(&head);
-            let ours = |l: &str| {
-                serde_json::from_str::<serde_json::Value>(l)
-                    .is_ok_and(|v| v.get("of").is_some() && v.get("build").is_some())
-            };
-            match text.lines().next() {
-                None => Ok(()),
-                Some(l) if ours(l) => Ok(()),
-                Some(_) => anyhow::bail!(
-                    "--jsonl {}: exists and is not a file of rows written by kitchen-sim; it is kept (name another file)",
-                    path.display()
-                ),
-            }
-        }
-        Err(_) => Ok(()),
-    }
-}
-
 /// Writes `rows` as JSON lines, atomically.
 pub fn write_rows<T: serde::Serialize>(path: &std::path::Path, rows: &[T]) -> anyhow::Result<()> {
     use anyhow::Context;

@@ -93,8 +93,8 @@ impl std::ops::Deref for RunResult {
 }
 
 impl Row {
-    fn of(r: &RunResult, runs: usize, sweep: &str) -> Row {
-        Row { of: runs, build: kitchen_sim::regress::build_id(), sweep: sweep.to_string(), record: r.record.clone() }
+    fn of(r: &RunResult, runs: usize, sweep: &str, build: &str) -> Row {
+        Row { of: runs, build: build.to_string(), sweep: sweep.to_string(), record: r.record.clone() }
     }
 }
 
@@ -126,7 +126,7 @@ fn print_counts(rows: &[Row], runs: usize, interrupted: bool) -> ExitCode {
 /// sweep or build, a run given twice, and names the runs no file holds.
 pub fn merge(a: &super::shard::MergeFiles) -> anyhow::Result<ExitCode> {
     if let Some(j) = &a.jsonl {
-        super::shard::check_output(j)?;
+        kitchen_sim::output::Claims::new().output(j, kitchen_sim::output::OutputKind::Rows)?;
     }
     let mut rows: Vec<Row> = super::shard::read_rows(&a.files, "sweep --jsonl")?;
     let first = rows[0].clone();
@@ -244,7 +244,9 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     let scene = Scene::load(&args.scene).with_context(|| format!("loading scene {}", args.scene.display()))?;
     let shard = super::shard::from(args.shard.as_deref())?;
     if let Some(j) = &args.jsonl {
-        super::shard::check_output(j)?;
+        kitchen_sim::output::Claims::new()
+            .input("scene", &scene.path)
+            .output(j, kitchen_sim::output::OutputKind::Rows)?;
     }
     let picked: Vec<usize> = (0..args.runs).filter(|&i| super::shard::holds(shard, i)).collect();
     let jobs = super::parallel::workers(args.jobs, picked.len().max(1));
@@ -333,9 +335,10 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     let rtfs: Vec<f64> = results.iter().map(|r| r.real_time_factor).collect();
     let sims: Vec<f64> = results.iter().map(|r| r.sim_time).collect();
     let interrupted = results.len() < picked.len();
+    let (id, build) = (sweep_id(&scene, args), kitchen_sim::regress::build_id());
+    let rows: Vec<Row> = results.iter().map(|r| Row::of(r, args.runs, &id, &build)).collect();
     if let Some(p) = &args.jsonl {
-        let id = sweep_id(&scene, args);
-        super::shard::write_rows(p, &results.iter().map(|r| Row::of(r, args.runs, &id)).collect::<Vec<_>>())?;
+        super::shard::write_rows(p, &rows)?;
     }
     if args.json {
         let v = serde_json::json!({
@@ -357,8 +360,6 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         });
         outln!("{}", serde_json::to_string_pretty(&v).context("writing JSON")?);
     } else {
-        let id = sweep_id(&scene, args);
-        let rows: Vec<Row> = results.iter().map(|r| Row::of(r, args.runs, &id)).collect();
         print_counts(&rows, picked.len(), interrupted);
         outln!(
             "  per run: wall time median {:.2} s (p95 {:.2} s), sim time median {:.1} s, real-time factor median {:.1}x",

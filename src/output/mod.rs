@@ -24,6 +24,10 @@ pub enum OutputKind {
     Mcap,
     /// A text file we write (a plan, a report): replaced only if it is not an input.
     Text,
+    /// A JUnit XML report (`regress --junit`).
+    JUnit,
+    /// JSON lines of regress or sweep rows (`--jsonl`).
+    Rows,
 }
 
 impl OutputKind {
@@ -32,6 +36,8 @@ impl OutputKind {
             OutputKind::Rerun => "a Rerun recording",
             OutputKind::Mcap => "an MCAP recording",
             OutputKind::Text => "a text file",
+            OutputKind::JUnit => "a JUnit report",
+            OutputKind::Rows => "a file of rows written by kitchen-sim",
         }
     }
 
@@ -42,6 +48,14 @@ impl OutputKind {
             OutputKind::Rerun => head.starts_with(b"RRF"),
             OutputKind::Mcap => head.starts_with(b"\x89MCAP"),
             OutputKind::Text => true,
+            OutputKind::JUnit => {
+                let text = String::from_utf8_lossy(head);
+                text.starts_with("<?xml") && text.contains("<testsuites")
+            }
+            OutputKind::Rows => String::from_utf8_lossy(head).lines().next().is_some_and(|l| {
+                serde_json::from_str::<serde_json::Value>(l)
+                    .is_ok_and(|v| v.get("of").is_some() && v.get("build").is_some())
+            }),
         }
     }
 }
@@ -57,9 +71,7 @@ pub enum OutputError {
     IsInput { path: PathBuf, role: String, input: PathBuf },
     #[error("outputs {path} and {other} are the same file; give each output its own name")]
     Twice { path: PathBuf, other: PathBuf },
-    #[error(
-        "output {path}: exists and is not {kind}; refusing to replace it: remove it yourself or choose another name"
-    )]
+    #[error("output {path}: exists and is not {kind}; it is kept: remove it yourself or choose another name")]
     Foreign { path: PathBuf, kind: &'static str },
     #[error(
         "output {path}: only {free_mb} MB free on its filesystem (at least {need_mb} MB needed): free space or write elsewhere"
@@ -109,11 +121,11 @@ impl Claims {
             Ok(m) if m.is_dir() => return Err(OutputError::Directory { path: shown }),
             Ok(m) if !m.is_file() => return Err(OutputError::NotRegular { path: shown }),
             Ok(m) if m.len() > 0 => {
-                let mut head = [0u8; 8];
-                let n = std::fs::File::open(path)
-                    .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+                let mut head = Vec::new();
+                std::fs::File::open(path)
+                    .and_then(|f| std::io::Read::read_to_end(&mut std::io::Read::take(f, 65536), &mut head))
                     .map_err(|e| OutputError::Unusable { path: shown.clone(), message: e.to_string() })?;
-                if !kind.recognises(&head[..n]) {
+                if !kind.recognises(&head) {
                     return Err(OutputError::Foreign { path: shown, kind: kind.describe() });
                 }
             }
