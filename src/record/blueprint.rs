@@ -6,11 +6,11 @@
 //! container and view ids are derived from their place in the layout, so the blueprint is the same bytes for the
 //! same scene.
 
-use rerun::external::re_log_types::{BlueprintActivationCommand, LogMsg};
-use rerun::external::re_sdk_types::blueprint::archetypes as bp;
-use rerun::external::re_sdk_types::blueprint::components as bpc;
-use rerun::external::re_sdk_types::datatypes;
-use rerun::{RecordingStream, RecordingStreamBuilder, RecordingStreamResult};
+use crate::record::rr::blueprint::archetypes as bp;
+use crate::record::rr::blueprint::components as bpc;
+use crate::record::rr::datatypes;
+use crate::record::rr::re_log_types::{BlueprintActivationCommand, LogMsg};
+use crate::record::rr::{RecordingStream, RecordingStreamBuilder, RecordingStreamResult};
 
 /// Where the 3D view's eye starts: an orbital eye at `position` looking at `target`, z up.
 #[derive(Clone, Copy, Debug, PartialEq)]

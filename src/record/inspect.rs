@@ -5,8 +5,8 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use rerun::external::re_log_encoding::DecoderApp;
-use rerun::log::{Chunk, LogMsg};
+use crate::record::rr::re_log_encoding::DecoderApp;
+use crate::record::rr::{Chunk, LogMsg};
 
 /// Why a recording could not be read.
 #[derive(Debug, thiserror::Error)]
@@ -234,7 +234,7 @@ fn read_rrd_unguarded(path: &Path) -> Result<RrdSummary, InspectError> {
 /// Whether the file ends exactly with a stream footer (`RRF2` `FOOT`, one entry) that points at the RRD
 /// footer right before it, with a matching checksum: a file cut short by even one byte fails this.
 fn footer_is_exact(path: &Path) -> std::io::Result<bool> {
-    use rerun::external::re_log_encoding::StreamFooter;
+    use crate::record::rr::re_log_encoding::StreamFooter;
     use std::io::{Read, Seek, SeekFrom};
     let mut f = std::fs::File::open(path)?;
     let len = f.metadata()?.len();

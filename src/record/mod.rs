@@ -9,6 +9,7 @@ pub mod inspect;
 pub mod mcap_sink;
 pub mod points;
 pub mod rerun_sink;
+pub mod rr;
 pub mod rrd_file;
 
 use std::path::PathBuf;

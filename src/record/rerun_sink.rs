@@ -11,9 +11,10 @@
 //! chunks (one per moving body and per plotted family; a body that stayed still is not sent again) and sends
 //! them on; the file writer below writes each chunk through.
 
+use crate::record::rr;
 use std::path::{Path, PathBuf};
 
-use rerun::{RecordingStream, RecordingStreamBuilder};
+use crate::record::rr::{RecordingStream, RecordingStreamBuilder};
 
 use crate::math::{DVec3, Iso};
 use crate::scene::ShapeSpec;
@@ -39,7 +40,7 @@ struct FrameBatch {
     steps: Vec<i64>,
     /// Per moving body: translations and rotations.
     translations: Vec<Vec<[f32; 3]>>,
-    rotations: Vec<Vec<rerun::Quaternion>>,
+    rotations: Vec<Vec<rr::Quaternion>>,
     /// Per scalar series (named by the scene's `scalar_names`).
     scalars: Vec<Vec<f64>>,
 }
@@ -111,19 +112,19 @@ impl Columns {
             }
         }
         let rec = &self.rec;
-        let e = |x: rerun::RecordingStreamError| x.to_string();
-        let ec = |x: rerun::external::re_types_core::SerializationError| x.to_string();
+        let e = |x: rr::RecordingStreamError| x.to_string();
+        let ec = |x: rr::SerializationError| x.to_string();
         let times = || {
             [
-                rerun::TimeColumn::new_duration_secs("sim_time", b.times.iter().copied()),
-                rerun::TimeColumn::new_sequence("step", b.steps.iter().copied()),
+                rr::TimeColumn::new_duration_secs("sim_time", b.times.iter().copied()),
+                rr::TimeColumn::new_sequence("step", b.steps.iter().copied()),
             ]
         };
         for (k, path) in self.moving_paths.iter().enumerate() {
             if !send[k] {
                 continue;
             }
-            let cols = rerun::Transform3D::update_fields()
+            let cols = rr::Transform3D::update_fields()
                 .with_many_translation(b.translations[k].iter().copied())
                 .with_many_quaternion(b.rotations[k].iter().copied())
                 .columns_of_unit_batches()
@@ -136,7 +137,7 @@ impl Columns {
             for r in 0..rows {
                 values.extend(members.iter().map(|&i| b.scalars[i].get(r).copied().unwrap_or(f64::NAN)));
             }
-            let cols = rerun::Scalars::new(values).columns(std::iter::repeat_n(members.len(), rows)).map_err(ec)?;
+            let cols = rr::Scalars::new(values).columns(std::iter::repeat_n(members.len(), rows)).map_err(ec)?;
             rec.send_columns(path.as_str(), times(), cols).map_err(e)?;
         }
         Ok(())
@@ -173,16 +174,16 @@ fn vec3(v: DVec3) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
 }
 
-fn transform(p: &Iso) -> rerun::Transform3D {
+fn transform(p: &Iso) -> rr::Transform3D {
     let q = p.rotation;
-    rerun::Transform3D::from_translation_rotation(
+    rr::Transform3D::from_translation_rotation(
         vec3(p.translation),
-        rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32]),
+        rr::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32]),
     )
 }
 
-fn color(c: [f64; 3]) -> rerun::Color {
-    rerun::Color::from_rgb((c[0] * 255.0).round() as u8, (c[1] * 255.0).round() as u8, (c[2] * 255.0).round() as u8)
+fn color(c: [f64; 3]) -> rr::Color {
+    rr::Color::from_rgb((c[0] * 255.0).round() as u8, (c[1] * 255.0).round() as u8, (c[2] * 255.0).round() as u8)
 }
 
 /// The entity and series name of a plotted scalar: `joints/<joint>/position` is the series "<joint> position" of
@@ -263,21 +264,21 @@ impl RerunSink {
     pub fn create(path: impl AsRef<Path>, run: &RunInfo) -> Result<RerunSink, RecordError> {
         let path = path.as_ref().to_path_buf();
         let (file, sink) = RrdFile::create(&path).map_err(|e| err(&path, e))?;
-        let sinks: Vec<Box<dyn rerun::sink::LogSink>> = vec![Box::new(sink)];
+        let sinks: Vec<Box<dyn rr::sink::LogSink>> = vec![Box::new(sink)];
         let rec = RecordingStreamBuilder::new(APP_ID)
             .recording_id(run.unique_id())
             .recording_name(run.name())
             .set_sinks(sinks)
             .map_err(|e| err(&path, e))?;
         rec.send_recording_name(run.name()).map_err(|e| err(&path, e))?;
-        let text = |v: String| [rerun::components::Text(v.into())];
+        let text = |v: String| [rr::components::Text(v.into())];
         rec.send_property(
             "run",
-            &rerun::AnyValues::default()
-                .with_component::<rerun::components::Text>("scene", text(run.scene.clone()))
-                .with_component::<rerun::components::Text>("motion", text(run.motion.clone()))
-                .with_component::<rerun::components::Text>("seed", text(run.seed.to_string()))
-                .with_component::<rerun::components::Text>("kitchen_sim", text(env!("CARGO_PKG_VERSION").to_string())),
+            &rr::AnyValues::default()
+                .with_component::<rr::components::Text>("scene", text(run.scene.clone()))
+                .with_component::<rr::components::Text>("motion", text(run.motion.clone()))
+                .with_component::<rr::components::Text>("seed", text(run.seed.to_string()))
+                .with_component::<rr::components::Text>("kitchen_sim", text(env!("CARGO_PKG_VERSION").to_string())),
         )
         .map_err(|e| err(&path, e))?;
         Ok(RerunSink {
@@ -344,29 +345,27 @@ impl RerunSink {
             match g.shape {
                 ShapeSpec::Box([x, y, z]) => rec.log_static(
                     path.as_str(),
-                    &rerun::Boxes3D::from_half_sizes([[x as f32 / 2.0, y as f32 / 2.0, z as f32 / 2.0]])
+                    &rr::Boxes3D::from_half_sizes([[x as f32 / 2.0, y as f32 / 2.0, z as f32 / 2.0]])
                         .with_colors([c])
-                        .with_fill_mode(rerun::FillMode::Solid),
+                        .with_fill_mode(rr::FillMode::Solid),
                 ),
                 ShapeSpec::Cylinder { radius, length } => rec.log_static(
                     path.as_str(),
-                    &rerun::Cylinders3D::from_lengths_and_radii([length as f32], [radius as f32])
+                    &rr::Cylinders3D::from_lengths_and_radii([length as f32], [radius as f32])
                         .with_colors([c])
-                        .with_fill_mode(rerun::FillMode::Solid),
+                        .with_fill_mode(rr::FillMode::Solid),
                 ),
                 ShapeSpec::Capsule { radius, length } => rec.log_static(
                     path.as_str(),
                     // Rerun capsules start at the origin and run along +z: centre them like URDF capsules.
-                    &rerun::Capsules3D::from_lengths_and_radii([length as f32], [radius as f32])
+                    &rr::Capsules3D::from_lengths_and_radii([length as f32], [radius as f32])
                         .with_translations([[0.0, 0.0, -length as f32 / 2.0]])
                         .with_colors([c])
-                        .with_fill_mode(rerun::FillMode::Solid),
+                        .with_fill_mode(rr::FillMode::Solid),
                 ),
                 ShapeSpec::Sphere(r) => rec.log_static(
                     path.as_str(),
-                    &rerun::Ellipsoids3D::from_radii([r as f32])
-                        .with_colors([c])
-                        .with_fill_mode(rerun::FillMode::Solid),
+                    &rr::Ellipsoids3D::from_radii([r as f32]).with_colors([c]).with_fill_mode(rr::FillMode::Solid),
                 ),
             }
             .map_err(e)?;
@@ -381,12 +380,12 @@ impl RerunSink {
 
     fn text_log(&self, level: Level, text: &str) -> Result<(), RecordError> {
         let lvl = match level {
-            Level::Info => rerun::TextLogLevel::INFO,
-            Level::Warn => rerun::TextLogLevel::WARN,
-            Level::Error => rerun::TextLogLevel::ERROR,
-            Level::Debug => rerun::TextLogLevel::DEBUG,
+            Level::Info => rr::TextLogLevel::INFO,
+            Level::Warn => rr::TextLogLevel::WARN,
+            Level::Error => rr::TextLogLevel::ERROR,
+            Level::Debug => rr::TextLogLevel::DEBUG,
         };
-        self.rec()?.log("logs", &rerun::TextLog::new(text).with_level(lvl)).map_err(|e| err(&self.path, e))
+        self.rec()?.log("logs", &rr::TextLog::new(text).with_level(lvl)).map_err(|e| err(&self.path, e))
     }
 
     fn task_document(&self) -> Result<(), RecordError> {
@@ -400,7 +399,7 @@ impl RerunSink {
                 md.push_str(&format!("- {a}\n"));
             }
         }
-        self.rec()?.log("task/plan", &rerun::TextDocument::from_markdown(md)).map_err(|e| err(&self.path, e))
+        self.rec()?.log("task/plan", &rr::TextDocument::from_markdown(md)).map_err(|e| err(&self.path, e))
     }
 }
 
@@ -447,7 +446,7 @@ impl Sink for RerunSink {
         let e = |x| err(&self.path, x);
         let eye = scene.eye.map(|(position, target)| Eye { position: vec3(position), target: vec3(target) });
         super::blueprint::send_default(rec, APP_ID, &default_layout(eye), "sim_time").map_err(e)?;
-        rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()).map_err(e)?;
+        rec.log_static("world", &rr::ViewCoordinates::RIGHT_HAND_Z_UP()).map_err(e)?;
         for b in &scene.bodies {
             if matches!(b.source, super::geometry::Source::Static) {
                 rec.log_static(b.path.as_str(), &transform(&b.pose)).map_err(e)?;
@@ -455,11 +454,11 @@ impl Sink for RerunSink {
             self.log_geometry(&b.path, &b.geometry)?;
         }
         for ((path, _), names) in groups.iter().zip(&names) {
-            rec.log_static(path.as_str(), &rerun::SeriesLines::new().with_names(names.iter().map(String::as_str)))
+            rec.log_static(path.as_str(), &rr::SeriesLines::new().with_names(names.iter().map(String::as_str)))
                 .map_err(e)?;
         }
         if !scene.robot_urdf.is_empty() {
-            rec.log_static("robot/urdf", &rerun::TextDocument::new(scene.robot_urdf.clone())).map_err(e)?;
+            rec.log_static("robot/urdf", &rr::TextDocument::new(scene.robot_urdf.clone())).map_err(e)?;
         }
         let columns = Columns {
             rec: rec.clone(),
@@ -489,7 +488,7 @@ impl Sink for RerunSink {
             };
             let q = p.rotation;
             b.translations[k].push(vec3(p.translation));
-            b.rotations[k].push(rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32]));
+            b.rotations[k].push(rr::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32]));
         }
         for (series, v) in b.scalars.iter_mut().zip(&frame.scalars) {
             series.push(*v);
@@ -519,7 +518,7 @@ impl Sink for RerunSink {
             Event::ActionStart { index, action } => {
                 self.text_log(Level::Info, &format!("action {}: {action}", index + 1))?;
                 self.rec()?
-                    .log("task/current", &rerun::TextDocument::new(format!("{}. {action}", index + 1)))
+                    .log("task/current", &rr::TextDocument::new(format!("{}. {action}", index + 1)))
                     .map_err(e)?;
             }
             Event::ActionEnd { index, action, ok, detail } => {
@@ -530,14 +529,14 @@ impl Sink for RerunSink {
             }
             Event::Path { name, kind, points } => {
                 let (sub, c) = match kind {
-                    PathKind::Planned => ("planned", rerun::Color::from_rgb(40, 160, 255)),
-                    PathKind::Executed => ("executed", rerun::Color::from_rgb(255, 140, 0)),
+                    PathKind::Planned => ("planned", rr::Color::from_rgb(40, 160, 255)),
+                    PathKind::Executed => ("executed", rr::Color::from_rgb(255, 140, 0)),
                 };
                 let strip: Vec<[f32; 3]> = points.iter().map(|p| vec3(*p)).collect();
                 self.rec()?
                     .log(
                         format!("world/paths/{}/{sub}", component(name)),
-                        &rerun::LineStrips3D::new([strip]).with_colors([c]).with_radii([0.004]),
+                        &rr::LineStrips3D::new([strip]).with_colors([c]).with_radii([0.004]),
                     )
                     .map_err(e)?;
             }
@@ -546,8 +545,8 @@ impl Sink for RerunSink {
                 self.rec()?
                     .log(
                         format!("world/trees/{}", component(name)),
-                        &rerun::LineStrips3D::new(strips)
-                            .with_colors([rerun::Color::from_rgb(120, 200, 120)])
+                        &rr::LineStrips3D::new(strips)
+                            .with_colors([rr::Color::from_rgb(120, 200, 120)])
                             .with_radii([0.0015]),
                     )
                     .map_err(e)?;
@@ -561,8 +560,8 @@ impl Sink for RerunSink {
                     let half = self.object_half_extents(object);
                     rec.log(
                         base.as_str(),
-                        &rerun::Boxes3D::from_half_sizes([half.map(|h| h + 0.006)])
-                            .with_colors([rerun::Color::from_rgb(255, 200, 0)])
+                        &rr::Boxes3D::from_half_sizes([half.map(|h| h + 0.006)])
+                            .with_colors([rr::Color::from_rgb(255, 200, 0)])
                             .with_radii([0.003])
                             .with_labels([format!("carried: {object}")])
                             .with_show_labels(true),
@@ -573,23 +572,23 @@ impl Sink for RerunSink {
                     let axes = [DVec3::X, DVec3::Y, DVec3::Z].map(|a| vec3(grasp.rotation * a * 0.08));
                     rec.log(
                         format!("{base}/grasp").as_str(),
-                        &rerun::Arrows3D::from_vectors(axes)
+                        &rr::Arrows3D::from_vectors(axes)
                             .with_origins([o, o, o])
                             .with_colors([
-                                rerun::Color::from_rgb(230, 40, 40),
-                                rerun::Color::from_rgb(40, 200, 40),
-                                rerun::Color::from_rgb(40, 90, 255),
+                                rr::Color::from_rgb(230, 40, 40),
+                                rr::Color::from_rgb(40, 200, 40),
+                                rr::Color::from_rgb(40, 90, 255),
                             ])
                             .with_radii([0.004]),
                     )
                     .map_err(e)?;
                 } else {
-                    rec.log(base.as_str(), &rerun::Clear::recursive()).map_err(e)?;
+                    rec.log(base.as_str(), &rr::Clear::recursive()).map_err(e)?;
                 }
             }
             Event::State { facts } => {
                 let md = facts.iter().map(|f| format!("- `{f}`")).collect::<Vec<_>>().join("\n");
-                self.rec()?.log("task/state", &rerun::TextDocument::from_markdown(md)).map_err(e)?;
+                self.rec()?.log("task/state", &rr::TextDocument::from_markdown(md)).map_err(e)?;
             }
         }
         Ok(())
@@ -609,7 +608,7 @@ impl Sink for RerunSink {
             for l in &outcome.summary {
                 md.push_str(&format!("    {l}\n"));
             }
-            self.rec()?.log("task/summary", &rerun::TextDocument::from_markdown(md)).map_err(|e| err(&self.path, e))
+            self.rec()?.log("task/summary", &rr::TextDocument::from_markdown(md)).map_err(|e| err(&self.path, e))
         })();
         // Flush everything into the file, then write the footer and rename the file into place.
         let _ = self.stop_columns();

@@ -4,15 +4,16 @@
 //! Written here rather than using rerun's `FileSink`, which logs write errors instead of returning them and
 //! writes straight to the final name.
 
+use crate::record::rr;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use rerun::external::re_log_encoding::{Encoder, EncodingOptions};
-use rerun::log::LogMsg;
-use rerun::sink::{LogSink, SinkFlushError};
+use crate::record::rr::LogMsg;
+use crate::record::rr::re_log_encoding::{Encoder, EncodingOptions};
+use crate::record::rr::sink::{LogSink, SinkFlushError};
 
 use crate::output::AtomicFile;
 
@@ -46,7 +47,7 @@ impl RrdFile {
     pub fn create(dest: &Path) -> std::io::Result<(RrdFile, RrdFileSink)> {
         let (pending, file) = AtomicFile::create(dest)?;
         let encoder =
-            Encoder::new_eager(rerun::build_info().version, EncodingOptions::PROTOBUF_COMPRESSED, BufWriter::new(file))
+            Encoder::new_eager(rr::build_info().version, EncodingOptions::PROTOBUF_COMPRESSED, BufWriter::new(file))
                 .map_err(std::io::Error::other)?;
         let sync = File::open(pending.tmp_path()).ok();
         let state =
