@@ -307,18 +307,26 @@ fn malformed_input_gets_line_and_column_errors() {
     let d_ok = "(define (domain k) (:requirements :strips :typing)\n (:types t)\n (:predicates (p ?x - t))\n (:action a :parameters (?x - t) :precondition (p ?x) :effect (not (p ?x))))";
     let cases: Vec<(String, Option<String>, &str)> = vec![
         ("(define (domain k)\n  (:predicates (p ?x)".into(), None, "d.pddl:2:3: this `(` is never closed"),
-        ("(define (domain k) (:requirements :adl))".into(), None, "d.pddl:1:35: requirement `:adl` is not supported"),
-        ("(define (domain k) (:requirements :action-costs))".into(), None, "not supported"),
+        ("(define (domain k) (:requirements :derived-predicates))".into(), None, "d.pddl:1:35: requirement `:derived-predicates` is not supported: derived predicates (axioms)"),
+        ("(define (domain k) (:requirements :durative-actions))".into(), None, "durative actions are not supported"),
+        ("(define (domain k) (:requirements :numeric-fluents))".into(), None, "numeric fluents beyond `total-cost`"),
+        ("(define (domain k) (:predicates (p)) (:derived (p) (and)))".into(), None, "d.pddl:1:38: derived predicates (`:derived`, axioms) are not supported"),
+        ("(define (domain k) (:predicates (p ?x)) (:action a :parameters (?x) :precondition (p ?x) :effect (when (p ?x))))".into(), None, "`when` takes a condition and an effect"),
+        ("(define (domain k) (:predicates (p ?x)) (:action a :parameters (?x) :precondition (forall (?y) (p ?z)) :effect (p ?x)))".into(), None, "`?z` is not one of its parameters or quantified variables"),
+        ("(define (domain k) (:predicates (p ?x)) (:action a :parameters (?x) :precondition (p ?x) :effect (assign (total-cost) 1)))".into(), None, "numeric effect `assign` is not supported"),
+        ("(define (domain k) (:functions (total-cost)) (:predicates (p ?x)) (:action a :parameters (?x) :precondition (p ?x) :effect (increase (total-cost) -2)))".into(), None, "an action cost must be a whole number"),
         ("(define (domain k)\n (:predicates (p ?x))\n (:action a :parameters (?x) :precondition (q ?x) :effect (p ?x)))".into(), None, "d.pddl:3:44: action `a`: unknown predicate `q`"),
         ("(define (domain k) (:types a - b b - a))".into(), None, "cycle"),
-        ("(define (domain k) (:predicates (p ?x)) (:action a :parameters (?x) :precondition (or (p ?x) (p ?x)) :effect (p ?x)))".into(), None, "`or` is not supported"),
-        ("(define (domain k) (:types t - (either a b)))".into(), None, "`either` types are not supported"),
+        ("(define (domain k) (:predicates (p ?x)) (:action a :parameters (?x) :precondition (p ?x) :effect (or (p ?x) (p ?x))))".into(), None, "`or` cannot be an effect"),
+        ("(define (domain k) (:types a b t - (either a b)))".into(), None, "an `either` type cannot be a parent type"),
         ("(define (domain k) (:predicates (p ?x)) (:action a :parameters (?x) :precondition (p ?y) :effect (p ?x)))".into(), None, "`?y` is not one of its parameters"),
         (d_ok.into(), Some("(define (problem q) (:domain k) (:objects o - t) (:init (p o))\n (:goal (and (p o) (r o))))".into()), "p.pddl:2:20: unknown predicate `r` in the goal"),
         (d_ok.into(), Some("(define (problem q) (:domain k) (:objects o - t) (:init (p o))\n (:goal (p z)))".into()), "p.pddl:2:9: unknown object `z` in the goal"),
         (d_ok.into(), Some("(define (problem q) (:domain k) (:objects o - u) (:init) (:goal (p o)))".into()), "unknown type `u`"),
         (d_ok.into(), Some("(define (problem q) (:domain other) (:init) (:goal (and)))".into()), "for domain `other`"),
-        (d_ok.into(), Some("(define (problem q) (:domain k) (:init) (:goal (p o)) (:metric minimize (total-cost)))".into()), "`:metric` is not supported"),
+        (d_ok.into(), Some("(define (problem q) (:domain k) (:objects o - t) (:init) (:goal (p o)) (:metric minimize (total-cost)))".into()), "which the domain does not declare"),
+        (d_ok.into(), Some("(define (problem q) (:domain k) (:objects o - t) (:init) (:goal (p o)) (:metric maximize (total-cost)))".into()), "only `(:metric minimize (total-cost))` is supported"),
+        (d_ok.into(), Some("(define (problem q) (:domain k) (:objects o - t) (:init) (:goal (forall (?x - t) (p ?y))))".into()), "variable `?y` in the goal"),
         (d_ok.into(), Some("(define (domain q))".into()), "expected a problem file, but this is a domain file"),
     ];
     for (d, p, want) in cases {
@@ -450,4 +458,186 @@ fn an_initial_state_built_in_memory_with_an_unknown_predicate_is_an_error_not_a_
     p.init.push(bogus);
     let e = pddl::solve(&d, &p, &PlanOptions::default()).unwrap_err();
     assert!(e.message.contains("`levitating` is not a predicate of the domain"), "{e}");
+}
+
+// ---- PDDL 1.2 typing, ADL and action costs ------------------------------------------------------------------
+
+/// Solves with every engine, validates each plan, and returns the plans' lengths and costs under the metric.
+fn solve_all(domain: &str, problem: &str) -> Vec<(usize, u64)> {
+    let d = parse::parse_domain(domain, "d.pddl").unwrap_or_else(|e| panic!("{e}"));
+    let p = parse::parse_problem(problem, "p.pddl", &d).unwrap_or_else(|e| panic!("{e}"));
+    let mut out = Vec::new();
+    for (search, h) in ALL {
+        let opts = PlanOptions { search, heuristic: h, timeout: Some(Duration::from_secs(60)), ..Default::default() };
+        let r = pddl::solve(&d, &p, &opts).unwrap();
+        let PlanOutcome::Solved(steps) = r.outcome else { panic!("{search:?}/{h:?}: not solved: {:?}", r.outcome) };
+        let c = validate::validate_cost(&d, &p, &steps).unwrap_or_else(|e| panic!("{search:?}/{h:?}: {e}: {steps:?}"));
+        out.push((steps.len(), c.cost));
+    }
+    out
+}
+
+#[test]
+fn either_types_and_a_question_mark_inside_a_name_are_read_as_pddl_defines_them() {
+    // `(at?x?p)` is `at ?x ?p`; a parameter of type (either truck plane) takes both; types are used before they
+    // are declared, and `vehicle` is only ever a parent.
+    let d = "(define (domain e) (:requirements :typing)
+      (:types truck plane - vehicle place cargo)
+      (:constants depot - place)
+      (:predicates (at?x - (either vehicle cargo) ?p - place) (fuelled ?v - (either truck plane)))
+      (:action fuel :parameters (?v - (either truck plane)) :precondition (at?v depot) :effect (fuelled?v)))";
+    let p = "(define (problem q) (:domain e) (:objects t1 - truck p1 - plane box - cargo)
+      (:init (at t1 depot) (at p1 depot) (at box depot)) (:goal (and (fuelled t1) (fuelled p1))))";
+    for (len, _) in solve_all(d, p) {
+        assert_eq!(len, 2);
+    }
+    // An object of an `either` type is of both types.
+    let p2 =
+        "(define (problem q) (:domain e) (:objects v - (either truck plane)) (:init (at v depot)) (:goal (fuelled v)))";
+    assert_eq!(plan_length(d, p2, SearchKind::Bfs, None), 1);
+    // A box is not a vehicle: fuelling it is a type error in the plan.
+    let dd = parse::parse_domain(d, "d").unwrap();
+    let pp = parse::parse_problem(p, "p", &dd).unwrap();
+    let bad = pddl::plan::parse_plan("(fuel box)", "plan").unwrap();
+    assert!(validate::validate(&dd, &pp, &bad).unwrap_err().to_string().contains("must be a (either truck plane)"));
+}
+
+/// A lift that serves passengers with conditional and universally quantified effects (after miconic ADL).
+const LIFT: &str = "(define (domain lift) (:requirements :adl)
+  (:types passenger floor)
+  (:predicates (origin ?p - passenger ?f - floor) (destin ?p - passenger ?f - floor) (at ?f - floor)
+               (boarded ?p - passenger) (served ?p - passenger) (vip ?p - passenger) (next ?a - floor ?b - floor))
+  (:action stop :parameters (?f - floor)
+    :precondition (and (at ?f)
+                       (or (forall (?p - passenger) (imply (vip ?p) (served ?p)))
+                           (exists (?p - passenger) (and (vip ?p) (or (origin ?p ?f) (destin ?p ?f))))))
+    :effect (and (forall (?p - passenger) (when (and (boarded ?p) (destin ?p ?f)) (and (not (boarded ?p)) (served ?p))))
+                 (forall (?p - passenger) (when (and (origin ?p ?f) (not (served ?p))) (boarded ?p)))))
+  (:action move :parameters (?a - floor ?b - floor)
+    :precondition (and (at ?a) (or (next ?a ?b) (next ?b ?a)))
+    :effect (and (not (at ?a)) (at ?b))))";
+
+fn lift_problem(n: usize, vip: bool) -> String {
+    let floors: Vec<String> = (0..n).map(|i| format!("f{i}")).collect();
+    let mut init = vec!["(at f0)".to_string()];
+    for i in 0..n - 1 {
+        init.push(format!("(next f{i} f{})", i + 1));
+    }
+    let mut pass = Vec::new();
+    for k in 0..n - 1 {
+        pass.push(format!("p{k}"));
+        init.push(format!("(origin p{k} f{})", n - 1 - k));
+        init.push(format!("(destin p{k} f{k})"));
+    }
+    if vip {
+        init.push("(vip p0)".into());
+    }
+    format!(
+        "(define (problem l) (:domain lift) (:objects {} - floor {} - passenger) (:init {}) (:goal (forall (?p - passenger) (served ?p))))",
+        floors.join(" "),
+        pass.join(" "),
+        init.join(" ")
+    )
+}
+
+#[test]
+fn adl_preconditions_goals_and_conditional_effects_are_planned_and_validated() {
+    for vip in [false, true] {
+        let lengths = solve_all(LIFT, &lift_problem(4, vip));
+        // The optimum: breadth-first search's length, and no engine returns a plan the validator refuses.
+        let optimum = lengths[4].0;
+        assert!(lengths.iter().all(|(l, _)| *l >= optimum), "{lengths:?}");
+        assert!(optimum >= 6, "the lift must travel and stop: {lengths:?}");
+    }
+    // The validator applies conditional effects: stopping at f1 without anyone aboard serves no one.
+    let d = parse::parse_domain(LIFT, "d").unwrap();
+    let p = parse::parse_problem(&lift_problem(3, false), "p", &d).unwrap();
+    let partial = pddl::plan::parse_plan("(move f0 f1)\n(stop f1)\n", "plan").unwrap();
+    let e = validate::validate(&d, &p, &partial).unwrap_err().to_string();
+    assert!(e.contains("the goal's formula"), "{e}");
+    // The vip condition refuses a stop where the vip is not served and neither boards nor leaves.
+    let p = parse::parse_problem(&lift_problem(3, true), "p", &d).unwrap();
+    let early = pddl::plan::parse_plan("(move f0 f1)\n(stop f1)\n", "plan").unwrap();
+    let e = validate::validate(&d, &p, &early).unwrap_err().to_string();
+    assert!(e.contains("step 2") && e.contains("formula"), "{e}");
+}
+
+#[test]
+fn a_disjunctive_goal_and_negated_formulas_are_planned() {
+    let d = "(define (domain g) (:requirements :adl)
+      (:predicates (a) (b) (c) (blocked))
+      (:action make-a :parameters () :precondition (not (or (blocked) (b))) :effect (a))
+      (:action make-b :parameters () :precondition (and) :effect (and (b) (blocked)))
+      (:action make-c :parameters () :precondition (not (and (a) (b))) :effect (c)))";
+    let p = "(define (problem g1) (:domain g) (:init (blocked)) (:goal (or (and (a) (c)) (b))))";
+    for (len, _) in solve_all(d, p) {
+        assert_eq!(len, 1, "make-b reaches the second alternative in one step");
+    }
+    let p2 = "(define (problem g2) (:domain g) (:init) (:goal (and (a) (not (b)) (imply (a) (c)))))";
+    for (len, _) in solve_all(d, p2) {
+        assert_eq!(len, 2);
+    }
+}
+
+/// Two roads to the goal: one step that costs 10, or three steps that cost 2 each.
+const ROADS: &str = "(define (domain roads) (:requirements :typing :action-costs)
+  (:types city)
+  (:predicates (at ?c - city) (road ?a - city ?b - city))
+  (:functions (total-cost) - number (length ?a - city ?b - city) - number)
+  (:action drive :parameters (?a - city ?b - city)
+    :precondition (and (at ?a) (road ?a ?b))
+    :effect (and (not (at ?a)) (at ?b) (increase (total-cost) (length ?a ?b)))))";
+
+const ROADS_PROBLEM: &str = "(define (problem r) (:domain roads) (:objects a b c d - city)
+  (:init (at a) (road a d) (road a b) (road b c) (road c d)
+         (= (length a d) 10) (= (length a b) 2) (= (length b c) 2) (= (length c d) 2) (= (total-cost) 0))
+  (:goal (at d)) (:metric minimize (total-cost)))";
+
+#[test]
+fn action_costs_are_minimised_and_checked() {
+    let d = parse::parse_domain(ROADS, "d").unwrap();
+    let p = parse::parse_problem(ROADS_PROBLEM, "p", &d).unwrap();
+    let r = pddl::solve(&d, &p, &PlanOptions::default()).unwrap();
+    let PlanOutcome::Solved(steps) = &r.outcome else { panic!("{:?}", r.outcome) };
+    let c = validate::validate_cost(&d, &p, steps).unwrap();
+    assert_eq!((c.length, c.cost), (3, 6), "the cheap road: {steps:?}");
+    assert_eq!(r.plan_cost, Some(6));
+    // A* with a blind heuristic is optimal in cost.
+    let opts = PlanOptions { search: SearchKind::Astar, heuristic: Some(HeuristicKind::Blind), ..Default::default() };
+    let PlanOutcome::Solved(steps) = pddl::solve(&d, &p, &opts).unwrap().outcome else { panic!() };
+    assert_eq!(validate::validate_cost(&d, &p, &steps).unwrap().cost, 6);
+    // The validator sums costs: the direct road costs 10.
+    let direct = pddl::plan::parse_plan("(drive a d)", "plan").unwrap();
+    assert_eq!(validate::validate_cost(&d, &p, &direct).unwrap(), validate::PlanCost { length: 1, cost: 10 });
+    // A cost whose value is missing from :init is an error naming the function.
+    let missing = ROADS_PROBLEM.replace("(= (length a b) 2)", "");
+    let p = parse::parse_problem(&missing, "p", &d).unwrap();
+    let e = pddl::solve(&d, &p, &PlanOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("(length a b)") && e.contains("no value"), "{e}");
+}
+
+#[test]
+fn plan_and_validate_print_the_cost_and_refuse_unsupported_requirements_with_exit_2() {
+    let dir = tmpdir();
+    std::fs::write(dir.join("roads.pddl"), ROADS).unwrap();
+    std::fs::write(dir.join("roads-p.pddl"), ROADS_PROBLEM).unwrap();
+    let out = bin().arg("plan").arg(dir.join("roads.pddl")).arg(dir.join("roads-p.pddl")).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    assert!(text.contains("; plan length 3, cost 6 (total-cost)"), "{text}");
+    std::fs::write(dir.join("roads.plan"), "(drive a d)\n").unwrap();
+    let v = bin()
+        .arg("validate")
+        .arg(dir.join("roads.pddl"))
+        .arg(dir.join("roads-p.pddl"))
+        .arg(dir.join("roads.plan"))
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&v.stdout).contains("cost 10 (total-cost)"));
+    std::fs::write(dir.join("derived.pddl"), "(define (domain k)\n  (:requirements :strips :derived-predicates))")
+        .unwrap();
+    let b = bin().arg("plan").arg(dir.join("derived.pddl")).arg(dir.join("roads-p.pddl")).output().unwrap();
+    assert_eq!(b.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&b.stderr);
+    assert!(err.contains("derived.pddl:2:26") && err.contains("`:derived-predicates` is not supported"), "{err}");
 }

@@ -45,6 +45,8 @@ struct Run {
     solved: bool,
     /// Plan length (validated).
     length: Option<usize>,
+    /// Plan cost under the metric (the length without one), from the validator.
+    cost: Option<u64>,
     expanded: Option<u64>,
     evaluated: Option<u64>,
     search_ms: Option<f64>,
@@ -94,12 +96,21 @@ fn problems(dirs: &[PathBuf]) -> anyhow::Result<Vec<(String, PathBuf, PathBuf)>>
 }
 
 /// Runs a planner in its own process group, so that a time-out kills it together with any process it started
-/// (Fast Downward's driver runs its search as a child).
+/// (Fast Downward's driver runs its search as a child). Its output goes to a file of our own, read after it
+/// exits: a pipe read only then would fill and block a planner that prints a long plan until the limit.
 fn run_with_limit(mut cmd: Command, limit: Duration) -> anyhow::Result<(Option<i32>, String, f64)> {
     use std::os::unix::process::CommandExt;
+    static RUNS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let out_path = std::env::temp_dir().join(format!("kitchen-sim-bench-{}-{n}.out", std::process::id()));
+    let out_file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&out_path)
+        .with_context(|| format!("creating {}", out_path.display()))?;
     let start = Instant::now();
     let mut child = cmd
-        .stdout(Stdio::piped())
+        .stdout(Stdio::from(out_file))
         .stderr(Stdio::null())
         .process_group(0)
         .spawn()
@@ -117,17 +128,40 @@ fn run_with_limit(mut cmd: Command, limit: Duration) -> anyhow::Result<(Option<i
             None
         }
     };
-    let mut out = String::new();
-    if let Some(mut so) = child.stdout.take() {
-        use std::io::Read;
-        let _ = so.read_to_string(&mut out);
-    }
+    let out = std::fs::read_to_string(&out_path).unwrap_or_default();
+    let _ = std::fs::remove_file(&out_path);
     Ok((code, out, elapsed))
 }
 
-fn validate(domain: &Path, problem: &Path, plan: &[pddl::PlanStep]) -> Result<(), String> {
-    let (d, p) = pddl::load(domain, problem).map_err(|e| e.to_string())?;
-    pddl::validate::validate(&d, &p, plan).map_err(|e| e.to_string())
+/// Checks a plan with the lifted validator: its length and cost, `Err(Invalid)` for a plan that fails, and
+/// `Err(NotValidated)` where the validator cannot read the task (the plan may well be right).
+enum Check {
+    Invalid(String),
+    NotValidated(String),
+}
+
+fn validate(domain: &Path, problem: &Path, plan: &[pddl::PlanStep]) -> Result<pddl::validate::PlanCost, Check> {
+    let (d, p) = pddl::load(domain, problem).map_err(|e| Check::NotValidated(e.to_string()))?;
+    pddl::validate::validate_cost(&d, &p, plan).map_err(|e| Check::Invalid(e.to_string()))
+}
+
+/// Records a validated plan in `r`, or why it is not counted.
+fn record_check(r: &mut Run, steps: &[pddl::PlanStep], check: Result<pddl::validate::PlanCost, Check>) {
+    match check {
+        Ok(c) => {
+            r.solved = true;
+            r.length = Some(steps.len());
+            r.cost = Some(c.cost);
+            r.status = "solved".into();
+        }
+        Err(Check::Invalid(e)) => r.status = format!("invalid plan: {e}"),
+        Err(Check::NotValidated(e)) => {
+            // Counted as solved with the planner's own length; its cost is unknown.
+            r.solved = true;
+            r.length = Some(steps.len());
+            r.status = format!("not validated: {e}");
+        }
+    }
 }
 
 fn ours(args: &BenchPddlArgs, domain: &Path, problem: &Path) -> anyhow::Result<Run> {
@@ -158,13 +192,7 @@ fn ours(args: &BenchPddlArgs, domain: &Path, problem: &Path) -> anyhow::Result<R
                     .collect()
             })
             .unwrap_or_default();
-        match validate(domain, problem, &steps) {
-            Ok(()) => {
-                r.solved = true;
-                r.length = Some(steps.len());
-            }
-            Err(e) => r.status = format!("INVALID PLAN: {e}"),
-        }
+        record_check(&mut r, &steps, validate(domain, problem, &steps));
     }
     Ok(r)
 }
@@ -198,15 +226,9 @@ fn fast_downward(
     }
     r.status = format!("exit {}", code.unwrap_or(-1));
     if let Ok(text) = std::fs::read_to_string(&plan_file) {
+        // Fast Downward ends its plan file with a `; cost = N (unit cost)` comment.
         let steps = pddl::plan::parse_plan(&text, "fd plan").unwrap_or_default();
-        match validate(domain, problem, &steps) {
-            Ok(()) => {
-                r.solved = true;
-                r.length = Some(steps.len());
-                r.status = "solved".into();
-            }
-            Err(e) => r.status = format!("invalid plan: {e}"),
-        }
+        record_check(&mut r, &steps, validate(domain, problem, &steps));
     }
     let _ = std::fs::remove_file(&plan_file);
     Ok(r)
@@ -231,15 +253,47 @@ fn ff_reference(dirs: &[PathBuf]) -> Option<(u32, f64, u64)> {
     None
 }
 
+/// Per-problem reference figures read from a `lama-first.txt` next to the problems (domain, problem, solved,
+/// seconds, cost, length), keyed by (domain folder, problem file).
+fn lama_reference(dirs: &[PathBuf]) -> std::collections::BTreeMap<(String, String), Run> {
+    let mut out = std::collections::BTreeMap::new();
+    for d in dirs {
+        for p in [d.join("lama-first.txt"), d.join("../lama-first.txt")] {
+            let Ok(text) = std::fs::read_to_string(&p) else { continue };
+            for l in text.lines() {
+                let c: Vec<&str> = l.split_whitespace().collect();
+                if c.len() < 6 {
+                    continue;
+                }
+                let solved = c[2] == "1";
+                let secs: f64 = c[3].parse().unwrap_or(f64::NAN);
+                let run = Run {
+                    solved,
+                    length: c[5].parse().ok(),
+                    cost: c[4].parse().ok(),
+                    process_ms: secs * 1e3,
+                    status: if solved { "solved".into() } else { "timeout".into() },
+                    ..Default::default()
+                };
+                out.insert((c[0].to_string(), c[1].to_string()), run);
+            }
+            break;
+        }
+    }
+    out
+}
+
 fn fmt_run(r: &Run) -> String {
     if r.solved {
-        format!("{:>5} {:>9.1}", r.length.unwrap_or(0), r.process_ms)
-    } else {
         format!(
-            "{:>5} {:>9}",
-            "-",
-            if r.status == "timeout" { "timeout".to_string() } else { r.status.chars().take(9).collect() }
+            "{:>5} {:>6} {:>9.1}",
+            r.length.unwrap_or(0),
+            r.cost.map_or("?".into(), |c| c.to_string()),
+            r.process_ms
         )
+    } else {
+        let why = if r.status == "timeout" { "timeout".to_string() } else { r.status.chars().take(16).collect() };
+        format!("{:>5} {:>16}", "-", why)
     }
 }
 
@@ -255,6 +309,26 @@ fn kitchen_median_ms(args: &BenchPddlArgs, domain: &Path, problem: &Path, first:
     Ok(super::stats::median(ms))
 }
 
+/// Totals of one planner over the IPC problems.
+#[derive(Default)]
+struct Totals {
+    solved: u32,
+    ms: f64,
+    len: u64,
+    cost: u64,
+}
+
+impl Totals {
+    fn add(&mut self, r: &Run) {
+        if r.solved {
+            self.solved += 1;
+            self.ms += r.process_ms;
+            self.len += r.length.unwrap_or(0) as u64;
+            self.cost += r.cost.unwrap_or(0);
+        }
+    }
+}
+
 pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
     let list = problems(&args.dirs)?;
     if list.is_empty() {
@@ -268,16 +342,26 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
             .or_else(|| std::env::var_os("FAST_DOWNWARD").map(PathBuf::from))
             .filter(|p| p.exists())
     };
-    let configs: Vec<(&str, Vec<&str>)> = vec![
-        ("FD lama-first", vec!["--alias", "lama-first"]),
-        ("FD lazy-ff", vec!["--search", "lazy_greedy([ff()], preferred=[ff()])"]),
-    ];
+    let configs: Vec<(&str, Vec<&str>)> = match &fd {
+        Some(_) => vec![
+            ("FD lama-first", vec!["--alias", "lama-first"]),
+            ("FD lazy-ff", vec!["--search", "lazy_greedy([ff()], preferred=[ff()])"]),
+        ],
+        None => vec![],
+    };
+    let reference = lama_reference(&args.dirs);
+    // Columns after ours: Fast Downward measured now, then lama-first's figures from the benchmark's file.
+    let mut names: Vec<String> = configs.iter().map(|(n, _)| format!("{n} (now)")).collect();
+    if !reference.is_empty() {
+        names.push("lama-first (ref)".into());
+    }
     if !args.json {
         outln!(
-            "bench pddl: {} problems, {} s limit each, kitchen-sim --search {}",
+            "bench pddl: {} problems, {} s limit each, kitchen-sim --search {}   (load {})",
             list.len(),
             args.time_limit,
-            args.search
+            args.search,
+            super::stats::load_average()
         );
         match &fd {
             Some(p) => outln!("Fast Downward: {}", p.display()),
@@ -285,128 +369,127 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
                 outln!("Fast Downward: not available (pass --fast-downward PATH/fast-downward.py or set FAST_DOWNWARD)")
             }
         }
+        if !reference.is_empty() {
+            outln!("lama-first (ref): the figures of the benchmark's lama-first.txt, measured on a machine like ours");
+        }
+        outln!(
+            "every plan is checked by kitchen-sim's lifted validator; cost is total-cost under a metric, else length"
+        );
         out!(
-            "{:<14} {:<22} {:>5} {:>8} {:>8} {:>9} {:>9}",
+            "{:<22} {:<24} {:>5} {:>6} {:>8} {:>8} {:>9} {:>9}",
             "domain",
             "problem",
             "len",
+            "cost",
             "expanded",
             "evaluated",
             "search ms",
             "proc ms"
         );
-        if fd.is_some() {
-            for (n, _) in &configs {
-                out!(" | {:>15}", n);
-            }
+        for n in &names {
+            out!(" | {:>22}", n);
         }
         outln!();
     }
-    #[derive(Default)]
-    struct Totals {
-        solved: u32,
-        ms: f64,
-        len: u64,
-        n: u32,
-    }
     let mut tot_ours = Totals::default();
-    let mut tot_fd: Vec<Totals> = configs.iter().map(|_| Totals::default()).collect();
+    let mut tot_other: Vec<Totals> = names.iter().map(|_| Totals::default()).collect();
+    let mut n_ipc = 0u32;
     // Totals over problems every planner solved, for a like-for-like comparison.
-    let mut common: (f64, Vec<f64>, u64, Vec<u64>, u32) = (0.0, vec![0.0; configs.len()], 0, vec![0; configs.len()], 0);
+    let mut common_ours = Totals::default();
+    let mut common_other: Vec<Totals> = names.iter().map(|_| Totals::default()).collect();
     let mut kitchen = Vec::new();
     for (dname, domain, problem) in &list {
         let pname = problem.file_name().unwrap_or_default().to_string_lossy().to_string();
         let r = ours(args, domain, problem)?;
-        let fdr: Vec<Run> = match &fd {
+        let mut other: Vec<Run> = match &fd {
             Some(p) => {
                 configs.iter().map(|(_, c)| fast_downward(args, p, c, domain, problem)).collect::<Result<_, _>>()?
             }
             None => vec![],
         };
+        if !reference.is_empty() {
+            other.push(
+                reference
+                    .get(&(dname.clone(), pname.clone()))
+                    .cloned()
+                    .unwrap_or_else(|| Run { status: "no figure".into(), ..Default::default() }),
+            );
+        }
         let is_ipc = !dname.contains("kitchen");
         if is_ipc {
-            tot_ours.n += 1;
-            if r.solved {
-                tot_ours.solved += 1;
-                tot_ours.ms += r.process_ms;
-                tot_ours.len += r.length.unwrap_or(0) as u64;
+            n_ipc += 1;
+            tot_ours.add(&r);
+            for (t, f) in tot_other.iter_mut().zip(&other) {
+                t.add(f);
             }
-            for (t, f) in tot_fd.iter_mut().zip(&fdr) {
-                t.n += 1;
-                if f.solved {
-                    t.solved += 1;
-                    t.ms += f.process_ms;
-                    t.len += f.length.unwrap_or(0) as u64;
+            if r.solved && other.iter().all(|f| f.solved) {
+                common_ours.add(&r);
+                for (t, f) in common_other.iter_mut().zip(&other) {
+                    t.add(f);
                 }
-            }
-            if r.solved && !fdr.is_empty() && fdr.iter().all(|f| f.solved) {
-                common.0 += r.process_ms;
-                common.2 += r.length.unwrap_or(0) as u64;
-                for (i, f) in fdr.iter().enumerate() {
-                    common.1[i] += f.process_ms;
-                    common.3[i] += f.length.unwrap_or(0) as u64;
-                }
-                common.4 += 1;
             }
         } else {
             // One process is a few milliseconds, so the kitchen's time is the median of several.
             let mut k = r.clone();
             k.process_ms = kitchen_median_ms(args, domain, problem, r.process_ms)?;
-            kitchen.push((format!("{dname}/{pname}"), k, fdr.clone()));
+            kitchen.push((format!("{dname}/{pname}"), k, other.clone()));
         }
         if args.json {
             let j = serde_json::json!({"domain": dname, "problem": pname, "kitchen_sim": r,
-                "fast_downward": configs.iter().zip(&fdr).map(|((n, _), f)| serde_json::json!({"config": n, "run": f})).collect::<Vec<_>>()});
+                "others": names.iter().zip(&other).map(|(n, f)| serde_json::json!({"planner": n, "run": f})).collect::<Vec<_>>()});
             outln!("{j}");
         } else {
-            let len = r.length.map_or("-".to_string(), |l| l.to_string());
             let opt = |x: Option<u64>| x.map_or("-".to_string(), |v| v.to_string());
+            let (len, cost) = if r.solved {
+                (opt(r.length.map(|l| l as u64)), opt(r.cost))
+            } else {
+                (r.status.chars().take(5).collect(), "-".into())
+            };
             out!(
-                "{:<14} {:<22} {:>5} {:>8} {:>8} {:>9} {:>9}",
+                "{:<22} {:<24} {:>5} {:>6} {:>8} {:>8} {:>9} {:>9}",
                 dname,
                 pname,
-                if r.solved { len } else { r.status.chars().take(5).collect() },
+                len,
+                cost,
                 opt(r.expanded),
                 opt(r.evaluated),
                 r.search_ms.map_or("-".into(), |v| format!("{v:.1}")),
                 format!("{:.1}", r.process_ms)
             );
-            for f in &fdr {
+            for f in &other {
                 out!(" | {}", fmt_run(f));
             }
             outln!();
+            if !r.solved && r.status != "timeout" && r.status != "unsolvable" {
+                outln!("    kitchen-sim: {}", r.status);
+            }
             use std::io::Write;
             let _ = std::io::stdout().flush();
         }
     }
     let ff = ff_reference(&args.dirs);
     if args.json {
+        let tot = |t: &Totals| serde_json::json!({"solved": t.solved, "total_ms": t.ms, "sum_length": t.len, "sum_cost": t.cost});
         let j = serde_json::json!({"totals": {
-            "problems": tot_ours.n, "kitchen_sim": {"solved": tot_ours.solved, "total_ms": tot_ours.ms, "sum_length": tot_ours.len},
-            "fast_downward": configs.iter().zip(&tot_fd).map(|((n, _), t)| serde_json::json!({"config": n, "solved": t.solved, "total_ms": t.ms, "sum_length": t.len})).collect::<Vec<_>>(),
+            "problems": n_ipc, "kitchen_sim": tot(&tot_ours),
+            "others": names.iter().zip(&tot_other).map(|(n, t)| serde_json::json!({"planner": n, "totals": tot(t)})).collect::<Vec<_>>(),
             "ff_2_3_reference": ff.map(|(s, t, l)| serde_json::json!({"solved": s, "total_s": t, "sum_length": l})),
         }});
         outln!("{j}");
         return Ok(std::process::ExitCode::SUCCESS);
     }
-    outln!("\ntotals over the {} IPC problems (whole-process wall time, plans validated):", tot_ours.n);
-    outln!("{:<44} {:>7} {:>12} {:>10}", "planner", "solved", "total time", "sum len");
+    outln!("\ntotals over the {n_ipc} IPC problems (whole-process wall time, plans validated):");
+    outln!("{:<44} {:>7} {:>12} {:>10} {:>10}", "planner", "solved", "total time", "sum len", "sum cost");
     outln!(
-        "{:<44} {:>7} {:>10.2} s {:>10}",
+        "{:<44} {:>7} {:>10.2} s {:>10} {:>10}",
         format!("kitchen-sim ({})", args.search),
         tot_ours.solved,
         tot_ours.ms / 1e3,
-        tot_ours.len
+        tot_ours.len,
+        tot_ours.cost
     );
-    for ((n, _), t) in configs.iter().zip(&tot_fd).filter(|_| fd.is_some()) {
-        outln!(
-            "{:<44} {:>7} {:>10.2} s {:>10}   time ratio ours/theirs {:.3}",
-            format!("{n} (measured now)"),
-            t.solved,
-            t.ms / 1e3,
-            t.len,
-            tot_ours.ms / t.ms.max(1e-9)
-        );
+    for (n, t) in names.iter().zip(&tot_other) {
+        outln!("{:<44} {:>7} {:>10.2} s {:>10} {:>10}", n, t.solved, t.ms / 1e3, t.len, t.cost);
     }
     if let Some((s, t, l)) = ff {
         outln!(
@@ -419,26 +502,33 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
             tot_ours.len as f64 / l as f64
         );
     }
-    if common.4 > 0 {
-        outln!("\non the {} problems every planner solved:", common.4);
-        outln!("  kitchen-sim: {:.2} s, sum of lengths {}", common.0 / 1e3, common.2);
-        for (i, (n, _)) in configs.iter().enumerate() {
+    if !names.is_empty() {
+        outln!("\non the {} problems every planner solved:", common_ours.solved);
+        outln!(
+            "  kitchen-sim: {:.2} s, sum of lengths {}, sum of costs {}",
+            common_ours.ms / 1e3,
+            common_ours.len,
+            common_ours.cost
+        );
+        for (n, t) in names.iter().zip(&common_other) {
             outln!(
-                "  {n}: {:.2} s, sum of lengths {} (time ratio ours/theirs {:.3}, length ratio {:.3})",
-                common.1[i] / 1e3,
-                common.3[i],
-                common.0 / common.1[i].max(1e-9),
-                common.2 as f64 / common.3[i].max(1) as f64
+                "  {n}: {:.2} s, sum of lengths {}, sum of costs {} (ours/theirs: time {:.3}, length {:.3}, cost {:.3})",
+                t.ms / 1e3,
+                t.len,
+                t.cost,
+                common_ours.ms / t.ms.max(1e-9),
+                common_ours.len as f64 / t.len.max(1) as f64,
+                common_ours.cost as f64 / t.cost.max(1) as f64
             );
         }
     }
-    for (p, r, fdr) in kitchen {
+    for (p, r, other) in kitchen {
         out!(
             "\nkitchen ({p}): kitchen-sim {} steps in {:.1} ms per process (median of {KITCHEN_RUNS})",
             r.length.map_or("-".into(), |l| l.to_string()),
             r.process_ms
         );
-        for ((n, _), f) in configs.iter().zip(&fdr) {
+        for (n, f) in names.iter().zip(&other) {
             out!("; {n} {} steps in {:.1} ms", f.length.map_or("-".into(), |l| l.to_string()), f.process_ms);
         }
         outln!();

@@ -95,10 +95,12 @@ pub fn plan(a: &PlanArgs) -> anyhow::Result<ExitCode> {
         PlanOutcome::Solved(s) => s.clone(),
         _ => vec![],
     };
+    let mut cost = None;
     if let PlanOutcome::Solved(s) = &r.outcome {
         // Every plan is checked against the lifted model before it is printed.
-        pddl::validate::validate(&domain, &problem, s)
+        let checked = pddl::validate::validate_cost(&domain, &problem, s)
             .context("internal error: the planner produced an invalid plan")?;
+        cost = Some(checked.cost);
         if let Some(f) = &a.plan_file {
             kitchen_sim::output::atomic::write(f, pddl::plan::format_plan(s).as_bytes())
                 .with_context(|| format!("writing {}", f.display()))?;
@@ -114,7 +116,7 @@ pub fn plan(a: &PlanArgs) -> anyhow::Result<ExitCode> {
             "status": status, "reason": reason, "search": r.engine, "heuristic": r.heuristic,
             "plan": steps.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
             "length": if steps.is_empty() && status != "solved" { serde_json::Value::Null } else { steps.len().into() },
-            "raw_length": r.raw_length,
+            "raw_length": r.raw_length, "cost": cost, "metric": problem.metric,
             "facts": r.facts, "operators": r.operators,
             "reachable_actions": r.ground.reachable_actions, "static_predicates": r.ground.static_predicates,
             "negated_facts": r.ground.negated_facts, "initial_h": r.initial_h,
@@ -127,10 +129,18 @@ pub fn plan(a: &PlanArgs) -> anyhow::Result<ExitCode> {
     }
     out!("{}", pddl::plan::format_plan(&steps));
     match &r.outcome {
-        PlanOutcome::Solved(s) => match r.raw_length {
-            Some(raw) if raw != s.len() => outln!("; plan length {} ({} before post-processing)", s.len(), raw),
-            _ => outln!("; plan length {}", s.len()),
-        },
+        PlanOutcome::Solved(s) => {
+            let cost = match cost {
+                Some(c) if problem.metric => format!(", cost {c} (total-cost)"),
+                _ => String::new(),
+            };
+            match r.raw_length {
+                Some(raw) if raw != s.len() => {
+                    outln!("; plan length {}{cost} ({} steps before post-processing)", s.len(), raw)
+                }
+                _ => outln!("; plan length {}{cost}", s.len()),
+            }
+        }
         PlanOutcome::Unsolvable(w) => outln!("; unsolvable: {w}"),
         PlanOutcome::Limit(w) => outln!("; no plan: {w}"),
     }
@@ -169,9 +179,10 @@ pub fn plan(a: &PlanArgs) -> anyhow::Result<ExitCode> {
 pub fn validate(a: &ValidateArgs) -> anyhow::Result<ExitCode> {
     let (domain, problem) = pddl::load(&a.domain, &a.problem)?;
     let steps = pddl::load_plan(&a.plan)?;
-    match pddl::validate::validate(&domain, &problem, &steps) {
-        Ok(()) => {
-            outln!("valid: {} steps reach the goal of {}", steps.len(), problem.name);
+    match pddl::validate::validate_cost(&domain, &problem, &steps) {
+        Ok(c) => {
+            let cost = if problem.metric { format!(", cost {} (total-cost)", c.cost) } else { String::new() };
+            outln!("valid: {} steps reach the goal of {}{cost}", steps.len(), problem.name);
             Ok(ExitCode::SUCCESS)
         }
         Err(e) => {

@@ -40,3 +40,12 @@ pub fn print_json_lines<T: serde::Serialize>(rows: &[T]) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+/// The machine's 1-minute load average (from /proc/loadavg), printed beside benchmark figures; `?` where the
+/// system does not say.
+pub fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().map(str::to_string))
+        .unwrap_or_else(|| "?".into())
+}

@@ -260,6 +260,15 @@ impl TaskBinding {
                 )));
             }
         }
+        // The robot executes STRIPS actions: the monitor checks literal effects against what it perceives.
+        for a in &domain.actions {
+            if a.is_adl() {
+                return Err(BindingError(format!(
+                    "{file}: the action `{}` ({}:{}) has ADL parts (a disjunctive or quantified precondition, or a `forall`/`when` effect); the robot executes actions whose precondition and effect are conjunctions of literals: `kitchen-sim plan` reads this domain, but a kitchen task needs it split into plain actions",
+                    a.name, domain.file, a.pos.line
+                )));
+            }
+        }
         // Every predicate an action changes must be one perception reads, or the monitor could not check it.
         for a in &domain.actions {
             for l in &a.eff {

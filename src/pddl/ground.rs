@@ -15,8 +15,23 @@
 use std::collections::{HashMap, HashSet, VecDeque};
 
 use super::PddlError;
-use super::ast::{Atom, Domain, Literal, Problem, Term};
-use super::task::{Fact, GroundStats, Operator, State, Task};
+use super::ast::{Atom, Condition, Domain, Effect, Literal, Problem, Term, TypedName};
+use super::formula::{Conj, Gf, Key, MAX_DISJUNCTS, dnf};
+use super::task::{CondEffect, Fact, GroundStats, Operator, State, Task};
+
+/// How ground formulas treat fluent atoms: during relaxed reachability every fluent atom may yet become true;
+/// once reachability is done, an atom never reached is false.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Mode {
+    Relaxed,
+    Final,
+}
+
+/// Variables bound while instantiating a formula (parameters, then quantified variables; innermost last).
+type Bind<'c> = Vec<(&'c str, u32)>;
+
+/// The operator that reaches a disjunctive goal (left out of printed plans).
+pub const GOAL_OPERATOR: &str = "@goal";
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Arg {
@@ -33,6 +48,10 @@ struct CAtom {
 #[derive(Clone, Debug)]
 struct Schema {
     name: String,
+    /// The action in the domain (for its ADL parts and cost).
+    action: usize,
+    /// Whether the action has ADL parts (formulas beyond literals, quantified or conditional effects).
+    adl: bool,
     n_params: usize,
     /// For each parameter: the objects of its type.
     members: Vec<Vec<u32>>,
@@ -68,6 +87,14 @@ impl Relation {
 struct Grounder<'a> {
     domain: &'a Domain,
     objects: Vec<String>,
+    obj_index: HashMap<String, u32>,
+    obj_type: Vec<String>,
+    pred_index: HashMap<String, usize>,
+    /// Objects of each type named in a quantifier.
+    quantified_members: std::cell::RefCell<HashMap<String, std::rc::Rc<[u32]>>>,
+    /// Function values of `:init`, by (function, objects).
+    values: HashMap<(String, Vec<String>), f64>,
+    metric: bool,
     pred_names: Vec<String>,
     is_static: Vec<bool>,
     schemas: Vec<Schema>,
@@ -118,6 +145,14 @@ impl<'a> Grounder<'a> {
             for l in &a.eff {
                 is_static[pred_index[l.atom.pred.as_str()]] = false;
             }
+            for e in &a.eff_adl {
+                let _ = e.visit_atoms(&mut Vec::new(), &mut |at, _, effect| {
+                    if effect {
+                        is_static[pred_index[at.pred.as_str()]] = false;
+                    }
+                    Ok::<(), ()>(())
+                });
+            }
         }
         let mut type_cache: HashMap<String, (Vec<u32>, Vec<bool>)> = HashMap::new();
         let mut members_of = |ty: &str| -> (Vec<u32>, Vec<bool>) {
@@ -150,6 +185,8 @@ impl<'a> Grounder<'a> {
             }
             let mut s = Schema {
                 name: a.name.clone(),
+                action: schemas.len(),
+                adl: a.is_adl(),
                 n_params: a.params.len(),
                 members,
                 fits,
@@ -206,8 +243,25 @@ impl<'a> Grounder<'a> {
             }
             init.insert(key);
         }
+        let values = problem
+            .values
+            .iter()
+            .map(|(f, v)| {
+                let args = f.args.iter().map(|t| match t {
+                    Term::Obj(o) | Term::Var(o) => o.clone(),
+                });
+                ((f.pred.clone(), args.collect()), *v)
+            })
+            .collect();
+        let pred_index_owned = pred_index.iter().map(|(k, v)| (k.to_string(), *v)).collect();
         Ok(Grounder {
             domain,
+            obj_index,
+            obj_type,
+            pred_index: pred_index_owned,
+            quantified_members: Default::default(),
+            values,
+            metric: problem.metric,
             objects,
             pred_names,
             is_static,
@@ -389,7 +443,7 @@ impl<'a> Grounder<'a> {
             {
                 continue;
             }
-            let adds: Vec<Vec<u32>> = self.schemas[si]
+            let mut adds: Vec<Vec<u32>> = self.schemas[si]
                 .add
                 .iter()
                 .map(|a| {
@@ -401,6 +455,15 @@ impl<'a> Grounder<'a> {
                     key
                 })
                 .collect();
+            if self.schemas[si].adl {
+                // ADL parts, relaxed: fluent atoms may hold; only static atoms and equality decide.
+                if self.adl_precondition(si, &b, Mode::Relaxed) == Gf::False {
+                    continue;
+                }
+                adds.extend(
+                    self.adl_effects(si, &b, Mode::Relaxed).into_iter().filter(|(_, _, add)| *add).map(|(_, k, _)| k),
+                );
+            }
             self.actions.push((si, b));
             for k in adds {
                 self.reach(k);
@@ -448,7 +511,231 @@ impl<'a> Grounder<'a> {
         }
     }
 
+    /// The objects of a type named in a quantifier.
+    fn members_of_type(&self, ty: &str) -> std::rc::Rc<[u32]> {
+        if let Some(m) = self.quantified_members.borrow().get(ty) {
+            return m.clone();
+        }
+        let m: std::rc::Rc<[u32]> = (0..self.objects.len() as u32)
+            .filter(|&o| self.domain.is_subtype(&self.obj_type[o as usize], ty))
+            .collect();
+        self.quantified_members.borrow_mut().insert(ty.to_string(), m.clone());
+        m
+    }
+
+    fn term_id(&self, t: &Term, b: &Bind) -> u32 {
+        match t {
+            Term::Var(v) => b.iter().rev().find(|(n, _)| *n == v).map(|x| x.1).expect("a checked variable"),
+            Term::Obj(o) => self.obj_index[o.as_str()],
+        }
+    }
+
+    fn key_of(&self, at: &Atom, b: &Bind) -> Key {
+        let mut k = Vec::with_capacity(at.args.len() + 1);
+        k.push(self.pred_index[at.pred.as_str()] as u32);
+        k.extend(at.args.iter().map(|t| self.term_id(t, b)));
+        k
+    }
+
+    /// The bindings of an action's parameters.
+    fn param_binding(&self, si: usize, b: &[u32]) -> Bind<'a> {
+        let domain: &'a Domain = self.domain;
+        domain.actions[self.schemas[si].action].params.iter().map(|p| p.name.as_str()).zip(b.iter().copied()).collect()
+    }
+
+    fn literal_gf(&self, l: &Literal, b: &Bind, neg: bool, mode: Mode) -> Gf {
+        let pol = l.positive != neg;
+        let truth = |t: bool| if t == pol { Gf::True } else { Gf::False };
+        if l.atom.is_equality() {
+            return truth(self.term_id(&l.atom.args[0], b) == self.term_id(&l.atom.args[1], b));
+        }
+        let k = self.key_of(&l.atom, b);
+        if self.is_static[k[0] as usize] {
+            return truth(self.init.contains(&k));
+        }
+        if mode == Mode::Final && !self.reached.contains(&k) {
+            return truth(false);
+        }
+        Gf::Lit(k, pol)
+    }
+
+    /// A condition under a binding, negated when `neg`, folded as far as static and reached atoms allow.
+    fn cond_gf<'c>(&self, c: &'c Condition, b: &mut Bind<'c>, neg: bool, mode: Mode) -> Gf {
+        let mut parts = Vec::new();
+        let conj = match c {
+            Condition::Lit(l) => return self.literal_gf(l, b, neg, mode),
+            Condition::Not(x) => return self.cond_gf(x, b, !neg, mode),
+            Condition::And(v) | Condition::Or(v) => {
+                let conj = matches!(c, Condition::And(_)) != neg;
+                for x in v {
+                    let g = self.cond_gf(x, b, neg, mode);
+                    if g == if conj { Gf::False } else { Gf::True } {
+                        return g;
+                    }
+                    parts.push(g);
+                }
+                conj
+            }
+            Condition::Imply(x, y) => {
+                // x -> y is (not x) or y; negated: x and (not y).
+                parts.push(self.cond_gf(x, b, !neg, mode));
+                parts.push(self.cond_gf(y, b, neg, mode));
+                neg
+            }
+            Condition::Exists(vars, x) | Condition::Forall(vars, x) => {
+                let conj = matches!(c, Condition::Forall(..)) != neg;
+                self.expand(vars, 0, x, b, neg, mode, conj, &mut parts);
+                conj
+            }
+        };
+        if conj { Gf::and(parts) } else { Gf::or(parts) }
+    }
+
+    /// Instantiates `body` for every binding of `vars[i..]`; stops early once a part decides the whole.
+    #[allow(clippy::too_many_arguments)]
+    fn expand<'c>(
+        &self,
+        vars: &'c [TypedName],
+        i: usize,
+        body: &'c Condition,
+        b: &mut Bind<'c>,
+        neg: bool,
+        mode: Mode,
+        conj: bool,
+        parts: &mut Vec<Gf>,
+    ) -> bool {
+        if !self.step() {
+            return true;
+        }
+        let Some(var) = vars.get(i) else {
+            let g = self.cond_gf(body, b, neg, mode);
+            let decides = g == if conj { Gf::False } else { Gf::True };
+            if decides {
+                parts.clear();
+            }
+            parts.push(g);
+            return decides;
+        };
+        for &o in self.members_of_type(&var.ty).iter() {
+            b.push((var.name.as_str(), o));
+            let stop = self.expand(vars, i + 1, body, b, neg, mode, conj, parts);
+            b.pop();
+            if stop {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// The ground literal effects of `e` under condition `cond`: (condition, atom, added).
+    fn effect_gf<'c>(&self, e: &'c Effect, b: &mut Bind<'c>, cond: &Gf, mode: Mode, out: &mut Vec<(Gf, Key, bool)>) {
+        match e {
+            Effect::Lit(l) => out.push((cond.clone(), self.key_of(&l.atom, b), l.positive)),
+            Effect::When(c, effs) => {
+                let c2 = Gf::and([cond.clone(), self.cond_gf(c, b, false, mode)]);
+                if c2 != Gf::False {
+                    for x in effs {
+                        self.effect_gf(x, b, &c2, mode, out);
+                    }
+                }
+            }
+            Effect::Forall(vars, effs) => self.expand_effects(vars, 0, effs, b, cond, mode, out),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn expand_effects<'c>(
+        &self,
+        vars: &'c [TypedName],
+        i: usize,
+        effs: &'c [Effect],
+        b: &mut Bind<'c>,
+        cond: &Gf,
+        mode: Mode,
+        out: &mut Vec<(Gf, Key, bool)>,
+    ) {
+        if !self.step() {
+            return;
+        }
+        let Some(var) = vars.get(i) else {
+            for x in effs {
+                self.effect_gf(x, b, cond, mode, out);
+            }
+            return;
+        };
+        for &o in self.members_of_type(&var.ty).iter() {
+            b.push((var.name.as_str(), o));
+            self.expand_effects(vars, i + 1, effs, b, cond, mode, out);
+            b.pop();
+        }
+    }
+
+    /// The ADL precondition of a ground action (true when it has none).
+    fn adl_precondition(&self, si: usize, b: &[u32], mode: Mode) -> Gf {
+        let domain: &'a Domain = self.domain;
+        let action = &domain.actions[self.schemas[si].action];
+        let mut bind = self.param_binding(si, b);
+        let mut parts = Vec::with_capacity(action.pre_adl.len());
+        for c in &action.pre_adl {
+            let g = self.cond_gf(c, &mut bind, false, mode);
+            if g == Gf::False {
+                return g;
+            }
+            parts.push(g);
+        }
+        Gf::and(parts)
+    }
+
+    /// The quantified and conditional effects of a ground action.
+    fn adl_effects(&self, si: usize, b: &[u32], mode: Mode) -> Vec<(Gf, Key, bool)> {
+        let domain: &'a Domain = self.domain;
+        let action = &domain.actions[self.schemas[si].action];
+        let mut bind = self.param_binding(si, b);
+        let mut out = Vec::new();
+        for e in &action.eff_adl {
+            self.effect_gf(e, &mut bind, &Gf::True, mode, &mut out);
+        }
+        out
+    }
+
+    /// The cost of a ground action under the metric (1 without a metric).
+    fn cost(&self, si: usize, b: &[u32], file: &str) -> Result<u32, PddlError> {
+        if !self.metric {
+            return Ok(1);
+        }
+        let domain: &'a Domain = self.domain;
+        let action = &domain.actions[self.schemas[si].action];
+        let bind = self.param_binding(si, b);
+        let mut sum = 0u64;
+        for t in &action.cost {
+            sum += match t {
+                super::ast::CostTerm::Const(c) => *c,
+                super::ast::CostTerm::Function(f) => {
+                    let args: Vec<String> =
+                        f.args.iter().map(|t| self.objects[self.term_id(t, &bind) as usize].clone()).collect();
+                    let Some(v) = self.values.get(&(f.pred.clone(), args.clone())) else {
+                        return Err(PddlError::at(
+                            file,
+                            super::Pos::default(),
+                            format!(
+                                "`({} {})` has no value in `:init`, and the action `{}` needs it for its cost",
+                                f.pred,
+                                args.join(" "),
+                                action.name
+                            ),
+                        ));
+                    };
+                    *v as u64
+                }
+            };
+        }
+        Ok(sum.min(u32::MAX as u64 / 4) as u32)
+    }
+
     fn atom_name(&self, key: &[u32]) -> String {
+        if key[0] as usize == self.pred_names.len() {
+            return "(goal-reached)".into();
+        }
         let mut s = format!("({}", self.pred_names[key[0] as usize]);
         for &o in &key[1..] {
             s.push(' ');
@@ -591,14 +878,46 @@ pub fn ground_within(
             list.push(k);
         }
     };
-    // Operators over atom keys first (positive pre, negated pre, add, del).
+    // Operators over atom keys first (positive pre, negated pre, add, del, conditional effects).
+    #[derive(Default)]
+    struct RawCond {
+        pre: Vec<Vec<u32>>,
+        npre: Vec<Vec<u32>>,
+        add: Vec<Vec<u32>>,
+        del: Vec<Vec<u32>>,
+    }
     struct Raw {
         name: String,
         pre: Vec<Vec<u32>>,
         npre: Vec<Vec<u32>>,
         add: Vec<Vec<u32>>,
         del: Vec<Vec<u32>>,
+        conds: std::rc::Rc<Vec<RawCond>>,
+        cost: u32,
     }
+    let too_complex = |what: String| {
+        PddlError::at(
+            &domain.file,
+            super::Pos::default(),
+            format!(
+                "{what} has more than {MAX_DISJUNCTS} alternatives in disjunctive normal form once grounded; this planner does not introduce axioms for it: split the action, or state the condition with fewer disjunctions"
+            ),
+        )
+    };
+    // Splits a conjunction of ground literals into positive atoms and negated atoms (which need complementary
+    // facts).
+    let split = |conj: &Conj, set: &mut HashSet<Vec<u32>>, list: &mut Vec<Vec<u32>>| {
+        let (mut pos, mut neg) = (Vec::new(), Vec::new());
+        for (k, positive) in conj {
+            if *positive {
+                pos.push(k.clone());
+            } else {
+                need_neg(k.clone(), set, list);
+                neg.push(k.clone());
+            }
+        }
+        (pos, neg)
+    };
     let mut raws = Vec::with_capacity(g.actions.len());
     for (si, b) in &g.actions {
         let s = &g.schemas[*si];
@@ -607,6 +926,7 @@ pub fn ground_within(
             name.push(' ');
             name.push_str(&g.objects[o as usize]);
         }
+        let cost = g.cost(*si, b, &problem.file)?;
         let pre: Vec<Vec<u32>> = s.pos.iter().filter(|a| !g.is_static[a.pred]).map(|a| ground_key(a, b)).collect();
         let mut npre = Vec::new();
         for a in s.neg.iter().filter(|a| !g.is_static[a.pred]) {
@@ -616,9 +936,67 @@ pub fn ground_within(
                 npre.push(k);
             }
         }
-        let add: Vec<Vec<u32>> = s.add.iter().map(|a| ground_key(a, b)).collect();
-        let del: Vec<Vec<u32>> = s.del.iter().map(|a| ground_key(a, b)).filter(|k| !add.contains(k)).collect();
-        raws.push(Raw { name, pre, npre, add, del });
+        let mut add: Vec<Vec<u32>> = s.add.iter().map(|a| ground_key(a, b)).collect();
+        let mut del: Vec<Vec<u32>> = s.del.iter().map(|a| ground_key(a, b)).collect();
+        let mut variants: Vec<Conj> = vec![Vec::new()];
+        let mut conds = Vec::new();
+        if s.adl {
+            let f = g.adl_precondition(*si, b, Mode::Final);
+            variants = dnf(&f).ok_or_else(|| too_complex(format!("the precondition of `({name})`")))?;
+            if variants.is_empty() {
+                continue; // the precondition can never hold
+            }
+            // Effects grouped by condition; an unconditional one joins the plain effects.
+            // (condition, adds, deletes)
+            let mut groups: Vec<(Gf, Vec<Key>, Vec<Key>)> = Vec::new();
+            for (c, k, positive) in g.adl_effects(*si, b, Mode::Final) {
+                if c == Gf::True {
+                    if positive {
+                        add.push(k)
+                    } else {
+                        del.push(k)
+                    }
+                    continue;
+                }
+                let i = match groups.iter().position(|(gc, _, _)| *gc == c) {
+                    Some(i) => i,
+                    None => {
+                        groups.push((c, Vec::new(), Vec::new()));
+                        groups.len() - 1
+                    }
+                };
+                if positive { groups[i].1.push(k) } else { groups[i].2.push(k) }
+            }
+            for (c, cadd, cdel) in groups {
+                let alternatives = dnf(&c).ok_or_else(|| too_complex(format!("an effect condition of `({name})`")))?;
+                for conj in alternatives {
+                    let (cpre, cnpre) = split(&conj, &mut negated_set, &mut negated_needed);
+                    conds.push(RawCond { pre: cpre, npre: cnpre, add: cadd.clone(), del: cdel.clone() });
+                }
+            }
+        }
+        add.sort();
+        add.dedup();
+        del.sort();
+        del.dedup();
+        del.retain(|k| !add.contains(k));
+        let conds = std::rc::Rc::new(conds);
+        for conj in variants {
+            let (vpre, vnpre) = split(&conj, &mut negated_set, &mut negated_needed);
+            let mut pre = pre.clone();
+            pre.extend(vpre.into_iter().filter(|k| !g.is_static[k[0] as usize]));
+            let mut npre = npre.clone();
+            npre.extend(vnpre);
+            raws.push(Raw {
+                name: name.clone(),
+                pre,
+                npre,
+                add: add.clone(),
+                del: del.clone(),
+                conds: conds.clone(),
+                cost,
+            });
+        }
     }
     // Goal.
     let mut goal_pos = Vec::new();
@@ -659,34 +1037,86 @@ pub fn ground_within(
             goal_neg.push(k);
         }
     }
+    if !problem.goal_adl.is_empty() {
+        let mut parts = Vec::new();
+        for c in &problem.goal_adl {
+            parts.push(g.cond_gf(c, &mut Vec::new(), false, Mode::Final));
+        }
+        let alternatives = dnf(&Gf::and(parts)).ok_or_else(|| too_complex("the goal".into()))?;
+        match alternatives.len() {
+            0 => {
+                if unreachable_goal.is_none() {
+                    unreachable_goal = Some(
+                        "the goal's formula is false in every state reachable even ignoring delete effects".into(),
+                    );
+                }
+            }
+            1 => {
+                let (p, n) = split(&alternatives[0], &mut negated_set, &mut negated_needed);
+                goal_pos.extend(p);
+                goal_neg.extend(n);
+            }
+            _ => {
+                // A disjunctive goal: one zero-cost operator per alternative reaches `(goal-reached)`, and
+                // every other operator deletes it, so a goal operator ends the plan (the goal is checked in
+                // the last state, as an axiom would be).
+                let reached_key = vec![g.pred_names.len() as u32];
+                for r in &mut raws {
+                    r.del.push(reached_key.clone());
+                }
+                for conj in &alternatives {
+                    let (p, n) = split(conj, &mut negated_set, &mut negated_needed);
+                    raws.push(Raw {
+                        name: GOAL_OPERATOR.into(),
+                        pre: p,
+                        npre: n,
+                        add: vec![reached_key.clone()],
+                        del: vec![],
+                        conds: Default::default(),
+                        cost: 0,
+                    });
+                }
+                goal_pos.push(reached_key);
+            }
+        }
+    }
     // Atoms that hold initially and no operator deletes are effectively static.
     let mut deleted: HashSet<&Vec<u32>> = HashSet::new();
     for r in &raws {
         deleted.extend(r.del.iter());
+        for c in r.conds.iter() {
+            deleted.extend(c.del.iter());
+        }
     }
     let eff_static = |k: &Vec<u32>| g.init.contains(k) && !deleted.contains(k);
     // Relevant atoms: in some precondition or the goal (positively), or negated somewhere.
     let mut relevant: HashSet<Vec<u32>> = HashSet::new();
     for r in &raws {
         relevant.extend(r.pre.iter().filter(|k| !eff_static(k)).cloned());
+        for c in r.conds.iter() {
+            relevant.extend(c.pre.iter().filter(|k| !eff_static(k)).cloned());
+        }
     }
     relevant.extend(goal_pos.iter().cloned());
     let is_neg_needed = |k: &Vec<u32>| negated_set.contains(k);
-
-    let mut ops = Vec::with_capacity(raws.len());
-    for r in &raws {
-        let mut pre: Vec<Fact> = Vec::new();
-        for k in &r.pre {
+    let facts_of = |pre: &[Vec<u32>], npre: &[Vec<u32>], table: &mut FactTable| {
+        let mut out: Vec<Fact> = Vec::new();
+        for k in pre {
             if !eff_static(k) {
-                pre.push(table.get(&g, false, k));
+                out.push(table.get(&g, false, k));
             }
         }
-        for k in &r.npre {
-            pre.push(table.get(&g, true, k));
+        for k in npre {
+            out.push(table.get(&g, true, k));
         }
+        out.sort_unstable();
+        out.dedup();
+        out
+    };
+    let effects_of = |adds: &[Vec<u32>], dels: &[Vec<u32>], table: &mut FactTable| {
         let mut add = Vec::new();
         let mut del = Vec::new();
-        for k in &r.add {
+        for k in adds {
             if relevant.contains(k) {
                 add.push(table.get(&g, false, k));
             }
@@ -694,7 +1124,7 @@ pub fn ground_within(
                 del.push(table.get(&g, true, k));
             }
         }
-        for k in &r.del {
+        for k in dels {
             if relevant.contains(k) {
                 del.push(table.get(&g, false, k));
             }
@@ -702,13 +1132,26 @@ pub fn ground_within(
                 add.push(table.get(&g, true, k));
             }
         }
-        pre.sort_unstable();
-        pre.dedup();
         add.sort_unstable();
         add.dedup();
         del.sort_unstable();
         del.dedup();
-        ops.push(Operator { name: r.name.clone(), pre, add, del });
+        (add, del)
+    };
+
+    let mut ops = Vec::with_capacity(raws.len());
+    for r in &raws {
+        let pre = facts_of(&r.pre, &r.npre, &mut table);
+        let (add, del) = effects_of(&r.add, &r.del, &mut table);
+        let mut cond = Vec::new();
+        for c in r.conds.iter() {
+            let (cadd, cdel) = effects_of(&c.add, &c.del, &mut table);
+            if cadd.is_empty() && cdel.is_empty() {
+                continue;
+            }
+            cond.push(CondEffect { cond: facts_of(&c.pre, &c.npre, &mut table), add: cadd, del: cdel });
+        }
+        ops.push(Operator { name: r.name.clone(), pre, add, del, cond, cost: r.cost });
     }
     let mut goal: Vec<Fact> = goal_pos.iter().map(|k| table.get(&g, false, k)).collect();
     goal.extend(goal_neg.iter().map(|k| table.get(&g, true, k)));
@@ -736,15 +1179,17 @@ pub fn ground_within(
         static_predicates: g.is_static.iter().filter(|s| **s).count(),
         negated_facts: negated_needed.len(),
     };
-    let mut task = Task { facts: table.names, operators: ops, init, goal, stats, unreachable_goal };
+    let mut task =
+        Task { facts: table.names, operators: ops, init, goal, stats, unreachable_goal, metric: problem.metric };
     prune_unreachable(&mut task);
     Ok(Ok(task))
 }
 
 /// Drops operators that relaxed exploration from the initial state (with complementary facts) cannot fire,
-/// and records an unreachable goal fact.
+/// and conditional effects that cannot fire; records an unreachable goal fact.
 fn prune_unreachable(task: &mut Task) {
     let n = task.facts.len();
+    let relaxed = task.relaxed_operators();
     let mut reached = vec![false; n];
     let mut queue: Vec<Fact> = Vec::new();
     for f in task.init.facts() {
@@ -752,22 +1197,22 @@ fn prune_unreachable(task: &mut Task) {
         queue.push(f);
     }
     let mut pre_of: Vec<Vec<u32>> = vec![Vec::new(); n];
-    let mut missing: Vec<usize> = Vec::with_capacity(task.operators.len());
-    let mut fired = vec![false; task.operators.len()];
-    for (i, o) in task.operators.iter().enumerate() {
+    let mut missing: Vec<usize> = Vec::with_capacity(relaxed.len());
+    let mut fired = vec![false; relaxed.len()];
+    for (i, o) in relaxed.iter().enumerate() {
         for &f in &o.pre {
             pre_of[f as usize].push(i as u32);
         }
         missing.push(o.pre.len());
     }
-    let mut ready: Vec<usize> = (0..task.operators.len()).filter(|&i| missing[i] == 0).collect();
+    let mut ready: Vec<usize> = (0..relaxed.len()).filter(|&i| missing[i] == 0).collect();
     loop {
         while let Some(i) = ready.pop() {
             if fired[i] {
                 continue;
             }
             fired[i] = true;
-            for &f in &task.operators[i].add {
+            for &f in &relaxed[i].add {
                 if !reached[f as usize] {
                     reached[f as usize] = true;
                     queue.push(f);
@@ -782,8 +1227,29 @@ fn prune_unreachable(task: &mut Task) {
             }
         }
     }
+    // Relaxed operators come per operator: the operator itself, then one per conditional effect.
+    let mut keep_op = vec![false; task.operators.len()];
+    let mut keep_cond: Vec<Vec<bool>> = task.operators.iter().map(|o| vec![false; o.cond.len()]).collect();
+    for (i, r) in relaxed.iter().enumerate() {
+        if fired[i] {
+            match r.effect {
+                None => keep_op[r.owner as usize] = true,
+                Some(c) => keep_cond[r.owner as usize][c] = true,
+            }
+        }
+    }
     let ops = std::mem::take(&mut task.operators);
-    task.operators = ops.into_iter().zip(fired).filter(|(_, f)| *f).map(|(o, _)| o).collect();
+    task.operators = ops
+        .into_iter()
+        .zip(keep_op)
+        .zip(keep_cond)
+        .filter(|((_, k), _)| *k)
+        .map(|((mut o, _), kc)| {
+            let mut it = kc.into_iter();
+            o.cond.retain(|_| it.next().unwrap_or(false));
+            o
+        })
+        .collect();
     if task.unreachable_goal.is_none()
         && let Some(g) = task.goal.iter().find(|g| !reached[**g as usize])
     {

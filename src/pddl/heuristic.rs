@@ -7,6 +7,14 @@
 //! - `FFAdd` as in Fast Downward: a relaxed plan from h_add's best supporters; preferred operators are its
 //!   operators that are applicable.
 //!
+//! Conditional effects are relaxed per effect, as in Fast Downward: each becomes a relaxed operator whose
+//! precondition is its operator's plus its condition, owned by its operator; a relaxed plan counts (or costs) each
+//! owner once, and preferred operators are owners.
+//!
+//! Action costs: h_add and the supporter-based h_FF use the operators' costs when built with
+//! [`CostType::Cost`] or [`CostType::PlusOne`] (LAMA's cost + 1, so zero-cost operators still count); h_max and
+//! FF 2.3's layered h_FF count steps.
+//!
 //! Negative preconditions need no special case: grounding compiled them into complementary facts, which the
 //! relaxation treats like any other fact (achieving `(not p)` takes an operator that deletes `p`). That is the
 //! compilation approach; the seed's report kept a separate list of removed predicates instead.
@@ -32,6 +40,17 @@ pub trait Heuristic {
     fn relaxed_plan(&self) -> &[OpId] {
         &[]
     }
+}
+
+/// How a heuristic counts an operator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CostType {
+    /// Every operator costs 1.
+    Unit,
+    /// The task's costs.
+    Cost,
+    /// The task's costs plus 1.
+    PlusOne,
 }
 
 /// Which relaxed estimate to compute.
@@ -97,6 +116,13 @@ impl Rows {
 /// h_max, h_add or h_FF over the delete relaxation.
 pub struct Relaxed {
     kind: RelaxedKind,
+    /// Per relaxed operator: its operator, and its cost.
+    owner: Vec<OpId>,
+    rcost: Vec<u32>,
+    /// Per operator: its cost, and whether the current relaxed plan has it.
+    ocost: Vec<u32>,
+    owner_marked: Vec<bool>,
+    plan_owners: Vec<OpId>,
     pre: Rows,
     add: Rows,
     pre_of: Rows,
@@ -128,11 +154,26 @@ pub struct Relaxed {
 }
 
 impl Relaxed {
+    /// A heuristic that counts operators.
     pub fn new(task: &Task, kind: RelaxedKind) -> Relaxed {
+        Relaxed::with_costs(task, kind, CostType::Unit)
+    }
+
+    /// A heuristic that counts operators as `costs` says (h_max and FF 2.3's h_FF always count steps).
+    pub fn with_costs(task: &Task, kind: RelaxedKind, costs: CostType) -> Relaxed {
         let n = task.facts.len();
-        let m = task.operators.len();
-        let pre = Rows::from_lists(m, task.operators.iter().map(|o| o.pre.as_slice()));
-        let add = Rows::from_lists(m, task.operators.iter().map(|o| o.add.as_slice()));
+        let relaxed = task.relaxed_operators();
+        let m = relaxed.len();
+        let cost_of = |c: u32| match costs {
+            CostType::Unit => 1,
+            CostType::Cost => c,
+            CostType::PlusOne => c.saturating_add(1),
+        };
+        let ocost: Vec<u32> = task.operators.iter().map(|o| cost_of(o.cost)).collect();
+        let owner: Vec<OpId> = relaxed.iter().map(|r| r.owner).collect();
+        let rcost: Vec<u32> = owner.iter().map(|&o| ocost[o as usize]).collect();
+        let pre = Rows::from_lists(m, relaxed.iter().map(|o| o.pre.as_slice()));
+        let add = Rows::from_lists(m, relaxed.iter().map(|o| o.add.as_slice()));
         let pre_of = pre.transpose(n);
         let adders = add.transpose(n);
         let no_pre = (0..m).filter(|&i| pre.len_of(i) == 0).map(|i| i as OpId).collect();
@@ -142,6 +183,11 @@ impl Relaxed {
         }
         Relaxed {
             kind,
+            owner_marked: vec![false; ocost.len()],
+            plan_owners: Vec::new(),
+            owner,
+            rcost,
+            ocost,
             pre_len: (0..m).map(|i| pre.len_of(i)).collect(),
             pre,
             add,
@@ -240,7 +286,7 @@ impl Relaxed {
     }
 
     fn fire_add(&mut self, op: OpId) {
-        let c = self.acc[op as usize].saturating_add(1);
+        let c = self.acc[op as usize].saturating_add(self.rcost[op as usize]);
         for k in self.add.start[op as usize]..self.add.start[op as usize + 1] {
             let g = self.add.items[k as usize];
             if c < self.cost[g as usize] {
@@ -300,6 +346,29 @@ impl Relaxed {
         }
         self.plan_ops.clear();
         self.preferred.clear();
+    }
+
+    /// The relaxed plan's operators (each owner once) and its value: their number, or their summed costs.
+    fn finish_plan(&mut self) -> u32 {
+        self.plan_owners.clear();
+        let mut h = 0u32;
+        for k in 0..self.plan_ops.len() {
+            let o = self.owner[self.plan_ops[k] as usize];
+            if !self.owner_marked[o as usize] {
+                self.owner_marked[o as usize] = true;
+                self.plan_owners.push(o);
+                h = h.saturating_add(self.ocost[o as usize]);
+            }
+        }
+        for k in 0..self.plan_owners.len() {
+            self.owner_marked[self.plan_owners[k] as usize] = false;
+        }
+        for p in &mut self.preferred {
+            *p = self.owner[*p as usize];
+        }
+        self.preferred.sort_unstable();
+        self.preferred.dedup();
+        h
     }
 
     /// FF 2.3's relaxed plan extraction over the layers computed by `explore_layers`.
@@ -379,9 +448,7 @@ impl Relaxed {
             self.marked_fact[f] = false;
             self.true_from[f] = INF;
         }
-        self.preferred.sort_unstable();
-        self.preferred.dedup();
-        self.plan_ops.len() as u32
+        self.finish_plan()
     }
 
     /// A relaxed plan from h_add's best supporters (Fast Downward's FF); preferred = its applicable operators.
@@ -415,8 +482,7 @@ impl Relaxed {
                 self.preferred.push(op);
             }
         }
-        self.preferred.sort_unstable();
-        self.plan_ops.len() as u32
+        self.finish_plan()
     }
 }
 
@@ -459,7 +525,7 @@ impl Heuristic for Relaxed {
     }
 
     fn relaxed_plan(&self) -> &[OpId] {
-        &self.plan_ops
+        &self.plan_owners
     }
 }
 
@@ -501,7 +567,7 @@ mod tests {
 
     /// a -> b -> c, and a shortcut a -> c that needs d (unreachable).
     fn chain() -> Task {
-        let op = |name: &str, pre: Vec<u32>, add: Vec<u32>| Operator { name: name.into(), pre, add, del: vec![] };
+        let op = |name: &str, pre: Vec<u32>, add: Vec<u32>| Operator::strips(name, pre, add, vec![]);
         Task {
             facts: vec!["a".into(), "b".into(), "c".into(), "d".into()],
             operators: vec![op("ab", vec![0], vec![1]), op("bc", vec![1], vec![2]), op("ac", vec![0, 3], vec![2])],
@@ -509,6 +575,7 @@ mod tests {
             goal: vec![2],
             stats: Default::default(),
             unreachable_goal: None,
+            metric: false,
         }
     }
 

@@ -1,9 +1,11 @@
-//! Classical planning for STRIPS with typing, negative preconditions and equality, in stages as Fast Downward
-//! does it: parse ([`sexpr`], [`parse`]) -> ground ([`ground`], producing a [`task::Task`]) -> search
+//! Classical planning for PDDL with typing, ADL (negation, disjunction, quantifiers, conditional effects),
+//! equality and action costs, in stages as Fast Downward does it: parse ([`sexpr`], [`parse`]) -> normalize and
+//! ground ([`formula`], [`ground`], producing a [`task::Task`]) -> search
 //! ([`search`] engines with [`heuristic`]s) -> validate ([`validate`], on the lifted model). [`solve`] runs the
 //! pipeline and times each phase.
 
 pub mod ast;
+pub mod formula;
 pub mod ground;
 pub mod heuristic;
 pub mod parse;
@@ -20,7 +22,7 @@ use std::time::{Duration, Instant};
 pub use ast::{Domain, Problem};
 pub use plan::PlanStep;
 
-use heuristic::{Blind, Heuristic, Relaxed, RelaxedKind};
+use heuristic::{Blind, CostType, Heuristic, Relaxed, RelaxedKind};
 use search::{
     AStar, BreadthFirst, EnforcedHillClimbing, GreedyBestFirst, Limits, SearchEngine, SearchOutcome, SearchStats,
 };
@@ -190,6 +192,8 @@ pub struct PlanResult {
     pub stats: SearchStats,
     /// Length before redundant-action elimination.
     pub raw_length: Option<usize>,
+    /// The plan's cost under the problem's metric (`None` without a metric).
+    pub plan_cost: Option<u64>,
     pub ground_time: Duration,
     pub search_time: Duration,
 }
@@ -212,6 +216,7 @@ pub fn solve(domain: &Domain, problem: &Problem, opts: &PlanOptions) -> Result<P
                 initial_h: None,
                 stats: SearchStats::default(),
                 raw_length: None,
+                plan_cost: None,
                 ground_time: start.elapsed(),
                 search_time: Duration::ZERO,
             });
@@ -245,6 +250,7 @@ pub fn solve_task(task: &task::Task, opts: &PlanOptions, ground_time: Duration) 
     let initial_h = h.evaluate(&task.init);
     let mut stats = SearchStats::default();
     let mut raw_length = None;
+    let mut plan_cost = None;
     let outcome = if let Some(why) = &task.unreachable_goal {
         PlanOutcome::Unsolvable(format!("goal {why}"))
     } else {
@@ -257,13 +263,21 @@ pub fn solve_task(task: &task::Task, opts: &PlanOptions, ground_time: Duration) 
                 if opts.improve_evaluations > 0 && !opts.search.optimal(hk) {
                     let budget = opts.improve_evaluations;
                     let improve_limits = limits.with_evaluation_budget(&stats, budget);
+                    // Under a cost metric the passes search by cost, with h_FF counting costs.
+                    let mut cost_h = task.metric.then(|| Relaxed::with_costs(task, RelaxedKind::FFAdd, CostType::Cost));
+                    let measure = |p: &[task::OpId]| if task.metric { task.plan_cost(p) } else { p.len() as u64 };
                     for w in [2, 1] {
                         if plan.is_empty() {
                             break;
                         }
-                        let mut pass = AStar { weight: w, bound: Some(plan.len() as u32) };
-                        match pass.search(task, h.as_mut(), &improve_limits, &mut stats) {
-                            SearchOutcome::Solved(p) if p.len() < plan.len() => {
+                        let bound = measure(&plan).min(u32::MAX as u64 / 2) as u32;
+                        let mut pass = AStar { weight: w, bound: Some(bound) };
+                        let hp: &mut dyn Heuristic = match cost_h.as_mut() {
+                            Some(c) => c,
+                            None => h.as_mut(),
+                        };
+                        match pass.search(task, hp, &improve_limits, &mut stats) {
+                            SearchOutcome::Solved(p) if measure(&p) < measure(&plan) => {
                                 stats.improvements += 1;
                                 plan = if opts.postprocess {
                                     search::improve_plan(task, &p, opts.neighborhood_transitions)
@@ -277,8 +291,13 @@ pub fn solve_task(task: &task::Task, opts: &PlanOptions, ground_time: Duration) 
                     }
                 }
                 debug_assert!(task.is_plan(&plan));
+                plan_cost = task.metric.then(|| task.plan_cost(&plan));
                 PlanOutcome::Solved(
-                    plan.iter().map(|&op| PlanStep::from_operator_name(&task.operators[op as usize].name)).collect(),
+                    plan.iter()
+                        .map(|&op| &task.operators[op as usize].name)
+                        .filter(|n| *n != ground::GOAL_OPERATOR)
+                        .map(|n| PlanStep::from_operator_name(n))
+                        .collect(),
                 )
             }
             SearchOutcome::Unsolvable => PlanOutcome::Unsolvable("the reachable state space was exhausted".into()),
@@ -295,6 +314,7 @@ pub fn solve_task(task: &task::Task, opts: &PlanOptions, ground_time: Duration) 
         initial_h,
         stats,
         raw_length,
+        plan_cost,
         ground_time,
         search_time: t0.elapsed(),
     })

@@ -1,6 +1,6 @@
 //! The lexical layer of PDDL: s-expressions with source positions. Names are case-insensitive (lower-cased
 //! here), `;` starts a comment that runs to the end of the line, CR/LF and tabs are whitespace, and `)(` needs
-//! no space. Nesting is bounded so hostile input cannot overflow the stack.
+//! no space; `?` starts a new token (`(at?x?y)` is `at ?x ?y`). Nesting is bounded so hostile input cannot overflow the stack.
 
 use super::{PddlError, Pos};
 
@@ -98,7 +98,8 @@ pub fn parse(text: &str, file: &str) -> Result<Vec<SExpr>, PddlError> {
             _ => {
                 let mut s = String::new();
                 while let Some(&c) = chars.peek() {
-                    if c.is_whitespace() || c == '(' || c == ')' || c == ';' {
+                    // `?` starts a token (PDDL's lexical rules: `(at?x)` is `at` then `?x`).
+                    if c.is_whitespace() || c == '(' || c == ')' || c == ';' || (c == '?' && !s.is_empty()) {
                         break;
                     }
                     if c.is_control() {
@@ -137,6 +138,13 @@ mod tests {
         let preds = l[2].list().unwrap();
         assert_eq!(preds.len(), 3);
         assert_eq!(preds[2].pos(), Pos { line: 2, col: 23 });
+    }
+
+    #[test]
+    fn a_question_mark_starts_a_token() {
+        let v = parse("(aircraft?a ?b?c)", "t").unwrap();
+        let words: Vec<_> = v[0].list().unwrap().iter().map(|e| e.atom().unwrap().to_string()).collect();
+        assert_eq!(words, ["aircraft", "?a", "?b", "?c"]);
     }
 
     #[test]

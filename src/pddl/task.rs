@@ -1,5 +1,5 @@
-//! The grounded task: integer facts, STRIPS operators (preconditions, add and delete lists), the initial state
-//! and the goal. Negative preconditions and goals are compiled away into complementary `(not ...)` facts, so
+//! The grounded task: integer facts, operators (preconditions, add and delete lists, conditional effects and a
+//! cost), the initial state and the goal. Negative preconditions and goals are compiled away into complementary `(not ...)` facts, so
 //! every precondition here is positive; [`State`] is a packed bitset.
 
 /// A fact index.
@@ -7,7 +7,15 @@ pub type Fact = u32;
 /// An operator index.
 pub type OpId = u32;
 
-/// A ground STRIPS operator.
+/// A conditional effect: when every `cond` fact holds in the state the operator is applied in.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CondEffect {
+    pub cond: Vec<Fact>,
+    pub add: Vec<Fact>,
+    pub del: Vec<Fact>,
+}
+
+/// A ground operator.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Operator {
     /// `name arg1 arg2 ...` (lower case), printed as `(name arg1 arg2 ...)`.
@@ -15,6 +23,28 @@ pub struct Operator {
     pub pre: Vec<Fact>,
     pub add: Vec<Fact>,
     pub del: Vec<Fact>,
+    /// Conditional effects (ADL `when`), evaluated in the state before the operator.
+    pub cond: Vec<CondEffect>,
+    /// Its cost under the metric (1 for every operator when the problem has none).
+    pub cost: u32,
+}
+
+impl Operator {
+    /// An operator without conditional effects, of cost 1.
+    pub fn strips(name: impl Into<String>, pre: Vec<Fact>, add: Vec<Fact>, del: Vec<Fact>) -> Operator {
+        Operator { name: name.into(), pre, add, del, cond: Vec::new(), cost: 1 }
+    }
+}
+
+/// One operator of the delete relaxation: an operator's unconditional adds, or one of its conditional effects
+/// (with the effect's condition added to the precondition).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RelaxedOperator {
+    pub pre: Vec<Fact>,
+    pub add: Vec<Fact>,
+    pub owner: OpId,
+    /// Which conditional effect of the owner (`None`: its unconditional effects).
+    pub effect: Option<usize>,
 }
 
 /// What grounding produced, for the statistics line.
@@ -41,6 +71,8 @@ pub struct Task {
     pub stats: GroundStats,
     /// A goal atom that relaxed reachability proved impossible (the task is unsolvable), if any.
     pub unreachable_goal: Option<String>,
+    /// Whether plans minimise total cost (`(:metric minimize (total-cost))`) rather than length.
+    pub metric: bool,
 }
 
 /// A set of facts as a bitset.
@@ -100,27 +132,66 @@ impl Task {
 
     /// The successor of `s` under `op` (delete, then add).
     pub fn apply(&self, s: &State, op: OpId) -> State {
-        let o = &self.operators[op as usize];
         let mut t = s.clone();
-        for f in &o.del {
-            t.clear(*f);
-        }
-        for f in &o.add {
-            t.set(*f);
-        }
+        self.apply_into(s, op, &mut t);
         t
     }
 
-    /// Writes the successor of `s` under `op` into `out` (no allocation).
+    /// Writes the successor of `s` under `op` into `out` (no allocation without conditional effects):
+    /// conditions are evaluated in `s`; every delete happens before every add.
     pub fn apply_into(&self, s: &State, op: OpId, out: &mut State) {
         let o = &self.operators[op as usize];
         out.bits.copy_from_slice(&s.bits);
         for f in &o.del {
             out.clear(*f);
         }
+        if o.cond.is_empty() {
+            for f in &o.add {
+                out.set(*f);
+            }
+            return;
+        }
+        let fires = |c: &CondEffect| c.cond.iter().all(|f| s.has(*f));
+        for c in o.cond.iter().filter(|c| fires(c)) {
+            for f in &c.del {
+                out.clear(*f);
+            }
+        }
         for f in &o.add {
             out.set(*f);
         }
+        for c in o.cond.iter().filter(|c| fires(c)) {
+            for f in &c.add {
+                out.set(*f);
+            }
+        }
+    }
+
+    /// The cost of an operator.
+    #[inline]
+    pub fn cost(&self, op: OpId) -> u32 {
+        self.operators[op as usize].cost
+    }
+
+    /// The cost of a plan.
+    pub fn plan_cost(&self, plan: &[OpId]) -> u64 {
+        plan.iter().map(|&op| self.cost(op) as u64).sum()
+    }
+
+    /// The delete relaxation's operators, in operator order (each operator, then its conditional effects).
+    pub fn relaxed_operators(&self) -> Vec<RelaxedOperator> {
+        let mut out = Vec::with_capacity(self.operators.len());
+        for (i, o) in self.operators.iter().enumerate() {
+            out.push(RelaxedOperator { pre: o.pre.clone(), add: o.add.clone(), owner: i as OpId, effect: None });
+            for (k, c) in o.cond.iter().enumerate() {
+                let mut pre = o.pre.clone();
+                pre.extend_from_slice(&c.cond);
+                pre.sort_unstable();
+                pre.dedup();
+                out.push(RelaxedOperator { pre, add: c.add.clone(), owner: i as OpId, effect: Some(k) });
+            }
+        }
+        out
     }
 
     pub fn is_goal(&self, s: &State) -> bool {

@@ -6,7 +6,7 @@
 
 use std::collections::HashMap;
 
-use super::ast::{Atom, Domain, Problem, Term};
+use super::ast::{Atom, Domain, Problem, Term, TypedName};
 use super::{PddlError, Pos};
 
 /// Object and constant name -> declared type, looked up once per argument.
@@ -60,27 +60,32 @@ fn check_atom(
     Ok(())
 }
 
-/// Checks the domain's action schemas.
+/// Checks the domain's action schemas (quantified variables have the types their quantifier gives).
 pub fn check_domain(domain: &Domain) -> Result<(), PddlError> {
     let constants = types_of(domain, None);
     for a in &domain.actions {
-        let arg_type = |t: &Term| match t {
-            Term::Var(v) => a.params.iter().find(|p| p.name == *v).map(|p| p.ty.clone()),
-            Term::Obj(o) => constants.get(o.as_str()).map(|t| t.to_string()),
+        let check = |atom: &Atom, scope: &[&TypedName], what: &str| {
+            let arg_type = |t: &Term| match t {
+                Term::Var(v) => scope.iter().rev().find(|p| p.name == *v).map(|p| p.ty.clone()),
+                Term::Obj(o) => constants.get(o.as_str()).map(|t| t.to_string()),
+            };
+            let pos = if atom.pos == Pos::default() { a.pos } else { atom.pos };
+            check_atom(domain, &domain.file, atom, pos, &arg_type, false, &format!("action `{}`, {what}", a.name))
         };
-        for (lits, what) in [(&a.pre, "precondition"), (&a.eff, "effect")] {
-            for l in lits.iter() {
-                let pos = if l.atom.pos == Pos::default() { a.pos } else { l.atom.pos };
-                check_atom(
-                    domain,
-                    &domain.file,
-                    &l.atom,
-                    pos,
-                    &arg_type,
-                    false,
-                    &format!("action `{}`, {what}", a.name),
-                )?;
-            }
+        let params: Vec<&TypedName> = a.params.iter().collect();
+        for l in &a.pre {
+            check(&l.atom, &params, "precondition")?;
+        }
+        for c in &a.pre_adl {
+            c.visit_atoms(&mut params.clone(), &mut |atom, scope| check(atom, scope, "precondition"))?;
+        }
+        for l in &a.eff {
+            check(&l.atom, &params, "effect")?;
+        }
+        for e in &a.eff_adl {
+            e.visit_atoms(&mut params.clone(), &mut |atom, scope, eff| {
+                check(atom, scope, if eff { "effect" } else { "`when` condition" })
+            })?;
         }
     }
     Ok(())
@@ -98,6 +103,15 @@ pub fn check_problem(domain: &Domain, problem: &Problem) -> Result<(), PddlError
     }
     for l in &problem.goal {
         check_atom(domain, &problem.file, &l.atom, l.atom.pos, &arg_type, true, ":goal")?;
+    }
+    for c in &problem.goal_adl {
+        c.visit_atoms(&mut Vec::new(), &mut |atom, scope| {
+            let arg_type = |t: &Term| match t {
+                Term::Obj(o) => objects.get(o.as_str()).map(|t| t.to_string()),
+                Term::Var(v) => scope.iter().rev().find(|p| p.name == *v).map(|p| p.ty.clone()),
+            };
+            check_atom(domain, &problem.file, atom, atom.pos, &arg_type, false, ":goal")
+        })?;
     }
     Ok(())
 }

@@ -1,4 +1,4 @@
-//! A* and weighted A*: expand by `f = g + w * h`, ties broken towards lower `h`, then first in. With an
+//! A* and weighted A*: expand by `f = g + w * h` (`g` in the task's operator costs), ties broken towards lower `h`, then first in. With an
 //! admissible heuristic and `w = 1` the plan is optimal. States reached again by a cheaper path are reopened.
 
 use std::cmp::Reverse;
@@ -10,7 +10,7 @@ use crate::pddl::task::{State, SuccessorGenerator, Task};
 
 pub struct AStar {
     pub weight: u32,
-    /// Only look for plans shorter than this (nodes with `g + h >= bound` are pruned): plan improvement.
+    /// Only look for plans cheaper than this (nodes with `g + h >= bound` are pruned): plan improvement.
     pub bound: Option<u32>,
 }
 
@@ -61,8 +61,8 @@ impl SearchEngine for AStar {
                 return SearchOutcome::Limit(why);
             }
             succ.applicable(task, &s, &mut ops);
-            let gs = g[i] + 1;
             for &op in &ops {
+                let gs = g[i].saturating_add(task.cost(op));
                 stats.generated += 1;
                 task.apply_into(&s, op, &mut t);
                 let (tid, new) = reg.insert(&t, id, op);

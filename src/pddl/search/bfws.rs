@@ -188,7 +188,11 @@ impl SearchEngine for Bfws {
                 }
                 let o = &task.operators[op as usize];
                 added.clear();
-                added.extend(o.add.iter().copied().filter(|f| !s.has(*f)));
+                if o.cond.is_empty() {
+                    added.extend(o.add.iter().copied().filter(|f| !s.has(*f)));
+                } else {
+                    added.extend(t.facts().filter(|f| !s.has(*f)));
+                }
                 let ti = if gt < pi.g {
                     // Progress: a new relaxed plan from here.
                     stats.evaluated += 1;

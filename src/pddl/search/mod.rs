@@ -282,7 +282,9 @@ fn shortcut_along(task: &Task, succ: &crate::pddl::task::SuccessorGenerator, mut
                     best = Some((j, op));
                 }
             }
-            if let Some((j, op)) = best {
+            if let Some((j, op)) = best
+                && (!task.metric || task.cost(op) as u64 <= task.plan_cost(&plan[i..j]))
+            {
                 plan.splice(i..j, [op]);
                 continue 'restart;
             }

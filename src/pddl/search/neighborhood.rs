@@ -71,6 +71,9 @@ pub fn shortest_in_neighborhood(
         layer = next;
         depth += 1;
     }
+    if task.metric {
+        return cheapest(task, &mut reg, &goal, &edges, &span, plan);
+    }
     // Breadth-first search from the initial state (id 0) to the nearest goal state; the registry keeps the
     // search tree.
     let mut seen = vec![false; reg.len()];
@@ -102,4 +105,43 @@ pub fn shortest_in_neighborhood(
         path.len()
     );
     (path.len() < plan.len()).then_some(path)
+}
+
+/// Under a cost metric: the cheapest plan in the graph (Dijkstra, ties to fewer steps), if it is cheaper than
+/// `plan`, or as cheap and shorter.
+fn cheapest(
+    task: &Task,
+    reg: &mut Registry,
+    goal: &[bool],
+    edges: &[(u32, OpId)],
+    span: &[(u32, u32)],
+    plan: &[OpId],
+) -> Option<Vec<OpId>> {
+    use std::cmp::Reverse;
+    let mut best: Vec<(u64, u32)> = vec![(u64::MAX, u32::MAX); reg.len()];
+    let mut done = vec![false; reg.len()];
+    best[0] = (0, 0);
+    let mut open = std::collections::BinaryHeap::from([Reverse((0u64, 0u32, 0u32))]);
+    let mut reached = None;
+    while let Some(Reverse((c, l, id))) = open.pop() {
+        if done[id as usize] {
+            continue;
+        }
+        done[id as usize] = true;
+        if goal[id as usize] {
+            reached = Some(id);
+            break;
+        }
+        let (a, b) = span.get(id as usize).copied().unwrap_or((0, 0));
+        for &(to, op) in &edges[a as usize..b as usize] {
+            let next = (c + task.cost(op) as u64, l + 1);
+            if !done[to as usize] && next < best[to as usize] {
+                best[to as usize] = next;
+                reg.set_parent(to, id, op);
+                open.push(Reverse((next.0, next.1, to)));
+            }
+        }
+    }
+    let path = reg.path(reached?);
+    ((task.plan_cost(&path), path.len()) < (task.plan_cost(plan), plan.len())).then_some(path)
 }
