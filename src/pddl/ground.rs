@@ -12,7 +12,11 @@
 //!    precondition or goal mentions are dropped, and a second relaxed exploration (now with the complementary
 //!    facts) prunes operators that still cannot fire.
 
-use std::collections::{HashMap, HashSet, VecDeque};
+use std::collections::VecDeque;
+
+// Fx hashing: keys are small integer tuples and names, hashed millions of times on big tasks; nothing here
+// iterates a hash table where order could matter.
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 use super::PddlError;
 use super::ast::{Atom, Condition, Domain, Effect, Literal, Problem, Term, TypedName};
@@ -129,7 +133,7 @@ impl<'a> Grounder<'a> {
         // Objects: domain constants, then problem objects (a repeat of a constant is the same object).
         let mut objects: Vec<String> = Vec::new();
         let mut obj_type: Vec<String> = Vec::new();
-        let mut obj_index: HashMap<String, u32> = HashMap::new();
+        let mut obj_index: HashMap<String, u32> = HashMap::default();
         for o in domain.constants.iter().chain(problem.objects.iter()) {
             if obj_index.contains_key(&o.name) {
                 continue;
@@ -154,7 +158,7 @@ impl<'a> Grounder<'a> {
                 });
             }
         }
-        let mut type_cache: HashMap<String, (Vec<u32>, Vec<bool>)> = HashMap::new();
+        let mut type_cache: HashMap<String, (Vec<u32>, Vec<bool>)> = HashMap::default();
         let mut members_of = |ty: &str| -> (Vec<u32>, Vec<bool>) {
             type_cache
                 .entry(ty.to_string())
@@ -221,7 +225,7 @@ impl<'a> Grounder<'a> {
                 index: vec![vec![Vec::new(); objects.len()]; p.params.len()],
             })
             .collect();
-        let mut init = HashSet::new();
+        let mut init = HashSet::default();
         for at in &problem.init {
             // The parser checks files; an initial state built in memory (a perceived one) is checked here.
             let Some(&p) = pred_index.get(at.pred.as_str()) else {
@@ -267,10 +271,10 @@ impl<'a> Grounder<'a> {
             is_static,
             schemas,
             relations,
-            reached: HashSet::new(),
+            reached: HashSet::default(),
             init,
             actions: Vec::new(),
-            seen_actions: HashSet::new(),
+            seen_actions: HashSet::default(),
             excluded: Vec::new(),
             queue: VecDeque::new(),
             work: std::cell::Cell::new(0),
@@ -749,18 +753,19 @@ impl<'a> Grounder<'a> {
 /// Interning of facts during operator construction.
 struct FactTable {
     names: Vec<String>,
-    ids: HashMap<(bool, Vec<u32>), Fact>,
+    /// Atom key -> (fact of the atom, fact of its negation).
+    ids: HashMap<Vec<u32>, [Option<Fact>; 2]>,
 }
 
 impl FactTable {
     fn get(&mut self, g: &Grounder, negated: bool, key: &[u32]) -> Fact {
-        if let Some(&f) = self.ids.get(&(negated, key.to_vec())) {
+        if let Some(f) = self.ids.get(key).and_then(|x| x[negated as usize]) {
             return f;
         }
         let id = self.names.len() as Fact;
         let n = g.atom_name(key);
         self.names.push(if negated { format!("(not {n})") } else { n });
-        self.ids.insert((negated, key.to_vec()), id);
+        self.ids.entry(key.to_vec()).or_default()[negated as usize] = Some(id);
         id
     }
 }
@@ -870,9 +875,9 @@ pub fn ground_within(
         )));
     }
     let _ = g.domain;
-    let mut table = FactTable { names: Vec::new(), ids: HashMap::new() };
+    let mut table = FactTable { names: Vec::new(), ids: HashMap::default() };
     let mut negated_needed: Vec<Vec<u32>> = Vec::new();
-    let mut negated_set: HashSet<Vec<u32>> = HashSet::new();
+    let mut negated_set: HashSet<Vec<u32>> = HashSet::default();
     let need_neg = |k: Vec<u32>, set: &mut HashSet<Vec<u32>>, list: &mut Vec<Vec<u32>>| {
         if set.insert(k.clone()) {
             list.push(k);
@@ -1081,7 +1086,7 @@ pub fn ground_within(
         }
     }
     // Atoms that hold initially and no operator deletes are effectively static.
-    let mut deleted: HashSet<&Vec<u32>> = HashSet::new();
+    let mut deleted: HashSet<&Vec<u32>> = HashSet::default();
     for r in &raws {
         deleted.extend(r.del.iter());
         for c in r.conds.iter() {
@@ -1090,7 +1095,7 @@ pub fn ground_within(
     }
     let eff_static = |k: &Vec<u32>| g.init.contains(k) && !deleted.contains(k);
     // Relevant atoms: in some precondition or the goal (positively), or negated somewhere.
-    let mut relevant: HashSet<Vec<u32>> = HashSet::new();
+    let mut relevant: HashSet<Vec<u32>> = HashSet::default();
     for r in &raws {
         relevant.extend(r.pre.iter().filter(|k| !eff_static(k)).cloned());
         for c in r.conds.iter() {

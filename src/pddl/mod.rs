@@ -257,10 +257,12 @@ pub fn solve_task(task: &task::Task, opts: &PlanOptions, ground_time: Duration) 
         match engine.search(task, h.as_mut(), &limits, &mut stats) {
             SearchOutcome::Solved(mut plan) => {
                 raw_length = Some(plan.len());
+                let mut proven = false;
                 if opts.postprocess && !opts.search.optimal(hk) {
-                    plan = search::improve_plan(task, &plan, opts.neighborhood_transitions);
+                    (plan, proven) = search::improve_plan_proving(task, &plan, opts.neighborhood_transitions);
                 }
-                if opts.improve_evaluations > 0 && !opts.search.optimal(hk) {
+                // A plan proven optimal (the neighborhood graph was the whole state space) needs no passes.
+                if opts.improve_evaluations > 0 && !opts.search.optimal(hk) && !proven {
                     let budget = opts.improve_evaluations;
                     let improve_limits = limits.with_evaluation_budget(&stats, budget);
                     // Under a cost metric the passes search by cost, with h_FF counting costs.

@@ -4,7 +4,9 @@
 //! before adds), and the goal at the end; it sums the plan's cost under the problem's metric. It reports the
 //! first step that fails and why.
 
-use std::collections::{BTreeMap, HashMap, HashSet};
+use std::collections::BTreeMap;
+
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 use super::ast::{Atom, Condition, CostTerm, Domain, Effect, Literal, Problem, Term, TypedName};
 use super::plan::PlanStep;

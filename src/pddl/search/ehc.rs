@@ -18,13 +18,15 @@ pub struct EnforcedHillClimbing {
     pub plateau_budget: u64,
     /// Fall back to best-first search when EHC fails.
     pub fallback: bool,
-    /// Evaluations the greedy fallback may use before best-first width search takes over.
+    /// Evaluations the greedy fallback may use before best-first width search takes over. 20,000: BFWS's
+    /// plans are long where greedy search needs a few thousand evaluations more (transport-sat08 p10: 1967 steps
+    /// against 218 after 8,694 evaluations); on the STRIPS benchmark the larger budget costs about 1 s in all.
     pub greedy_budget: u64,
 }
 
 impl Default for EnforcedHillClimbing {
     fn default() -> Self {
-        EnforcedHillClimbing { plateau_budget: 1_000, fallback: true, greedy_budget: 2_000 }
+        EnforcedHillClimbing { plateau_budget: 1_000, fallback: true, greedy_budget: 20_000 }
     }
 }
 

@@ -20,7 +20,7 @@ pub use bfs::BreadthFirst;
 pub use bfws::Bfws;
 pub use ehc::EnforcedHillClimbing;
 pub use gbfs::GreedyBestFirst;
-pub use neighborhood::shortest_in_neighborhood;
+pub use neighborhood::{neighborhood_search, shortest_in_neighborhood};
 
 use super::heuristic::Heuristic;
 use super::task::{OpId, State, Task};
@@ -224,6 +224,12 @@ pub const NEIGHBORHOOD_PER_STEP: usize = 1000;
 /// all of it repeats until the plan stops shrinking. Deterministic; the result is a valid plan no longer than
 /// the input.
 pub fn improve_plan(task: &Task, plan: &[OpId], neighborhood_transitions: usize) -> Vec<OpId> {
+    improve_plan_proving(task, plan, neighborhood_transitions).0
+}
+
+/// As [`improve_plan`], and whether the plan is proven optimal (the neighborhood graph grew to the whole
+/// reachable state space), so no further improvement is worth searching for.
+pub fn improve_plan_proving(task: &Task, plan: &[OpId], neighborhood_transitions: usize) -> (Vec<OpId>, bool) {
     let succ = crate::pddl::task::SuccessorGenerator::new(task);
     let mut plan = plan.to_vec();
     loop {
@@ -236,16 +242,13 @@ pub fn improve_plan(task: &Task, plan: &[OpId], neighborhood_transitions: usize)
             }
         }
         if neighborhood_transitions == 0 {
-            return plan;
+            return (plan, false);
         }
-        match shortest_in_neighborhood(
-            task,
-            &succ,
-            &plan,
-            neighborhood_transitions.min(NEIGHBORHOOD_PER_STEP * plan.len()),
-        ) {
-            Some(p) => plan = p,
-            None => return plan,
+        let budget = neighborhood_transitions.min(NEIGHBORHOOD_PER_STEP * plan.len());
+        match neighborhood_search(task, &succ, &plan, budget) {
+            (Some(p), true) => return (p, true),
+            (None, complete) => return (plan, complete),
+            (Some(p), false) => plan = p,
         }
     }
 }

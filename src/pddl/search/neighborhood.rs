@@ -18,6 +18,18 @@ pub fn shortest_in_neighborhood(
     plan: &[OpId],
     max_transitions: usize,
 ) -> Option<Vec<OpId>> {
+    neighborhood_search(task, succ, plan, max_transitions).0
+}
+
+/// As [`shortest_in_neighborhood`], and whether the graph is the whole reachable state space (it stopped
+/// growing before the budget): then the plan it gives (or `plan`, when it gives none) is optimal, in length, or
+/// in cost under a metric.
+pub fn neighborhood_search(
+    task: &Task,
+    succ: &SuccessorGenerator,
+    plan: &[OpId],
+    max_transitions: usize,
+) -> (Option<Vec<OpId>>, bool) {
     let mut reg = Registry::new(task);
     let mut goal: Vec<bool> = Vec::new();
     let register = |reg: &mut Registry, goal: &mut Vec<bool>, s: &State| {
@@ -45,11 +57,13 @@ pub fn shortest_in_neighborhood(
     let mut ops = Vec::new();
     let (mut cur, mut t) = (task.init.clone(), task.init.clone());
     let mut depth = 0;
+    let mut complete = true;
     'grow: while !layer.is_empty() {
         let mut next = Vec::new();
         for &id in &layer {
             // The plan's own states are always expanded (their edges include the plan's).
             if depth > 0 && edges.len() >= max_transitions {
+                complete = false;
                 break 'grow;
             }
             reg.load(id, &mut cur);
@@ -72,7 +86,7 @@ pub fn shortest_in_neighborhood(
         depth += 1;
     }
     if task.metric {
-        return cheapest(task, &mut reg, &goal, &edges, &span, plan);
+        return (cheapest(task, &mut reg, &goal, &edges, &span, plan), complete);
     }
     // Breadth-first search from the initial state (id 0) to the nearest goal state; the registry keeps the
     // search tree.
@@ -96,7 +110,8 @@ pub fn shortest_in_neighborhood(
             }
         }
     }
-    let path = reg.path(reached?);
+    let Some(reached) = reached else { return (None, complete) };
+    let path = reg.path(reached);
     tracing::debug!(
         "plan neighborhood graph: {} states, {} transitions, plan of {} steps -> {}",
         reg.len(),
@@ -104,7 +119,7 @@ pub fn shortest_in_neighborhood(
         plan.len(),
         path.len()
     );
-    (path.len() < plan.len()).then_some(path)
+    ((path.len() < plan.len()).then_some(path), complete)
 }
 
 /// Under a cost metric: the cheapest plan in the graph (Dijkstra, ties to fewer steps), if it is cheaper than
