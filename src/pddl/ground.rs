@@ -1,4 +1,5 @@
-//! Grounding: from a lifted domain and problem to a STRIPS [`Task`].
+//! Grounding: from a lifted domain and problem to a [`Task`] of ground operators with conditional effects and
+//! costs.
 //!
 //! 1. Static predicates (in no effect) are evaluated against the initial state and never become facts.
 //! 2. Relaxed reachability, semi-naively: each newly reached atom triggers the action schemas with a matching
@@ -8,7 +9,14 @@
 //! 3. Negative preconditions and goals on fluent atoms become complementary `(not ...)` facts (maintained by
 //!    every operator that adds or deletes the atom), so the heuristics see them as ordinary facts; negations of
 //!    atoms that can never hold are dropped. Equality is checked while grounding.
-//! 4. Clean-up: atoms that are true initially and never deleted are dropped from preconditions, facts no
+//! 4. ADL, normalized on ground formulas (Fast Downward's translator normalizes the lifted task, and adds axioms
+//!    where a normal form would blow up; here it is capped): reachability treats fluent
+//!    atoms of formulas as possibly true (only static atoms and equality prune); once it is done, each ground
+//!    action's formulas are instantiated (quantifiers over their type's objects, static and unreachable atoms
+//!    folded) into disjunctive normal form ([`super::formula`]): one operator per alternative of the
+//!    precondition, one conditional effect per alternative of a `when` condition, and a goal operator per
+//!    alternative of a disjunctive goal. Costs come from the action's `increase` terms and `:init` values.
+//! 5. Clean-up: atoms that are true initially and never deleted are dropped from preconditions, facts no
 //!    precondition or goal mentions are dropped, and a second relaxed exploration (now with the complementary
 //!    facts) prunes operators that still cannot fire.
 
