@@ -184,6 +184,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             a.max_iterations,
             a.repeat
         );
+        outln!("{}", a.problems.describe_robot());
         outln!(
             "{:<16} {:>6} {:>7} {:>7} {:>10} {:>10} {:>11} {:>9} {:>9} {:>9} {:>8}",
             "scene",

@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 
 use kitchen_sim::collision::{CollisionChecker, RobotGeometry};
 use kitchen_sim::exec::{ExecOptions, Executor};
-use kitchen_sim::motion::problems::ProblemSet;
+use kitchen_sim::motion::problems::{MBM_FINGER_OPENING, ProblemSet};
 use kitchen_sim::record::Recorder;
 use kitchen_sim::robot::RobotModel;
 use kitchen_sim::scene::Scene;
@@ -30,6 +30,10 @@ pub struct ProblemArgs {
     pub urdf: PathBuf,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Each finger's distance from the hand's centre plane for the problem files (m); the default is the one
+    /// MotionBenchMaker's sets were generated with.
+    #[arg(long, default_value_t = MBM_FINGER_OPENING, value_parser = super::numbers::in_range(0.0..=0.2, false))]
+    pub finger_opening: f64,
 }
 
 impl ProblemArgs {
@@ -37,7 +41,7 @@ impl ProblemArgs {
     /// kitchen's queries (at most `limit`).
     pub fn load(&self, margin: f32, limit: Option<usize>) -> anyhow::Result<(RobotModel, Vec<Problem>)> {
         let model = RobotModel::load(&self.urdf).with_context(|| format!("loading {}", self.urdf.display()))?;
-        let geometry = RobotGeometry::new(&model, 0.04, None)?;
+        let geometry = RobotGeometry::new(&model, self.finger_opening, None)?;
         let mut problems = mbm_problems(&self.files, &geometry, margin, limit)?;
         if self.kitchen != "none" {
             let mut k = kitchen_queries(Path::new(&self.kitchen), self.seed)?;
@@ -45,6 +49,16 @@ impl ProblemArgs {
             problems.extend(k);
         }
         Ok((model, problems))
+    }
+
+    /// The robot model the problem files are checked with, for the benchmarks' header.
+    pub fn describe_robot(&self) -> String {
+        format!(
+            "robot: {} as spheres, fingers {:.3} m from the hand's centre plane{} (kitchen queries: the scene's own model)",
+            self.urdf.display(),
+            self.finger_opening,
+            if self.finger_opening == MBM_FINGER_OPENING { ", as MotionBenchMaker's sets define it" } else { "" }
+        )
     }
 
     /// The random stream of problem number `index`.

@@ -195,6 +195,7 @@ pub fn run(a: &BenchTrajoptArgs) -> anyhow::Result<std::process::ExitCode> {
             a.safety,
             a.problems.seed
         );
+        outln!("{}", a.problems.describe_robot());
     }
     let bar =
         if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(problems.len() as u64) };

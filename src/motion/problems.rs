@@ -7,6 +7,12 @@ use serde::Deserialize;
 
 use crate::collision::{Environment, Obstacle, Shape, Vec3A, Xf};
 
+/// How far each finger of the Panda stands from the hand's centre plane in the MotionBenchMaker sets (m): the
+/// fingers' joint origins at y = +-0.065 in the hand frame, wider than the real Panda's 0.04 m stroke, as VAMP's
+/// spherized Panda has them (`../shared/bench/mbm/README.md`). Checked at 0.04 m, goals that grasp between
+/// obstacles put a finger into the object and the set's valid problems are reported invalid.
+pub const MBM_FINGER_OPENING: f64 = 0.065;
+
 /// Why a problem file cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ProblemError {
