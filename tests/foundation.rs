@@ -295,3 +295,33 @@ fn the_builtin_kitchen_runs_from_any_folder_and_exports() {
         assert_eq!(std::fs::read_to_string(root().join(p)).unwrap(), *text, "{p}");
     }
 }
+
+#[test]
+fn the_step_profile_counts_every_step_and_its_stages_add_up_without_changing_the_physics() {
+    let scene = kitchen();
+    let mut plain = Sim::new(&scene).unwrap();
+    let mut profiled = Sim::new(&scene).unwrap();
+    profiled.set_profiling(true);
+    plain.step_n(120);
+    profiled.step_n(120);
+    let p = profiled.profile().expect("profiling is on").clone();
+    assert_eq!(p.steps, 120);
+    // The counters are wired: rapier's step and its solver took some time, and the stages are parts of it.
+    assert!(p.rapier > 0.0 && p.solver_assembly > 0.0, "{p:?}");
+    let parts = p.user_changes
+        + p.broad_phase
+        + p.narrow_phase
+        + p.collision_other
+        + p.islands
+        + p.solver_assembly
+        + p.solver_resolution
+        + p.solver_other
+        + p.ccd
+        + p.rapier_other;
+    assert!(parts <= p.rapier * 1.0001 + 1e-9, "parts {parts} > total {}", p.rapier);
+    assert!(p.contact_pairs > 0, "the boxes rest on their supports");
+    // Clocks only: the same bits as without profiling.
+    assert_eq!(plain.state_hash(), profiled.state_hash());
+    profiled.set_profiling(false);
+    assert!(profiled.profile().is_none());
+}

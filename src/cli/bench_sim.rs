@@ -70,11 +70,14 @@ struct Run {
     finish: f64,
     /// Bytes written per sink.
     sizes: Vec<u64>,
+    /// The step breakdown, for a profiled run.
+    profile: Option<kitchen_sim::sim::profile::StepProfile>,
 }
 
 /// One run of `steps` steps recording to `which`.
-fn one_run(scene: &Scene, steps: usize, which: Sinks, dir: &std::path::Path) -> anyhow::Result<Run> {
+fn one_run(scene: &Scene, steps: usize, which: Sinks, dir: &std::path::Path, profile: bool) -> anyhow::Result<Run> {
     let mut sim = Sim::new(scene)?;
+    sim.set_profiling(profile);
     let (rrd, mcap) = (dir.join("bench.rrd"), dir.join("bench.mcap"));
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
     if matches!(which, Sinks::Rerun | Sinks::Both) {
@@ -108,7 +111,13 @@ fn one_run(scene: &Scene, steps: usize, which: Sinks, dir: &std::path::Path) -> 
     let secs = start.elapsed().as_secs_f64();
     sim.check_stable()?;
     let sizes = paths.iter().map(|p| std::fs::metadata(p).map(|m| m.len()).unwrap_or(0)).collect();
-    Ok(Run { rate: steps as f64 / secs, running: steps as f64 / looped, finish: secs - looped, sizes })
+    Ok(Run {
+        rate: steps as f64 / secs,
+        running: steps as f64 / looped,
+        finish: secs - looped,
+        sizes,
+        profile: sim.profile().cloned(),
+    })
 }
 
 /// Reference rows: (engine, scene, steps/s).
@@ -140,13 +149,15 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
     // round's ratio to the same round's run without recording.
     for _ in 0..runs {
         for (k, c) in configs.iter().enumerate() {
-            let r = one_run(&scene, a.steps, *c, &dir)?;
+            let r = one_run(&scene, a.steps, *c, &dir, false)?;
             rates[k].push(r.rate);
             running[k].push(r.running);
             finish[k].push(r.finish);
             sizes[k] = r.sizes;
         }
     }
+    // One more run without recording, profiled (the clocks cost a little, so it is not one of the timed runs).
+    let profile = one_run(&scene, a.steps, Sinks::None, &dir, true)?.profile.unwrap_or_default();
     let paired =
         |v: &[Vec<f64>], k: usize| median(v[0].iter().zip(&v[k]).map(|(b, x)| b / x - 1.0).collect::<Vec<f64>>());
     let _ = std::fs::remove_dir_all(&dir);
@@ -166,6 +177,9 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
                 "finish_s": {"median": median(finish[k].clone()), "all": finish[k]}, "bytes": sizes[k],
                 "bytes_per_sim_minute": sizes[k].iter().map(|b| *b as f64 / minutes).collect::<Vec<_>>(),
             })).collect::<Vec<_>>(),
+            "step_breakdown_us": profile.per_step_us().into_iter().map(|(k, v)| serde_json::json!({"stage": k, "us_per_step": v})).collect::<Vec<_>>(),
+            "contact_pairs_per_step": profile.contact_pairs as f64 / profile.steps.max(1) as f64,
+            "constraints_per_step": profile.constraints as f64 / profile.steps.max(1) as f64,
             "references": refs.iter().map(|(e, s, d, r)| serde_json::json!({"engine": e, "scene": s, "dt": d, "steps_per_s": r, "ratio": mp / r})).collect::<Vec<_>>(),
         });
         outln!("{}", serde_json::to_string_pretty(&j)?);
@@ -218,6 +232,18 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
         "overhead: the whole run, finishing the files included (median of the rounds' ratios); running: while \
          stepping; finish: last batch, footer and indexes, fsync and rename"
     );
+    let stages = profile.per_step_us();
+    let profiled_total: f64 = stages.iter().map(|(_, v)| v).sum();
+    outln!(
+        "\nstep breakdown (rapier's counters and our own clock, one more run without recording; {:.1} us/step in all \
+         with the clocks, {:.1} contact pairs and {:.1} solver constraints per step):",
+        profiled_total,
+        profile.contact_pairs as f64 / profile.steps.max(1) as f64,
+        profile.constraints as f64 / profile.steps.max(1) as f64
+    );
+    for (k, v) in &stages {
+        outln!("  {:<30} {:>8.2} us {:>6.1} %", k, v, v / profiled_total.max(1e-12) * 100.0);
+    }
     if refs.is_empty() {
         outln!("(no reference figures found at {})", a.reference.display());
     } else {

@@ -126,6 +126,7 @@ pub(super) fn build(scene: &Scene) -> Result<Sim, SimError> {
         grasp: None,
         external_forces: Vec::new(),
         arm_goal: None,
+        profile: None,
     };
     // Initial configuration: base start pose, arm home, gripper, drawer openings.
     let [bx, by, byaw] = spec.robot.base.start;

@@ -6,6 +6,7 @@
 //! ([`Sim::attach`]) once both fingers touch it; releasing removes the weld.
 
 mod build;
+pub mod profile;
 pub mod state;
 
 use rapier3d::prelude::*;
@@ -135,6 +136,8 @@ pub struct Sim {
     external_forces: Vec<(RigidBodyHandle, DVec3, Option<DVec3>)>,
     /// The arm's position goal while it is reached through the rate limiter.
     arm_goal: Option<RateLimiter>,
+    /// Step timings, while profiling is on.
+    profile: Option<profile::StepProfile>,
 }
 
 /// A position goal reached through a rate limiter, as libfranka's `limitRate` does for a real Panda: the motors
@@ -179,8 +182,39 @@ impl Sim {
         build::build(scene)
     }
 
+    /// Turns step profiling on (from zero) or off: rapier's stage counters and our own time around each step.
+    pub fn set_profiling(&mut self, on: bool) {
+        let c = &mut self.world.physics_pipeline.counters;
+        if on {
+            c.enable();
+            self.profile = Some(profile::StepProfile::default());
+        } else {
+            c.disable();
+            self.profile = None;
+        }
+    }
+
+    /// The step profile since profiling was turned on.
+    pub fn profile(&self) -> Option<&profile::StepProfile> {
+        self.profile.as_ref()
+    }
+
     /// Advances the world by one fixed time step.
     pub fn step(&mut self) {
+        if self.profile.is_none() {
+            return self.step_inner();
+        }
+        let t0 = std::time::Instant::now();
+        self.step_inner();
+        let all = t0.elapsed().as_secs_f64();
+        let c = &self.world.physics_pipeline.counters;
+        let rapier = c.step_time.time_ms() * 1e-3;
+        if let Some(p) = self.profile.as_mut() {
+            p.add(c, (all - rapier).max(0.0));
+        }
+    }
+
+    fn step_inner(&mut self) {
         if let Some(mut r) = self.arm_goal.take() {
             let arrived = r.advance(self.dt);
             for ((m, q), qd) in self.robot.arm.iter().zip(&r.q).zip(&r.qd) {
