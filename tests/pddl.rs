@@ -641,3 +641,20 @@ fn plan_and_validate_print_the_cost_and_refuse_unsupported_requirements_with_exi
     let err = String::from_utf8_lossy(&b.stderr);
     assert!(err.contains("derived.pddl:2:26") && err.contains("`:derived-predicates` is not supported"), "{err}");
 }
+
+#[test]
+fn quantifiers_too_large_to_expand_are_a_limit_not_a_wrong_task() {
+    // forall over 4 variables of 120 objects: 2e8 bindings per ground action, past the grounding budget.
+    let objects: Vec<String> = (0..120).map(|i| format!("o{i}")).collect();
+    let d = "(define (domain q) (:requirements :adl)
+      (:predicates (p ?a ?b ?c ?d) (done))
+      (:action a :parameters () :precondition (forall (?a ?b ?c ?d) (not (p ?a ?b ?c ?d))) :effect (done)))";
+    let p = format!("(define (problem q1) (:domain q) (:objects {}) (:init) (:goal (done)))", objects.join(" "));
+    let dd = parse::parse_domain(d, "d").unwrap();
+    let pp = parse::parse_problem(&p, "p", &dd).unwrap();
+    let r = pddl::solve(&dd, &pp, &PlanOptions::default()).unwrap();
+    match r.outcome {
+        PlanOutcome::Limit(why) => assert!(why.contains("too large to ground"), "{why}"),
+        other => panic!("expected a limit, got {other:?}"),
+    }
+}

@@ -1093,6 +1093,16 @@ pub fn ground_within(
             }
         }
     }
+    // Quantifiers expanded after reachability count against the same budget; a formula cut short by it must not
+    // become an operator.
+    if g.exhausted() {
+        if g.timed_out.get() {
+            return Ok(Err("the time limit was reached while grounding quantified formulas".into()));
+        }
+        return Ok(Err(format!(
+            "the task is too large to ground: expanding its quantified formulas took more than {MAX_GROUNDING_WORK} binding steps"
+        )));
+    }
     // Atoms that hold initially and no operator deletes are effectively static.
     let mut deleted: HashSet<&Vec<u32>> = HashSet::default();
     for r in &raws {
