@@ -309,6 +309,19 @@ fn kitchen_median_ms(args: &BenchPddlArgs, domain: &Path, problem: &Path, first:
     Ok(super::stats::median(ms))
 }
 
+/// The median time of `KITCHEN_RUNS` processes of `kitchen-sim --version`: starting and ending this binary,
+/// the floor under every per-process figure, printed beside the kitchen's.
+fn start_median_ms() -> anyhow::Result<f64> {
+    let exe = std::env::current_exe()?;
+    let mut ms = Vec::new();
+    for _ in 0..KITCHEN_RUNS {
+        let mut cmd = Command::new(&exe);
+        cmd.arg("--version");
+        ms.push(run_with_limit(cmd, Duration::from_secs(10))?.2);
+    }
+    Ok(super::stats::median(ms))
+}
+
 /// Totals of one planner over the IPC problems.
 #[derive(Default)]
 struct Totals {
@@ -521,6 +534,12 @@ pub fn run(args: &BenchPddlArgs) -> anyhow::Result<std::process::ExitCode> {
                 common_ours.cost as f64 / t.cost.max(1) as f64
             );
         }
+    }
+    if !kitchen.is_empty() {
+        outln!(
+            "\nprocess start and exit alone (`kitchen-sim --version`): {:.1} ms (median of {KITCHEN_RUNS})",
+            start_median_ms()?
+        );
     }
     for (p, r, other) in kitchen {
         out!(
