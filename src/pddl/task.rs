@@ -263,3 +263,57 @@ impl SuccessorGenerator {
         out.sort_unstable();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Facts 0..4; one operator: unconditionally adds 1; when 0 holds, deletes 0 and adds 2; when 2 holds
+    /// (in the state before), adds 3; when 1 holds, deletes 1 (the unconditional add wins).
+    fn task() -> Task {
+        let mut op = Operator::strips("op", vec![], vec![1], vec![]);
+        op.cond = vec![
+            CondEffect { cond: vec![0], add: vec![2], del: vec![0] },
+            CondEffect { cond: vec![2], add: vec![3], del: vec![] },
+            CondEffect { cond: vec![1], add: vec![], del: vec![1] },
+        ];
+        Task {
+            facts: (0..4).map(|i| format!("f{i}")).collect(),
+            operators: vec![op],
+            init: State::from_facts(4, [0]),
+            goal: vec![3],
+            stats: Default::default(),
+            unreachable_goal: None,
+            metric: false,
+        }
+    }
+
+    #[test]
+    fn conditional_effects_read_the_state_before_the_step_and_adds_win() {
+        let t = task();
+        let s1 = t.apply(&t.init, 0);
+        // 0 held: 0 deleted, 2 added; 2 did not hold before, so no 3; 1 added.
+        assert_eq!(s1.facts().collect::<Vec<_>>(), vec![1, 2]);
+        let s2 = t.apply(&s1, 0);
+        // 2 held: 3 added; 1 held, so its delete fires, but the unconditional add of 1 wins.
+        assert_eq!(s2.facts().collect::<Vec<_>>(), vec![1, 2, 3]);
+        assert!(t.is_plan(&[0, 0]) && !t.is_plan(&[0]));
+    }
+
+    #[test]
+    fn each_conditional_effect_is_a_relaxed_operator_of_its_owner() {
+        let t = task();
+        let r = t.relaxed_operators();
+        assert_eq!(r.len(), 4);
+        assert_eq!((r[0].pre.clone(), r[0].add.clone(), r[0].effect), (vec![], vec![1], None));
+        assert_eq!((r[2].pre.clone(), r[2].add.clone(), r[2].effect), (vec![2], vec![3], Some(1)));
+        assert!(r.iter().all(|x| x.owner == 0));
+        // In the relaxation the goal takes the operator twice (2, then 3): h_add counts 2, the relaxed plan
+        // has the one operator once.
+        use crate::pddl::heuristic::{Heuristic, Relaxed, RelaxedKind};
+        assert_eq!(Relaxed::new(&t, RelaxedKind::Add).evaluate(&t.init), Some(2));
+        let mut ff = Relaxed::new(&t, RelaxedKind::FFAdd);
+        assert_eq!(ff.evaluate(&t.init), Some(1));
+        assert_eq!(ff.relaxed_plan(), &[0]);
+    }
+}
