@@ -20,36 +20,31 @@ pub enum Gf {
 impl Gf {
     /// A conjunction, folded: `False` if a part is, parts that are `True` dropped, nested `And`s flattened.
     pub fn and(parts: impl IntoIterator<Item = Gf>) -> Gf {
-        let mut out = Vec::new();
-        for p in parts {
-            match p {
-                Gf::True => {}
-                Gf::False => return Gf::False,
-                Gf::And(v) => out.extend(v),
-                other => out.push(other),
-            }
-        }
-        match out.len() {
-            0 => Gf::True,
-            1 => out.pop().expect("one part"),
-            _ => Gf::And(out),
-        }
+        Gf::fold(parts, true)
     }
 
     /// A disjunction, folded as [`Gf::and`] is.
     pub fn or(parts: impl IntoIterator<Item = Gf>) -> Gf {
+        Gf::fold(parts, false)
+    }
+
+    /// A conjunction (`conj`) or disjunction of `parts`, with its unit dropped and its zero deciding.
+    fn fold(parts: impl IntoIterator<Item = Gf>, conj: bool) -> Gf {
+        let (unit, zero) = if conj { (Gf::True, Gf::False) } else { (Gf::False, Gf::True) };
         let mut out = Vec::new();
         for p in parts {
             match p {
-                Gf::False => {}
-                Gf::True => return Gf::True,
-                Gf::Or(v) => out.extend(v),
+                Gf::And(v) if conj => out.extend(v),
+                Gf::Or(v) if !conj => out.extend(v),
+                p if p == zero => return zero,
+                p if p == unit => {}
                 other => out.push(other),
             }
         }
         match out.len() {
-            0 => Gf::False,
+            0 => unit,
             1 => out.pop().expect("one part"),
+            _ if conj => Gf::And(out),
             _ => Gf::Or(out),
         }
     }

@@ -132,6 +132,11 @@ struct Grounder<'a> {
 pub const MAX_GROUNDING_WORK: u64 = 50_000_000;
 pub const MAX_GROUND_ACTIONS: usize = 1_000_000;
 
+/// Whether each object (by its declared type) is of type `ty`.
+fn fits_type(domain: &Domain, obj_type: &[String], ty: &str) -> Vec<bool> {
+    obj_type.iter().map(|t| domain.is_subtype(t, ty)).collect()
+}
+
 fn lit_err(file: &str, a: &Atom, msg: String) -> PddlError {
     PddlError::at(file, a.pos, msg)
 }
@@ -151,7 +156,7 @@ impl<'a> Grounder<'a> {
             obj_type.push(o.ty.clone());
         }
         let pred_names: Vec<String> = domain.predicates.iter().map(|p| p.name.clone()).collect();
-        let pred_index: HashMap<&str, usize> = pred_names.iter().enumerate().map(|(i, n)| (n.as_str(), i)).collect();
+        let pred_index: HashMap<String, usize> = pred_names.iter().enumerate().map(|(i, n)| (n.clone(), i)).collect();
         let mut is_static = vec![true; pred_names.len()];
         for a in &domain.actions {
             for l in &a.eff {
@@ -171,7 +176,7 @@ impl<'a> Grounder<'a> {
             type_cache
                 .entry(ty.to_string())
                 .or_insert_with(|| {
-                    let fits: Vec<bool> = obj_type.iter().map(|t| domain.is_subtype(t, ty)).collect();
+                    let fits = fits_type(domain, &obj_type, ty);
                     let members = (0..objects.len() as u32).filter(|&i| fits[i as usize]).collect();
                     (members, fits)
                 })
@@ -255,23 +260,16 @@ impl<'a> Grounder<'a> {
             }
             init.insert(key);
         }
-        let values = problem
-            .values
-            .iter()
-            .map(|(f, v)| {
-                let args = f.args.iter().map(|t| match t {
-                    Term::Obj(o) | Term::Var(o) => o.clone(),
-                });
-                ((f.pred.clone(), args.collect()), *v)
-            })
-            .collect();
-        let pred_index_owned = pred_index.iter().map(|(k, v)| (k.to_string(), *v)).collect();
+        let values = super::validate::function_values(problem);
         Ok(Grounder {
             domain,
             obj_index,
             obj_type,
-            pred_index: pred_index_owned,
-            quantified_members: Default::default(),
+            pred_index,
+            // The parameters' types, already computed, serve quantifiers too.
+            quantified_members: std::cell::RefCell::new(
+                type_cache.into_iter().map(|(t, (m, _))| (t, std::rc::Rc::from(m))).collect(),
+            ),
             values,
             metric: problem.metric,
             objects,
@@ -528,9 +526,8 @@ impl<'a> Grounder<'a> {
         if let Some(m) = self.quantified_members.borrow().get(ty) {
             return m.clone();
         }
-        let m: std::rc::Rc<[u32]> = (0..self.objects.len() as u32)
-            .filter(|&o| self.domain.is_subtype(&self.obj_type[o as usize], ty))
-            .collect();
+        let fits = fits_type(self.domain, &self.obj_type, ty);
+        let m: std::rc::Rc<[u32]> = (0..self.objects.len() as u32).filter(|&o| fits[o as usize]).collect();
         self.quantified_members.borrow_mut().insert(ty.to_string(), m.clone());
         m
     }
@@ -710,37 +707,23 @@ impl<'a> Grounder<'a> {
         out
     }
 
-    /// The cost of a ground action under the metric (1 without a metric).
+    /// The cost of a ground action under the metric (1 without a metric), summed as the validator sums it.
     fn cost(&self, si: usize, b: &[u32], file: &str) -> Result<u32, PddlError> {
         if !self.metric {
             return Ok(1);
         }
         let domain: &'a Domain = self.domain;
         let action = &domain.actions[self.schemas[si].action];
-        let bind = self.param_binding(si, b);
-        let mut sum = 0u64;
-        for t in &action.cost {
-            sum += match t {
-                super::ast::CostTerm::Const(c) => *c,
-                super::ast::CostTerm::Function(f) => {
-                    let args: Vec<String> =
-                        f.args.iter().map(|t| self.objects[self.term_id(t, &bind) as usize].clone()).collect();
-                    let Some(v) = self.values.get(&(f.pred.clone(), args.clone())) else {
-                        return Err(PddlError::at(
-                            file,
-                            super::Pos::default(),
-                            format!(
-                                "`({} {})` has no value in `:init`, and the action `{}` needs it for its cost",
-                                f.pred,
-                                args.join(" "),
-                                action.name
-                            ),
-                        ));
-                    };
-                    *v as u64
-                }
-            };
-        }
+        let names: Vec<(&str, String)> =
+            self.param_binding(si, b).into_iter().map(|(n, o)| (n, self.objects[o as usize].clone())).collect();
+        let sum = super::validate::action_cost(&action.cost, &self.values, &names).map_err(|e| {
+            let args: Vec<&str> = names.iter().map(|(_, o)| o.as_str()).collect();
+            PddlError::at(
+                file,
+                super::Pos::default(),
+                format!("the action `({} {})`: {e}", action.name, args.join(" ")),
+            )
+        })?;
         Ok(sum.min(u32::MAX as u64 / 4) as u32)
     }
 

@@ -218,19 +218,23 @@ impl Ctx<'_> {
         Ok(())
     }
 
-    /// An effect: literals, `and`, `forall`, `when`, and (at the top level) `(increase (total-cost) N)`.
+    /// An effect: literals (into `a.eff`), `and`, `forall` and `when` (into `a.eff_adl`), and (at the top
+    /// level) `(increase (total-cost) N)`.
     fn effect(&self, e: &SExpr, a: &mut Action) -> Result<(), PddlError> {
         let mut lits = Vec::new();
         let mut adl = Vec::new();
         self.effect_into(e, &mut lits, &mut adl, Some(&mut a.cost))?;
-        for x in adl {
-            match x {
-                Effect::Lit(l) => a.eff.push(l),
-                other => a.eff_adl.push(other),
-            }
-        }
         a.eff.extend(lits);
+        a.eff_adl.extend(adl);
         Ok(())
+    }
+
+    /// The effect inside a `forall` or `when` (no costs there), its literals as [`Effect::Lit`].
+    fn nested_effect(&self, e: &SExpr) -> Result<Vec<Effect>, PddlError> {
+        let (mut lits, mut inner) = (Vec::new(), Vec::new());
+        self.effect_into(e, &mut lits, &mut inner, None)?;
+        inner.extend(lits.into_iter().map(Effect::Lit));
+        Ok(inner)
     }
 
     fn effect_into(
@@ -265,10 +269,7 @@ impl Ctx<'_> {
             }
             Some("forall") => {
                 let vars = self.quantified(l, e, "forall")?;
-                let (mut inner_lits, mut inner) = (Vec::new(), Vec::new());
-                self.effect_into(&l[2], &mut inner_lits, &mut inner, None)?;
-                inner.extend(inner_lits.into_iter().map(Effect::Lit));
-                out.push(Effect::Forall(vars, inner));
+                out.push(Effect::Forall(vars, self.nested_effect(&l[2])?));
                 Ok(())
             }
             Some("when") => {
@@ -276,10 +277,7 @@ impl Ctx<'_> {
                     return self.err(e.pos(), "`when` takes a condition and an effect: `(when CONDITION EFFECT)`");
                 }
                 let cond = self.condition(&l[1], "`when` condition")?;
-                let (mut inner_lits, mut inner) = (Vec::new(), Vec::new());
-                self.effect_into(&l[2], &mut inner_lits, &mut inner, None)?;
-                inner.extend(inner_lits.into_iter().map(Effect::Lit));
-                out.push(Effect::When(cond, inner));
+                out.push(Effect::When(cond, self.nested_effect(&l[2])?));
                 Ok(())
             }
             Some("increase") => {

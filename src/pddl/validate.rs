@@ -20,14 +20,15 @@ pub enum ValidationError {
     GoalNotReached(String),
 }
 
-type GroundAtom = (String, Vec<String>);
+/// A ground atom (or function term) by names: predicate, objects.
+pub type GroundAtom = (String, Vec<String>);
 
 fn show(a: &GroundAtom) -> String {
     if a.1.is_empty() { format!("({})", a.0) } else { format!("({} {})", a.0, a.1.join(" ")) }
 }
 
 /// Variable bindings, innermost last.
-type Binding<'a> = Vec<(&'a str, String)>;
+pub type Binding<'a> = Vec<(&'a str, String)>;
 
 fn value(t: &Term, b: &Binding) -> String {
     match t {
