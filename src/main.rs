@@ -9,9 +9,18 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
-    let args = cli::Cli::parse();
-    cli::init_tracing(args.verbose);
-    let code = match cli::dispatch(args) {
+    let result = match cli::parse_planner() {
+        Some((verbose, command)) => {
+            cli::init_tracing(verbose);
+            cli::dispatch_command(command)
+        }
+        None => {
+            let args = cli::Cli::parse();
+            cli::init_tracing(args.verbose);
+            cli::dispatch(args)
+        }
+    };
+    let code = match result {
         Ok(code) => code,
         Err(e) => {
             let _ = writeln!(std::io::stderr(), "error: {e:#}");

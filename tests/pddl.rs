@@ -419,6 +419,46 @@ fn plan_and_validate_commands_print_ipc_plans_and_use_distinct_exit_codes() {
     assert!(err.contains("broken.pddl:3:") && err.contains("unknown predicate `q`"), "{err}");
 }
 
+/// `plan` and `validate` are parsed against their own subcommand (a faster start); what that small parser
+/// does not accept goes to the whole command tree, so help, errors and options read the same as for every
+/// other subcommand, and `-v` works anywhere among the subcommand's arguments.
+#[test]
+fn the_planner_command_lines_read_as_the_whole_command_tree_defines_them() {
+    let run = |args: &[&str]| bin().args(args).output().unwrap();
+    let help = run(&["plan", "--help"]);
+    assert_eq!(help.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&help.stdout);
+    assert!(
+        text.contains("Usage: kitchen-sim plan [OPTIONS] <DOMAIN> <PROBLEM>") && text.contains("--neighborhood"),
+        "{text}"
+    );
+    let missing = run(&["plan", "scenes/kitchen/domain.pddl"]);
+    assert_eq!(missing.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert!(err.contains("<PROBLEM>") && err.contains("Usage: kitchen-sim plan"), "{err}");
+    let bad = run(&["plan", "--search", "dijkstra", "scenes/kitchen/domain.pddl", "scenes/kitchen/problem.pddl"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&bad.stderr).contains("possible values"),
+        "{}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
+    for args in [
+        ["plan", "-v", "scenes/kitchen/domain.pddl", "scenes/kitchen/problem.pddl"],
+        ["plan", "scenes/kitchen/domain.pddl", "scenes/kitchen/problem.pddl", "-v"],
+    ] {
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(0));
+        assert!(String::from_utf8_lossy(&out.stderr).contains("DEBUG"), "{args:?}: no debug log");
+    }
+    let quiet =
+        run(&["plan", "--search", "bfs", "--json", "scenes/kitchen/domain.pddl", "scenes/kitchen/problem.pddl"]);
+    assert_eq!(quiet.status.code(), Some(0));
+    assert!(quiet.stderr.is_empty());
+    let json: serde_json::Value = serde_json::from_slice(&quiet.stdout).unwrap();
+    assert_eq!((json["length"].as_u64(), json["search"].as_str()), (Some(12), Some("breadth-first search")));
+}
+
 #[test]
 fn excluded_ground_actions_are_left_out_and_the_planner_goes_around_them() {
     use kitchen_sim::pddl::ground::Exclusion;

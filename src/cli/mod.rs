@@ -184,6 +184,33 @@ pub fn init_tracing(verbose: u8) {
     let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
 }
 
+/// The command line of `plan` and `validate`, parsed against that subcommand alone, with the verbosity.
+///
+/// Scripts and `bench pddl` start these once per problem, and building clap's whole command tree (every
+/// subcommand's arguments and help) costs about 0.35 ms of a `kitchen-sim plan` that takes 2 ms in all. `None`
+/// for any other command line and for anything this small parser does not accept (help, version, an error):
+/// the caller parses it again with [`Cli`], so help and error messages are the whole tree's.
+pub fn parse_planner() -> Option<(u8, Command)> {
+    use clap::FromArgMatches as _;
+    let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    let name = args.get(1)?.to_str()?;
+    let sub = match name {
+        "plan" => plan::PlanArgs::augment_args(clap::Command::new("plan")),
+        "validate" => plan::ValidateArgs::augment_args(clap::Command::new("validate")),
+        _ => return None,
+    };
+    let verbose = clap::Arg::new("verbose").short('v').long("verbose").action(clap::ArgAction::Count).global(true);
+    let root = clap::Command::new("kitchen-sim").arg(verbose).subcommand(sub);
+    let mut m = root.try_get_matches_from(&args).ok()?;
+    let (_, mut sm) = m.remove_subcommand()?;
+    let v = sm.get_count("verbose").max(m.get_count("verbose"));
+    let command = match name {
+        "plan" => Command::Plan(plan::PlanArgs::from_arg_matches_mut(&mut sm).ok()?),
+        _ => Command::Validate(plan::ValidateArgs::from_arg_matches_mut(&mut sm).ok()?),
+    };
+    Some((v, command))
+}
+
 pub fn dispatch(mut cli: Cli) -> anyhow::Result<ExitCode> {
     match &mut cli.command {
         None => scene_or_builtin(&mut cli.run.scene)?,
@@ -192,21 +219,28 @@ pub fn dispatch(mut cli: Cli) -> anyhow::Result<ExitCode> {
     }
     match cli.command {
         None => run::run(&cli.run),
-        Some(Command::Plan(a)) => plan::plan(&a),
-        Some(Command::Validate(a)) => plan::validate(&a),
-        Some(Command::Sweep(a)) => match &a.action {
+        Some(command) => dispatch_command(command),
+    }
+}
+
+/// Runs a subcommand (its default scene already resolved).
+pub fn dispatch_command(command: Command) -> anyhow::Result<ExitCode> {
+    match command {
+        Command::Plan(a) => plan::plan(&a),
+        Command::Validate(a) => plan::validate(&a),
+        Command::Sweep(a) => match &a.action {
             Some(sweep::SweepAction::Merge(m)) => sweep::merge(m),
             None => sweep::run(&a),
         },
-        Some(Command::Inspect(a)) => inspect::run(&a),
-        Some(Command::Regress(a)) => match &a.action {
+        Command::Inspect(a) => inspect::run(&a),
+        Command::Regress(a) => match &a.action {
             Some(regress::RegressAction::Merge(m)) => regress::merge(m),
             None => regress::run(&a),
         },
-        Some(Command::Bench(BenchCommand::Sim(a))) => bench_sim::run(&a),
-        Some(Command::Bench(BenchCommand::Pddl(a))) => bench_pddl::run(&a),
-        Some(Command::Bench(BenchCommand::Motion(a))) => bench_motion::run(&a),
-        Some(Command::Bench(BenchCommand::Trajopt(a))) => bench_trajopt::run(&a),
-        Some(Command::Scenes(ScenesCommand::Export { dir })) => export(&dir),
+        Command::Bench(BenchCommand::Sim(a)) => bench_sim::run(&a),
+        Command::Bench(BenchCommand::Pddl(a)) => bench_pddl::run(&a),
+        Command::Bench(BenchCommand::Motion(a)) => bench_motion::run(&a),
+        Command::Bench(BenchCommand::Trajopt(a)) => bench_trajopt::run(&a),
+        Command::Scenes(ScenesCommand::Export { dir }) => export(&dir),
     }
 }

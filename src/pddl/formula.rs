@@ -5,7 +5,7 @@
 //! where a normal form would blow up; here the normal form is capped and a formula past the cap is refused.
 
 /// A ground atom: predicate index, then object indices.
-pub type Key = Vec<u32>;
+pub type Key = smallvec::SmallVec<[u32; 6]>;
 
 /// A ground formula in negation normal form.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
@@ -139,7 +139,7 @@ mod tests {
     use super::*;
 
     fn lit(p: u32, pos: bool) -> Gf {
-        Gf::Lit(vec![p], pos)
+        Gf::Lit(smallvec::smallvec![p], pos)
     }
 
     #[test]
@@ -150,7 +150,8 @@ mod tests {
         // (a or b) and (a or c) = a or (b and c)
         let f = Gf::and([Gf::or([lit(0, true), lit(1, true)]), Gf::or([lit(0, true), lit(2, true)])]);
         let d = dnf(&f).unwrap();
-        assert_eq!(d, vec![vec![(vec![0], true)], vec![(vec![1], true), (vec![2], true)]]);
+        let k = |p: u32| -> Key { smallvec::smallvec![p] };
+        assert_eq!(d, vec![vec![(k(0), true)], vec![(k(1), true), (k(2), true)]]);
         // a and not a: false
         assert_eq!(dnf(&Gf::And(vec![lit(0, true), lit(0, false)])).unwrap(), Vec::<Conj>::new());
         assert_eq!(dnf(&Gf::True).unwrap(), vec![Vec::new()]);

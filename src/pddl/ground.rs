@@ -112,14 +112,14 @@ struct Grounder<'a> {
     schemas: Vec<Schema>,
     relations: Vec<Relation>,
     /// Key: pred followed by args.
-    reached: HashSet<Vec<u32>>,
-    init: HashSet<Vec<u32>>,
+    reached: HashSet<Key>,
+    init: HashSet<Key>,
     /// Ground actions found: (schema, binding).
-    actions: Vec<(usize, Vec<u32>)>,
-    seen_actions: HashSet<(usize, Vec<u32>)>,
+    actions: Vec<(usize, Key)>,
+    seen_actions: HashSet<(usize, Key)>,
     /// Ground actions left out of the task: (schema, argument pattern; `None` matches any object).
     excluded: Vec<(usize, Vec<Option<u32>>)>,
-    queue: VecDeque<Vec<u32>>,
+    queue: VecDeque<Key>,
     /// Binding steps taken; grounding stops when it passes [`MAX_GROUNDING_WORK`].
     work: std::cell::Cell<u64>,
     /// When grounding must stop (the planner's time limit), looked at every few thousand steps.
@@ -244,7 +244,7 @@ impl<'a> Grounder<'a> {
             let Some(&p) = pred_index.get(at.pred.as_str()) else {
                 return Err(lit_err(&problem.file, at, format!("`{}` is not a predicate of the domain", at.pred)));
             };
-            let mut key = vec![p as u32];
+            let mut key = smallvec::smallvec![p as u32];
             for t in &at.args {
                 match t {
                     Term::Obj(o) => match obj_index.get(o.as_str()) {
@@ -289,7 +289,7 @@ impl<'a> Grounder<'a> {
         })
     }
 
-    fn reach(&mut self, key: Vec<u32>) {
+    fn reach(&mut self, key: Key) {
         if self.reached.contains(&key) {
             return;
         }
@@ -357,7 +357,7 @@ impl<'a> Grounder<'a> {
         self.work.get() > MAX_GROUNDING_WORK || self.actions.len() > MAX_GROUND_ACTIONS
     }
 
-    fn join(&self, si: usize, rest: &[usize], binding: &mut Vec<Option<u32>>, found: &mut Vec<Vec<u32>>) {
+    fn join(&self, si: usize, rest: &[usize], binding: &mut Vec<Option<u32>>, found: &mut Vec<Key>) {
         if !self.step() {
             return;
         }
@@ -379,7 +379,7 @@ impl<'a> Grounder<'a> {
             }
         }
         let mut bound = Vec::new();
-        let mut visit = |t: usize, binding: &mut Vec<Option<u32>>, found: &mut Vec<Vec<u32>>| {
+        let mut visit = |t: usize, binding: &mut Vec<Option<u32>>, found: &mut Vec<Key>| {
             bound.clear();
             if Self::unify(s, pat, rel.tuple(t), binding, &mut bound) {
                 self.join(si, tail, binding, found);
@@ -402,7 +402,7 @@ impl<'a> Grounder<'a> {
         }
     }
 
-    fn enumerate_free(&self, si: usize, from: usize, binding: &mut Vec<Option<u32>>, found: &mut Vec<Vec<u32>>) {
+    fn enumerate_free(&self, si: usize, from: usize, binding: &mut Vec<Option<u32>>, found: &mut Vec<Key>) {
         if !self.step() {
             return;
         }
@@ -415,7 +415,7 @@ impl<'a> Grounder<'a> {
             binding[v] = None;
             return;
         }
-        let b: Vec<u32> = binding.iter().map(|x| x.expect("all bound")).collect();
+        let b: Key = binding.iter().map(|x| x.expect("all bound")).collect();
         let val = |a: Arg| match a {
             Arg::Obj(o) => o,
             Arg::Var(v) => b[v],
@@ -426,7 +426,7 @@ impl<'a> Grounder<'a> {
         // Static negative preconditions: the atom must be absent from the initial state.
         for n in &s.neg {
             if self.is_static[n.pred] {
-                let mut key = vec![n.pred as u32];
+                let mut key = smallvec::smallvec![n.pred as u32];
                 key.extend(n.args.iter().map(|a| val(*a)));
                 if self.init.contains(&key) {
                     return;
@@ -441,7 +441,7 @@ impl<'a> Grounder<'a> {
         found.push(b);
     }
 
-    fn emit(&mut self, si: usize, found: Vec<Vec<u32>>) {
+    fn emit(&mut self, si: usize, found: Vec<Key>) {
         for b in found {
             if !self.seen_actions.insert((si, b.clone())) {
                 continue;
@@ -453,11 +453,11 @@ impl<'a> Grounder<'a> {
             {
                 continue;
             }
-            let mut adds: Vec<Vec<u32>> = self.schemas[si]
+            let mut adds: Vec<Key> = self.schemas[si]
                 .add
                 .iter()
                 .map(|a| {
-                    let mut key = vec![a.pred as u32];
+                    let mut key = smallvec::smallvec![a.pred as u32];
                     key.extend(a.args.iter().map(|x| match *x {
                         Arg::Obj(o) => o,
                         Arg::Var(v) => b[v],
@@ -482,7 +482,7 @@ impl<'a> Grounder<'a> {
     }
 
     fn explore(&mut self) {
-        let mut init: Vec<Vec<u32>> = self.init.iter().cloned().collect();
+        let mut init: Vec<Key> = self.init.iter().cloned().collect();
         init.sort();
         for k in init {
             self.reach(k);
@@ -540,7 +540,7 @@ impl<'a> Grounder<'a> {
     }
 
     fn key_of(&self, at: &Atom, b: &Bind) -> Key {
-        let mut k = Vec::with_capacity(at.args.len() + 1);
+        let mut k = Key::new();
         k.push(self.pred_index[at.pred.as_str()] as u32);
         k.extend(at.args.iter().map(|t| self.term_id(t, b)));
         k
@@ -745,7 +745,7 @@ impl<'a> Grounder<'a> {
 struct FactTable {
     names: Vec<String>,
     /// Atom key -> (fact of the atom, fact of its negation).
-    ids: HashMap<Vec<u32>, [Option<Fact>; 2]>,
+    ids: HashMap<Key, [Option<Fact>; 2]>,
 }
 
 impl FactTable {
@@ -756,13 +756,13 @@ impl FactTable {
         let id = self.names.len() as Fact;
         let n = g.atom_name(key);
         self.names.push(if negated { format!("(not {n})") } else { n });
-        self.ids.entry(key.to_vec()).or_default()[negated as usize] = Some(id);
+        self.ids.entry(Key::from_slice(key)).or_default()[negated as usize] = Some(id);
         id
     }
 }
 
-fn ground_key(a: &CAtom, b: &[u32]) -> Vec<u32> {
-    let mut k = vec![a.pred as u32];
+fn ground_key(a: &CAtom, b: &[u32]) -> Key {
+    let mut k = smallvec::smallvec![a.pred as u32];
     k.extend(a.args.iter().map(|x| match *x {
         Arg::Obj(o) => o,
         Arg::Var(v) => b[v],
@@ -770,9 +770,9 @@ fn ground_key(a: &CAtom, b: &[u32]) -> Vec<u32> {
     k
 }
 
-fn goal_key(lit: &Literal, g: &Grounder) -> Vec<u32> {
+fn goal_key(lit: &Literal, g: &Grounder) -> Key {
     let p = g.pred_names.iter().position(|n| *n == lit.atom.pred).expect("checked predicate") as u32;
-    let mut k = vec![p];
+    let mut k = smallvec::smallvec![p];
     for t in &lit.atom.args {
         if let Term::Obj(o) = t {
             k.push(g.objects.iter().position(|x| x == o).expect("checked object") as u32);
@@ -867,9 +867,9 @@ pub fn ground_within(
     }
     let _ = g.domain;
     let mut table = FactTable { names: Vec::new(), ids: HashMap::default() };
-    let mut negated_needed: Vec<Vec<u32>> = Vec::new();
-    let mut negated_set: HashSet<Vec<u32>> = HashSet::default();
-    let need_neg = |k: Vec<u32>, set: &mut HashSet<Vec<u32>>, list: &mut Vec<Vec<u32>>| {
+    let mut negated_needed: Vec<Key> = Vec::new();
+    let mut negated_set: HashSet<Key> = HashSet::default();
+    let need_neg = |k: Key, set: &mut HashSet<Key>, list: &mut Vec<Key>| {
         if set.insert(k.clone()) {
             list.push(k);
         }
@@ -877,17 +877,17 @@ pub fn ground_within(
     // Operators over atom keys first (positive pre, negated pre, add, del, conditional effects).
     #[derive(Default)]
     struct RawCond {
-        pre: Vec<Vec<u32>>,
-        npre: Vec<Vec<u32>>,
-        add: Vec<Vec<u32>>,
-        del: Vec<Vec<u32>>,
+        pre: Vec<Key>,
+        npre: Vec<Key>,
+        add: Vec<Key>,
+        del: Vec<Key>,
     }
     struct Raw {
         name: String,
-        pre: Vec<Vec<u32>>,
-        npre: Vec<Vec<u32>>,
-        add: Vec<Vec<u32>>,
-        del: Vec<Vec<u32>>,
+        pre: Vec<Key>,
+        npre: Vec<Key>,
+        add: Vec<Key>,
+        del: Vec<Key>,
         conds: std::rc::Rc<Vec<RawCond>>,
         cost: u32,
     }
@@ -902,7 +902,7 @@ pub fn ground_within(
     };
     // Splits a conjunction of ground literals into positive atoms and negated atoms (which need complementary
     // facts).
-    let split = |conj: &Conj, set: &mut HashSet<Vec<u32>>, list: &mut Vec<Vec<u32>>| {
+    let split = |conj: &Conj, set: &mut HashSet<Key>, list: &mut Vec<Key>| {
         let (mut pos, mut neg) = (Vec::new(), Vec::new());
         for (k, positive) in conj {
             if *positive {
@@ -923,7 +923,7 @@ pub fn ground_within(
             name.push_str(&g.objects[o as usize]);
         }
         let cost = g.cost(*si, b, &problem.file)?;
-        let pre: Vec<Vec<u32>> = s.pos.iter().filter(|a| !g.is_static[a.pred]).map(|a| ground_key(a, b)).collect();
+        let mut pre: Vec<Key> = s.pos.iter().filter(|a| !g.is_static[a.pred]).map(|a| ground_key(a, b)).collect();
         let mut npre = Vec::new();
         for a in s.neg.iter().filter(|a| !g.is_static[a.pred]) {
             let k = ground_key(a, b);
@@ -932,8 +932,8 @@ pub fn ground_within(
                 npre.push(k);
             }
         }
-        let mut add: Vec<Vec<u32>> = s.add.iter().map(|a| ground_key(a, b)).collect();
-        let mut del: Vec<Vec<u32>> = s.del.iter().map(|a| ground_key(a, b)).collect();
+        let mut add: Vec<Key> = s.add.iter().map(|a| ground_key(a, b)).collect();
+        let mut del: Vec<Key> = s.del.iter().map(|a| ground_key(a, b)).collect();
         let mut variants: Vec<Conj> = vec![Vec::new()];
         let mut conds = Vec::new();
         if s.adl {
@@ -977,21 +977,24 @@ pub fn ground_within(
         del.dedup();
         del.retain(|k| !add.contains(k));
         let conds = std::rc::Rc::new(conds);
-        for conj in variants {
+        // One operator per variant; the last takes the action's own lists (a STRIPS action has one variant).
+        let last = variants.len() - 1;
+        for (i, conj) in variants.into_iter().enumerate() {
             let (vpre, vnpre) = split(&conj, &mut negated_set, &mut negated_needed);
-            let mut pre = pre.clone();
+            let (mut pre, mut npre, add, del, name) = if i == last {
+                (
+                    std::mem::take(&mut pre),
+                    std::mem::take(&mut npre),
+                    std::mem::take(&mut add),
+                    std::mem::take(&mut del),
+                    std::mem::take(&mut name),
+                )
+            } else {
+                (pre.clone(), npre.clone(), add.clone(), del.clone(), name.clone())
+            };
             pre.extend(vpre.into_iter().filter(|k| !g.is_static[k[0] as usize]));
-            let mut npre = npre.clone();
             npre.extend(vnpre);
-            raws.push(Raw {
-                name: name.clone(),
-                pre,
-                npre,
-                add: add.clone(),
-                del: del.clone(),
-                conds: conds.clone(),
-                cost,
-            });
+            raws.push(Raw { name, pre, npre, add, del, conds: conds.clone(), cost });
         }
     }
     // Goal.
@@ -1056,7 +1059,7 @@ pub fn ground_within(
                 // A disjunctive goal: one zero-cost operator per alternative reaches `(goal-reached)`, and
                 // every other operator deletes it, so a goal operator ends the plan (the goal is checked in
                 // the last state, as an axiom would be).
-                let reached_key = vec![g.pred_names.len() as u32];
+                let reached_key = smallvec::smallvec![g.pred_names.len() as u32];
                 for r in &mut raws {
                     r.del.push(reached_key.clone());
                 }
@@ -1087,16 +1090,16 @@ pub fn ground_within(
         )));
     }
     // Atoms that hold initially and no operator deletes are effectively static.
-    let mut deleted: HashSet<&Vec<u32>> = HashSet::default();
+    let mut deleted: HashSet<&Key> = HashSet::default();
     for r in &raws {
         deleted.extend(r.del.iter());
         for c in r.conds.iter() {
             deleted.extend(c.del.iter());
         }
     }
-    let eff_static = |k: &Vec<u32>| g.init.contains(k) && !deleted.contains(k);
+    let eff_static = |k: &Key| g.init.contains(k) && !deleted.contains(k);
     // Relevant atoms: in some precondition or the goal (positively), or negated somewhere.
-    let mut relevant: HashSet<Vec<u32>> = HashSet::default();
+    let mut relevant: HashSet<Key> = HashSet::default();
     for r in &raws {
         relevant.extend(r.pre.iter().filter(|k| !eff_static(k)).cloned());
         for c in r.conds.iter() {
@@ -1104,8 +1107,8 @@ pub fn ground_within(
         }
     }
     relevant.extend(goal_pos.iter().cloned());
-    let is_neg_needed = |k: &Vec<u32>| negated_set.contains(k);
-    let facts_of = |pre: &[Vec<u32>], npre: &[Vec<u32>], table: &mut FactTable| {
+    let is_neg_needed = |k: &Key| negated_set.contains(k);
+    let facts_of = |pre: &[Key], npre: &[Key], table: &mut FactTable| {
         let mut out: Vec<Fact> = Vec::new();
         for k in pre {
             if !eff_static(k) {
@@ -1119,7 +1122,7 @@ pub fn ground_within(
         out.dedup();
         out
     };
-    let effects_of = |adds: &[Vec<u32>], dels: &[Vec<u32>], table: &mut FactTable| {
+    let effects_of = |adds: &[Key], dels: &[Key], table: &mut FactTable| {
         let mut add = Vec::new();
         let mut del = Vec::new();
         for k in adds {
@@ -1165,7 +1168,7 @@ pub fn ground_within(
     goal.dedup();
     // Initial state: relevant atoms of the initial state, and the negations of atoms not in it.
     let mut init_facts = Vec::new();
-    let mut init_keys: Vec<&Vec<u32>> = g.init.iter().collect();
+    let mut init_keys: Vec<&Key> = g.init.iter().collect();
     init_keys.sort();
     for k in init_keys {
         if relevant.contains(k) {

@@ -49,35 +49,44 @@ impl SExpr {
 }
 
 /// Reads every top-level s-expression of a text.
+///
+/// Written over bytes, with `char` decoding only for non-ASCII text: the parse is part of every `kitchen-sim
+/// plan` process, and reading char by char through a peekable iterator cost 4x as much on the kitchen's files.
 pub fn parse(text: &str, file: &str) -> Result<Vec<SExpr>, PddlError> {
     let mut stack: Vec<(Vec<SExpr>, Pos)> = Vec::new();
     let mut top = Vec::new();
     let mut line = 1u32;
     let mut col = 1u32;
-    let mut chars = text.chars().peekable();
+    let bytes = text.as_bytes();
     let err = |pos: Pos, msg: String| PddlError::at(file, pos, msg);
-    while let Some(&c) = chars.peek() {
+    // The character at byte `i` and its length in bytes.
+    let char_at = |i: usize| -> (char, usize) {
+        if bytes[i] < 0x80 {
+            (bytes[i] as char, 1)
+        } else {
+            let c = text[i..].chars().next().expect("a char starts here");
+            (c, c.len_utf8())
+        }
+    };
+    let mut i = 0;
+    while i < bytes.len() {
         let pos = Pos { line, col };
+        let (c, n) = char_at(i);
         match c {
             '\n' => {
-                chars.next();
+                i += 1;
                 line += 1;
                 col = 1;
             }
             c if c.is_whitespace() => {
-                chars.next();
+                i += n;
                 col += 1;
             }
             ';' => {
-                while let Some(&c) = chars.peek() {
-                    if c == '\n' {
-                        break;
-                    }
-                    chars.next();
-                }
+                i = bytes[i..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |k| i + k);
             }
             '(' => {
-                chars.next();
+                i += 1;
                 col += 1;
                 if stack.len() >= MAX_DEPTH {
                     return Err(err(pos, format!("nesting deeper than {MAX_DEPTH} levels")));
@@ -85,7 +94,7 @@ pub fn parse(text: &str, file: &str) -> Result<Vec<SExpr>, PddlError> {
                 stack.push((Vec::new(), pos));
             }
             ')' => {
-                chars.next();
+                i += 1;
                 col += 1;
                 let (items, start) =
                     stack.pop().ok_or_else(|| err(pos, "unbalanced `)`: no `(` is open here".into()))?;
@@ -96,19 +105,25 @@ pub fn parse(text: &str, file: &str) -> Result<Vec<SExpr>, PddlError> {
                 }
             }
             _ => {
-                let mut s = String::new();
-                while let Some(&c) = chars.peek() {
+                let start = i;
+                while i < bytes.len() {
+                    let (c, n) = char_at(i);
                     // `?` starts a token (PDDL's lexical rules: `(at?x)` is `at` then `?x`).
-                    if c.is_whitespace() || c == '(' || c == ')' || c == ';' || (c == '?' && !s.is_empty()) {
+                    if c.is_whitespace() || c == '(' || c == ')' || c == ';' || (c == '?' && i > start) {
                         break;
                     }
                     if c.is_control() {
                         return Err(err(Pos { line, col }, format!("unexpected control character {:?}", c)));
                     }
-                    s.extend(c.to_lowercase());
-                    chars.next();
+                    i += n;
                     col += 1;
                 }
+                let word = &text[start..i];
+                let s = if word.is_ascii() {
+                    word.to_ascii_lowercase()
+                } else {
+                    word.chars().flat_map(char::to_lowercase).collect()
+                };
                 let e = SExpr::Atom(s, pos);
                 match stack.last_mut() {
                     Some((parent, _)) => parent.push(e),
@@ -145,6 +160,18 @@ mod tests {
         let v = parse("(aircraft?a ?b?c)", "t").unwrap();
         let words: Vec<_> = v[0].list().unwrap().iter().map(|e| e.atom().unwrap().to_string()).collect();
         assert_eq!(words, ["aircraft", "?a", "?b", "?c"]);
+    }
+
+    #[test]
+    fn non_ascii_names_lower_case_and_count_as_one_column() {
+        let v = parse("(ÉTÉ\u{00a0}Ωx ?Σ)", "t").unwrap();
+        let l = v[0].list().unwrap();
+        let words: Vec<_> = l.iter().map(|e| e.atom().unwrap().to_string()).collect();
+        // U+00A0 is whitespace; every character lower-cases on its own (no final-sigma rule).
+        assert_eq!(words, ["été", "ωx", "?σ"]);
+        assert_eq!(l[1].pos(), Pos { line: 1, col: 6 });
+        assert_eq!(l[2].pos(), Pos { line: 1, col: 9 });
+        assert!(parse("(a\u{7}b)", "t").unwrap_err().to_string().contains("control character"));
     }
 
     #[test]

@@ -223,14 +223,53 @@ impl Task {
 
 /// Successor generation without scanning every operator: each operator is filed under one of its preconditions
 /// (the rarest), so a state only looks at operators whose filed precondition holds.
+///
+/// It also keeps every operator packed as masks over the state's words: a precondition is a few
+/// `(word, mask)` tests and an effect without conditions a few `(word, delete mask, add mask)` updates, read
+/// from two flat arrays. Written by hand because successor generation and application are most of the time of
+/// blind or neighborhood-graph search (the plan neighborhood graph of the kitchen: 12,000 transitions).
 #[derive(Clone, Debug)]
 pub struct SuccessorGenerator {
     by_fact: Vec<Vec<OpId>>,
     always: Vec<OpId>,
+    /// `(word, mask)` tests of all preconditions; operator `op`'s are `pre[pre_span[op]..pre_span[op + 1]]`.
+    pre: Vec<(u32, u64)>,
+    pre_span: Vec<u32>,
+    /// `(word, delete mask, add mask)` updates of all unconditional effects, spanned as `pre` is; an operator
+    /// with conditional effects has none here and is applied by [`Task::apply_into`].
+    eff: Vec<(u32, u64, u64)>,
+    eff_span: Vec<u32>,
+    conditional: Vec<bool>,
+    /// For small tasks (operators times state words at most [`DENSE_WORDS`]): every operator's precondition
+    /// over the whole state, `stride` words each, scanned in order (no filing, no sort).
+    dense: Option<Vec<u64>>,
+    stride: usize,
+}
+
+/// Largest operators-times-words product scanned densely.
+const DENSE_WORDS: usize = 2048;
+
+/// Facts as `(word, mask)` pairs in increasing word order.
+fn word_masks(facts: impl IntoIterator<Item = Fact>) -> Vec<(u32, u64)> {
+    let mut out: Vec<(u32, u64)> = Vec::new();
+    for f in facts {
+        let (w, bit) = (f >> 6, 1u64 << (f & 63));
+        match out.iter_mut().find(|(x, _)| *x == w) {
+            Some((_, m)) => *m |= bit,
+            None => out.push((w, bit)),
+        }
+    }
+    out.sort_unstable();
+    out
 }
 
 impl SuccessorGenerator {
     pub fn new(task: &Task) -> Self {
+        Self::build(task, DENSE_WORDS)
+    }
+
+    /// As [`SuccessorGenerator::new`], scanning densely up to `dense_words` operators times state words.
+    fn build(task: &Task, dense_words: usize) -> Self {
         let n = task.facts.len();
         let mut freq = vec![0usize; n];
         for o in &task.operators {
@@ -240,27 +279,87 @@ impl SuccessorGenerator {
         }
         let mut by_fact = vec![Vec::new(); n];
         let mut always = Vec::new();
+        let (mut pre, mut pre_span) = (Vec::new(), vec![0u32]);
+        let (mut eff, mut eff_span) = (Vec::new(), vec![0u32]);
+        let mut conditional = Vec::with_capacity(task.operators.len());
         for (i, o) in task.operators.iter().enumerate() {
             match o.pre.iter().min_by_key(|f| (freq[**f as usize], **f)) {
                 Some(&f) => by_fact[f as usize].push(i as OpId),
                 None => always.push(i as OpId),
             }
+            pre.extend(word_masks(o.pre.iter().copied()));
+            pre_span.push(pre.len() as u32);
+            conditional.push(!o.cond.is_empty());
+            if o.cond.is_empty() {
+                let del = word_masks(o.del.iter().copied());
+                let add = word_masks(o.add.iter().copied());
+                let mut words: Vec<u32> = del.iter().chain(&add).map(|(w, _)| *w).collect();
+                words.sort_unstable();
+                words.dedup();
+                for w in words {
+                    let find = |v: &[(u32, u64)]| v.iter().find(|(x, _)| *x == w).map_or(0, |(_, m)| *m);
+                    eff.push((w, find(&del), find(&add)));
+                }
+            }
+            eff_span.push(eff.len() as u32);
         }
-        SuccessorGenerator { by_fact, always }
+        let stride = task.init.bits.len();
+        let dense = (task.operators.len() * stride <= dense_words).then(|| {
+            let mut d = vec![0u64; task.operators.len() * stride];
+            for (i, o) in task.operators.iter().enumerate() {
+                for &f in &o.pre {
+                    d[i * stride + (f >> 6) as usize] |= 1u64 << (f & 63);
+                }
+            }
+            d
+        });
+        SuccessorGenerator { by_fact, always, pre, pre_span, eff, eff_span, conditional, dense, stride }
+    }
+
+    /// Whether `op` is applicable in `s` (the same answer as [`Task::applicable`]).
+    #[inline]
+    pub fn is_applicable(&self, s: &State, op: OpId) -> bool {
+        let (a, b) = (self.pre_span[op as usize] as usize, self.pre_span[op as usize + 1] as usize);
+        self.pre[a..b].iter().all(|&(w, m)| s.bits[w as usize] & m == m)
     }
 
     /// Every operator applicable in `s`, in increasing id order.
-    pub fn applicable(&self, task: &Task, s: &State, out: &mut Vec<OpId>) {
+    pub fn applicable(&self, _task: &Task, s: &State, out: &mut Vec<OpId>) {
         out.clear();
+        if let Some(d) = &self.dense {
+            if self.stride == 1 {
+                let x = s.bits[0];
+                out.extend(d.iter().enumerate().filter(|(_, m)| x & **m == **m).map(|(i, _)| i as OpId));
+            } else {
+                let ok = |m: &[u64]| m.iter().zip(s.bits.iter()).all(|(m, x)| x & m == *m);
+                out.extend(d.chunks_exact(self.stride).enumerate().filter(|(_, m)| ok(m)).map(|(i, _)| i as OpId));
+            }
+            return;
+        }
         out.extend_from_slice(&self.always);
         for f in s.facts() {
             for &op in &self.by_fact[f as usize] {
-                if task.applicable(s, op) {
+                if self.is_applicable(s, op) {
                     out.push(op);
                 }
             }
         }
         out.sort_unstable();
+    }
+
+    /// Writes the successor of `s` under `op` into `out`, as [`Task::apply_into`] does.
+    #[inline]
+    pub fn apply_into(&self, task: &Task, s: &State, op: OpId, out: &mut State) {
+        if self.conditional[op as usize] {
+            task.apply_into(s, op, out);
+            return;
+        }
+        out.bits.copy_from_slice(&s.bits);
+        let (a, b) = (self.eff_span[op as usize] as usize, self.eff_span[op as usize + 1] as usize);
+        for &(w, del, add) in &self.eff[a..b] {
+            let x = &mut out.bits[w as usize];
+            *x = (*x & !del) | add;
+        }
     }
 }
 
@@ -315,5 +414,60 @@ mod tests {
         let mut ff = Relaxed::new(&t, RelaxedKind::FFAdd);
         assert_eq!(ff.evaluate(&t.init), Some(1));
         assert_eq!(ff.relaxed_plan(), &[0]);
+    }
+
+    /// The packed successor generator agrees with the operator lists on every operator and state: random
+    /// operators, with adds and deletes of the same fact, and every state reached from random starts.
+    #[test]
+    fn packed_successor_generation_agrees_with_the_operator_lists() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        // One word of facts (the dense scan's fast case) and three (masks span words).
+        for n in [50u32, 150] {
+            let pick = |rng: &mut rand_chacha::ChaCha8Rng, k: usize| -> Vec<Fact> {
+                let mut v: Vec<Fact> = (0..k).map(|_| rng.random_range(0..n)).collect();
+                v.sort_unstable();
+                v.dedup();
+                v
+            };
+            let mut ops = Vec::new();
+            for i in 0..200 {
+                let (pre, add, del) = (pick(&mut rng, i % 4), pick(&mut rng, 3), pick(&mut rng, 3));
+                let mut op = Operator::strips(format!("op{i}"), pre, add, del);
+                if i % 7 == 0 {
+                    op.cond =
+                        vec![CondEffect { cond: pick(&mut rng, 2), add: pick(&mut rng, 2), del: pick(&mut rng, 2) }];
+                }
+                ops.push(op);
+            }
+            let t = Task {
+                facts: (0..n).map(|i| format!("f{i}")).collect(),
+                operators: ops,
+                init: State::from_facts(n as usize, pick(&mut rng, n as usize / 2)),
+                goal: vec![],
+                stats: Default::default(),
+                unreachable_goal: None,
+                metric: false,
+            };
+            // Both ways of finding applicable operators: filed under a precondition, and the dense scan.
+            for succ in [SuccessorGenerator::build(&t, 0), SuccessorGenerator::build(&t, usize::MAX)] {
+                let (mut got, mut out) = (Vec::new(), t.init.clone());
+                for _ in 0..300 {
+                    let mut s = State::from_facts(n as usize, pick(&mut rng, n as usize * 3 / 5));
+                    for _ in 0..5 {
+                        let expected: Vec<OpId> =
+                            (0..t.operators.len() as OpId).filter(|&o| t.applicable(&s, o)).collect();
+                        succ.applicable(&t, &s, &mut got);
+                        assert_eq!(got, expected);
+                        for o in 0..t.operators.len() as OpId {
+                            succ.apply_into(&t, &s, o, &mut out);
+                            assert_eq!(out, t.apply(&s, o), "operator {o}");
+                        }
+                        let Some(&o) = expected.first() else { break };
+                        s = t.apply(&s, o);
+                    }
+                }
+            }
+        }
     }
 }

@@ -64,7 +64,7 @@ impl SearchEngine for AStar {
             for &op in &ops {
                 let gs = g[i].saturating_add(task.cost(op));
                 stats.generated += 1;
-                task.apply_into(&s, op, &mut t);
+                succ.apply_into(task, &s, op, &mut t);
                 let (tid, new) = reg.insert(&t, id, op);
                 let ti = tid as usize;
                 if new {

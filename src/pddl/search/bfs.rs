@@ -42,7 +42,7 @@ impl SearchEngine for BreadthFirst {
             succ.applicable(task, &s, &mut ops);
             for &op in &ops {
                 stats.generated += 1;
-                task.apply_into(&s, op, &mut t);
+                succ.apply_into(task, &s, op, &mut t);
                 let goal = task.is_goal(&t);
                 let (tid, new) = reg.insert(&t, id, op);
                 if new {

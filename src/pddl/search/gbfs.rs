@@ -69,7 +69,7 @@ impl SearchEngine for GreedyBestFirst {
                     priority[q] += 1;
                     let Reverse((_, _, parent, op)) = open[q].pop().expect("non-empty");
                     reg.load(parent, &mut scratch);
-                    task.apply_into(&scratch, op, &mut s);
+                    succ.apply_into(task, &scratch, op, &mut s);
                     stats.generated += 1;
                     let (tid, new) = reg.insert(&s, parent, op);
                     if !new {

@@ -130,11 +130,17 @@ fn hash_bits(bits: &[u64]) -> u64 {
 
 impl Registry {
     pub fn new(task: &Task) -> Self {
+        Self::with_capacity(task, 0)
+    }
+
+    /// A registry with room for `n` states before it grows.
+    pub fn with_capacity(task: &Task, n: usize) -> Self {
+        let stride = task.init.bits.len();
         Registry {
-            stride: task.init.bits.len(),
-            words: Vec::new(),
-            table: hashbrown::HashTable::new(),
-            parent: Vec::new(),
+            stride,
+            words: Vec::with_capacity(n * stride),
+            table: hashbrown::HashTable::with_capacity(n),
+            parent: Vec::with_capacity(n),
         }
     }
 

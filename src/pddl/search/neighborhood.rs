@@ -30,7 +30,8 @@ pub fn neighborhood_search(
     plan: &[OpId],
     max_transitions: usize,
 ) -> (Option<Vec<OpId>>, bool) {
-    let mut reg = Registry::new(task);
+    // A state has a few successors: the graph's transitions bound its states well.
+    let mut reg = Registry::with_capacity(task, max_transitions.min(1 << 16) / 4);
     let mut goal: Vec<bool> = Vec::new();
     let register = |reg: &mut Registry, goal: &mut Vec<bool>, s: &State| {
         let (id, new) = reg.insert(s, NO_PARENT, 0);
@@ -70,7 +71,7 @@ pub fn neighborhood_search(
             succ.applicable(task, &cur, &mut ops);
             let start = edges.len() as u32;
             for &op in &ops {
-                task.apply_into(&cur, op, &mut t);
+                succ.apply_into(task, &cur, op, &mut t);
                 let (to, new) = register(&mut reg, &mut goal, &t);
                 if new {
                     next.push(to);
