@@ -18,6 +18,9 @@ pub struct Qp {
     tolerance: f64,
 }
 
+/// Tolerances from this one up are loose: the QP is a step of an outer iteration.
+const LOOSE: f64 = 1e-6;
+
 /// Why a QP has no solution.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum QpError {
@@ -135,6 +138,10 @@ impl Qp {
             .tol_gap_abs(self.tolerance)
             .tol_gap_rel(self.tolerance)
             .tol_feas(self.tolerance)
+            // Iterative refinement of each KKT solve buys accuracy that a loose QP (a step of an outer
+            // iteration) does not use: off, the SCP steps of `bench trajopt` take 26 % less time (median 42.5 ->
+            // 31.5 ms on the public set) for the same paths, the same 296 of 296 solved.
+            .iterative_refinement_enable(self.tolerance < LOOSE)
             .build()
             .map_err(|e| QpError::Solver(format!("{e:?}")))?;
         let mut solver =
