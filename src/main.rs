@@ -6,8 +6,6 @@ mod cli;
 use std::io::Write;
 use std::process::ExitCode;
 
-use clap::Parser;
-
 fn main() -> ExitCode {
     let result = match cli::parse_planner() {
         Some((verbose, command)) => {
@@ -15,7 +13,7 @@ fn main() -> ExitCode {
             cli::dispatch_command(command)
         }
         None => {
-            let args = cli::Cli::parse();
+            let args = cli::Cli::parse_checked();
             cli::init_tracing(args.verbose);
             cli::dispatch(args)
         }

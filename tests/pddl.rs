@@ -421,7 +421,7 @@ fn plan_and_validate_commands_print_ipc_plans_and_use_distinct_exit_codes() {
 
 /// `plan` and `validate` are parsed against their own subcommand (a faster start); what that small parser
 /// does not accept goes to the whole command tree, so help, errors and options read the same as for every
-/// other subcommand, and `-v` works anywhere among the subcommand's arguments.
+/// other subcommand; `-v` works anywhere, and the main run's options before a subcommand are refused, not ignored.
 #[test]
 fn the_planner_command_lines_read_as_the_whole_command_tree_defines_them() {
     let run = |args: &[&str]| bin().args(args).output().unwrap();
@@ -444,6 +444,7 @@ fn the_planner_command_lines_read_as_the_whole_command_tree_defines_them() {
         String::from_utf8_lossy(&bad.stderr)
     );
     for args in [
+        ["-v", "plan", "scenes/kitchen/domain.pddl", "scenes/kitchen/problem.pddl"],
         ["plan", "-v", "scenes/kitchen/domain.pddl", "scenes/kitchen/problem.pddl"],
         ["plan", "scenes/kitchen/domain.pddl", "scenes/kitchen/problem.pddl", "-v"],
     ] {

@@ -43,8 +43,7 @@ pub const EXIT_FAILED: u8 = 1;
 #[command(
     name = "kitchen-sim",
     version,
-    about = "A physics-simulated kitchen: a Franka Panda on a mobile base moves boxes.",
-    args_conflicts_with_subcommands = true
+    about = "A physics-simulated kitchen: a Franka Panda on a mobile base moves boxes."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -182,6 +181,35 @@ pub fn init_tracing(verbose: u8) {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(format!("{level},re_sdk=off,re_log_encoding=off")));
     let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+}
+
+impl Cli {
+    /// Parses the command line as [`Parser::parse`] does (clap's message and exit code 2 on an error), and
+    /// refuses the main run's own options (`--scene`, `--record`, `--seed`, ...) before a subcommand, which would
+    /// otherwise be ignored. The global `-v` goes anywhere, before the subcommand too (clap's
+    /// `args_conflicts_with_subcommands` would refuse it there).
+    pub fn parse_checked() -> Cli {
+        use clap::{CommandFactory as _, FromArgMatches as _};
+        let mut cmd = Cli::command();
+        let matches = cmd.get_matches_mut();
+        if let Some(sub) = matches.subcommand_name() {
+            let run = RunArgs::augment_args(clap::Command::new("run"));
+            for arg in run.get_arguments() {
+                let id = arg.get_id().as_str();
+                if matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine) {
+                    let name = arg.get_long().map_or_else(|| id.to_string(), |l| format!("--{l}"));
+                    cmd.error(
+                        clap::error::ErrorKind::ArgumentConflict,
+                        format!(
+                            "`{name}` is an option of the main run, not of `{sub}`: give it without a subcommand, or see `kitchen-sim {sub} --help` for the subcommand's own options"
+                        ),
+                    )
+                    .exit();
+                }
+            }
+        }
+        Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.format(&mut cmd).exit())
+    }
 }
 
 /// The command line of `plan` and `validate`, parsed against that subcommand alone, with the verbosity.
