@@ -39,6 +39,9 @@ enum Mode {
     Final,
 }
 
+/// The objects bound to an action's parameters, in order (inline: actions have few parameters).
+type Binding = smallvec::SmallVec<[u32; 6]>;
+
 /// Variables bound while instantiating a formula (parameters, then quantified variables; innermost last).
 type Bind<'c> = Vec<(&'c str, u32)>;
 
@@ -115,8 +118,8 @@ struct Grounder<'a> {
     reached: HashSet<Key>,
     init: HashSet<Key>,
     /// Ground actions found: (schema, binding).
-    actions: Vec<(usize, Key)>,
-    seen_actions: HashSet<(usize, Key)>,
+    actions: Vec<(usize, Binding)>,
+    seen_actions: HashSet<(usize, Binding)>,
     /// Ground actions left out of the task: (schema, argument pattern; `None` matches any object).
     excluded: Vec<(usize, Vec<Option<u32>>)>,
     queue: VecDeque<Key>,
@@ -357,7 +360,7 @@ impl<'a> Grounder<'a> {
         self.work.get() > MAX_GROUNDING_WORK || self.actions.len() > MAX_GROUND_ACTIONS
     }
 
-    fn join(&self, si: usize, rest: &[usize], binding: &mut Vec<Option<u32>>, found: &mut Vec<Key>) {
+    fn join(&self, si: usize, rest: &[usize], binding: &mut Vec<Option<u32>>, found: &mut Vec<Binding>) {
         if !self.step() {
             return;
         }
@@ -379,7 +382,7 @@ impl<'a> Grounder<'a> {
             }
         }
         let mut bound = Vec::new();
-        let mut visit = |t: usize, binding: &mut Vec<Option<u32>>, found: &mut Vec<Key>| {
+        let mut visit = |t: usize, binding: &mut Vec<Option<u32>>, found: &mut Vec<Binding>| {
             bound.clear();
             if Self::unify(s, pat, rel.tuple(t), binding, &mut bound) {
                 self.join(si, tail, binding, found);
@@ -402,7 +405,7 @@ impl<'a> Grounder<'a> {
         }
     }
 
-    fn enumerate_free(&self, si: usize, from: usize, binding: &mut Vec<Option<u32>>, found: &mut Vec<Key>) {
+    fn enumerate_free(&self, si: usize, from: usize, binding: &mut Vec<Option<u32>>, found: &mut Vec<Binding>) {
         if !self.step() {
             return;
         }
@@ -415,7 +418,7 @@ impl<'a> Grounder<'a> {
             binding[v] = None;
             return;
         }
-        let b: Key = binding.iter().map(|x| x.expect("all bound")).collect();
+        let b: Binding = binding.iter().map(|x| x.expect("all bound")).collect();
         let val = |a: Arg| match a {
             Arg::Obj(o) => o,
             Arg::Var(v) => b[v],
@@ -441,7 +444,7 @@ impl<'a> Grounder<'a> {
         found.push(b);
     }
 
-    fn emit(&mut self, si: usize, found: Vec<Key>) {
+    fn emit(&mut self, si: usize, found: Vec<Binding>) {
         for b in found {
             if !self.seen_actions.insert((si, b.clone())) {
                 continue;
