@@ -1,7 +1,8 @@
 //! `kitchen-sim bench trajopt [FILES...]`: trajectory optimization on MotionBenchMaker problem sets and on the
 //! joint-space queries the kitchen run poses. Per problem: the seed's QP (N = 50) time; RRT-Connect +
-//! simplification (time, length, smoothness); collision-aware SCP from the straight line (12 QPs at most)
-//! and, where that does not come back free, from RRT-Connect's simplified path (time including both). Every returned path
+//! simplification (time, length, smoothness); collision-aware SCP from RRT-Connect's simplified path (as the
+//! kitchen's `--motion trajopt` runs it) and, where that does not come back free, from the straight line (time
+//! including RRT-Connect's); SCP from the line alone (12 QPs at most) for its own column. Every returned path
 //! is re-checked here by sampling at fine resolution without margin. Smoothness is the sum of squared second differences
 //! of the path resampled by arc length to 50 waypoints (lower is smoother), the same measure for both.
 
@@ -125,45 +126,56 @@ fn bench_one(index: usize, p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs
     }
 
     let opts = TrajoptOptions { waypoints: a.waypoints, safety: a.safety, ..Default::default() };
-    let line = vec![p.start.clone(), p.goal.clone()];
-    // The straight line gets a smaller budget: where it runs through obstacles it rarely comes free late,
-    // and RRT-Connect's path is the better start there.
-    let line_opts = TrajoptOptions { max_iterations: LINE_ITERATIONS, refinements: 1, ..opts.clone() };
-    let t = Instant::now();
-    let from_line = trajopt::optimize(&p.checker, &model.chain, &line, &line_opts);
-    row.line_us = t.elapsed().as_secs_f64() * 1e6;
-    let mut result = None;
     let describe = |r: &Result<trajopt::TrajoptResult, trajopt::TrajoptError>| match r {
         Err(e) => e.to_string(),
         Ok(r) if !r.collision_free => format!("not collision-free (min distance {:.4} m)", r.min_distance),
         Ok(_) => "fails the fine re-check".to_string(),
     };
-    let mut failures = vec![format!("from the line: {}", describe(&from_line))];
-    if let Ok(r) = &from_line {
-        row.line_iterations = r.iterations;
-        if r.collision_free && checked(&r.path) {
-            row.line_free = true;
-            row.init = "line".into();
-            row.total_us = row.line_us;
-            result = Some(r.clone());
+    // From the straight line, for the "line free" column and as the fallback initialization. It gets a
+    // smaller budget: where it runs through obstacles it rarely comes free late.
+    let line = vec![p.start.clone(), p.goal.clone()];
+    let line_opts = TrajoptOptions { max_iterations: LINE_ITERATIONS, refinements: 1, ..opts.clone() };
+    let t = Instant::now();
+    let from_line = trajopt::optimize(&p.checker, &model.chain, &line, &line_opts);
+    row.line_us = t.elapsed().as_secs_f64() * 1e6;
+    let line_result = match &from_line {
+        Ok(r) => {
+            row.line_iterations = r.iterations;
+            row.line_free = r.collision_free && checked(&r.path);
+            row.line_free.then(|| r.clone())
         }
+        Err(_) => None,
+    };
+    // The pipeline: RRT-Connect's simplified path first (what the kitchen's `--motion trajopt` optimizes; it
+    // starts SCP in the right homotopy class, so it converges in fewer QPs than the line), the line where that
+    // gives nothing. Its time includes RRT-Connect's.
+    let mut result = None;
+    let mut failures = Vec::new();
+    match rrt.as_ref() {
+        Some(init) => {
+            let t = Instant::now();
+            let from_rrt = trajopt::optimize(&p.checker, &model.chain, init, &opts);
+            let us = t.elapsed().as_secs_f64() * 1e6;
+            match from_rrt {
+                Ok(r) if r.collision_free && checked(&r.path) => {
+                    row.init = "rrt-connect".into();
+                    row.total_us = row.rrt_us + us;
+                    result = Some(r);
+                }
+                other => failures.push(format!("from RRT-Connect's path: {}", describe(&other))),
+            }
+        }
+        None => failures.push("RRT-Connect found no path".into()),
     }
-    if result.is_none()
-        && let Some(init) = rrt.as_ref()
-    {
-        let t = Instant::now();
-        let from_rrt = trajopt::optimize(&p.checker, &model.chain, init, &opts);
-        let us = t.elapsed().as_secs_f64() * 1e6;
-        match from_rrt {
-            Ok(r) if r.collision_free && checked(&r.path) => {
-                row.init = "rrt-connect".into();
-                row.total_us = row.line_us + row.rrt_us + us;
+    if result.is_none() {
+        match line_result {
+            Some(r) => {
+                row.init = "line".into();
+                row.total_us = row.rrt_us + row.line_us;
                 result = Some(r);
             }
-            other => failures.push(format!("from RRT-Connect's path: {}", describe(&other))),
+            None => failures.push(format!("from the line: {}", describe(&from_line))),
         }
-    } else if result.is_none() {
-        failures.push("RRT-Connect found no path".into());
     }
     if result.is_none() {
         row.failure = Some(failures.join("; "));
