@@ -14,7 +14,7 @@ fn main() -> ExitCode {
         }
         None => {
             let args = cli::Cli::parse_checked();
-            cli::init_tracing(args.verbose);
+            cli::init_tracing(args.verbosity.verbose);
             cli::dispatch(args)
         }
     };

@@ -213,11 +213,11 @@ fn plan_neighborhood_search_shortens_plans_and_finds_the_optimum_when_the_graph_
         let mut padded = raw.clone();
         // And a detour in front: a step from the initial state and the step that undoes it.
         let mut ops = Vec::new();
-        succ.applicable(&task, &task.init, &mut ops);
+        succ.applicable(&task.init, &mut ops);
         'pad: for &a in &ops {
             let s1 = task.apply(&task.init, a);
             let mut back = Vec::new();
-            succ.applicable(&task, &s1, &mut back);
+            succ.applicable(&s1, &mut back);
             for &b in &back {
                 if task.apply(&s1, b) == task.init {
                     padded.splice(0..0, [a, b]);

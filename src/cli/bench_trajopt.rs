@@ -151,15 +151,16 @@ fn bench_one(index: usize, p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs
     // gives nothing. Its time includes RRT-Connect's.
     let mut result = None;
     let mut failures = Vec::new();
+    // Time spent so far on the way to a result: RRT-Connect, then SCP from its path.
+    row.total_us = row.rrt_us;
     match rrt.as_ref() {
         Some(init) => {
             let t = Instant::now();
             let from_rrt = trajopt::optimize(&p.checker, &model.chain, init, &opts);
-            let us = t.elapsed().as_secs_f64() * 1e6;
+            row.total_us += t.elapsed().as_secs_f64() * 1e6;
             match from_rrt {
                 Ok(r) if r.collision_free && checked(&r.path) => {
                     row.init = "rrt-connect".into();
-                    row.total_us = row.rrt_us + us;
                     result = Some(r);
                 }
                 other => failures.push(format!("from RRT-Connect's path: {}", describe(&other))),
@@ -171,7 +172,7 @@ fn bench_one(index: usize, p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs
         match line_result {
             Some(r) => {
                 row.init = "line".into();
-                row.total_us = row.rrt_us + row.line_us;
+                row.total_us += row.line_us;
                 result = Some(r);
             }
             None => failures.push(format!("from the line: {}", describe(&from_line))),

@@ -50,6 +50,13 @@ pub struct Cli {
     pub command: Option<Command>,
     #[command(flatten)]
     pub run: RunArgs,
+    #[command(flatten)]
+    pub verbosity: Verbosity,
+}
+
+/// The global verbosity flag, its own group of arguments so that [`parse_planner`] declares it the same way.
+#[derive(Args, Debug, Clone)]
+pub struct Verbosity {
     /// More log output (-v: debug, -vv: trace).
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
     pub verbose: u8,
@@ -219,24 +226,26 @@ impl Cli {
 /// for any other command line and for anything this small parser does not accept (help, version, an error):
 /// the caller parses it again with [`Cli`], so help and error messages are the whole tree's.
 pub fn parse_planner() -> Option<(u8, Command)> {
-    use clap::FromArgMatches as _;
     let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
-    let name = args.get(1)?.to_str()?;
-    let sub = match name {
-        "plan" => plan::PlanArgs::augment_args(clap::Command::new("plan")),
-        "validate" => plan::ValidateArgs::augment_args(clap::Command::new("validate")),
-        _ => return None,
-    };
-    let verbose = clap::Arg::new("verbose").short('v').long("verbose").action(clap::ArgAction::Count).global(true);
-    let root = clap::Command::new("kitchen-sim").arg(verbose).subcommand(sub);
-    let mut m = root.try_get_matches_from(&args).ok()?;
+    match args.get(1)?.to_str()? {
+        "plan" => parse_one("plan", &args, Command::Plan),
+        "validate" => parse_one("validate", &args, Command::Validate),
+        _ => None,
+    }
+}
+
+/// `args` parsed as `kitchen-sim NAME ...` with `A` the subcommand's arguments alone.
+fn parse_one<A: Args + clap::FromArgMatches>(
+    name: &'static str,
+    args: &[std::ffi::OsString],
+    wrap: fn(A) -> Command,
+) -> Option<(u8, Command)> {
+    let root = Verbosity::augment_args(clap::Command::new("kitchen-sim"))
+        .subcommand(A::augment_args(clap::Command::new(name)));
+    let mut m = root.try_get_matches_from(args).ok()?;
     let (_, mut sm) = m.remove_subcommand()?;
-    let v = sm.get_count("verbose").max(m.get_count("verbose"));
-    let command = match name {
-        "plan" => Command::Plan(plan::PlanArgs::from_arg_matches_mut(&mut sm).ok()?),
-        _ => Command::Validate(plan::ValidateArgs::from_arg_matches_mut(&mut sm).ok()?),
-    };
-    Some((v, command))
+    let verbose = sm.get_count("verbose").max(m.get_count("verbose"));
+    Some((verbose, wrap(A::from_arg_matches_mut(&mut sm).ok()?)))
 }
 
 pub fn dispatch(mut cli: Cli) -> anyhow::Result<ExitCode> {

@@ -241,7 +241,9 @@ pub struct SuccessorGenerator {
     eff_span: Vec<u32>,
     conditional: Vec<bool>,
     /// For small tasks (operators times state words at most [`DENSE_WORDS`]): every operator's precondition
-    /// over the whole state, `stride` words each, scanned in order (no filing, no sort).
+    /// over the whole state, `stride` words each, scanned in order (no filing, no sort). It repeats `pre` in a
+    /// form a tight loop reads: testing the kitchen's 73 operators through `pre` instead made its neighborhood
+    /// graph search twice as slow (450 -> 900 us).
     dense: Option<Vec<u64>>,
     stride: usize,
 }
@@ -324,7 +326,7 @@ impl SuccessorGenerator {
     }
 
     /// Every operator applicable in `s`, in increasing id order.
-    pub fn applicable(&self, _task: &Task, s: &State, out: &mut Vec<OpId>) {
+    pub fn applicable(&self, s: &State, out: &mut Vec<OpId>) {
         out.clear();
         if let Some(d) = &self.dense {
             if self.stride == 1 {
@@ -457,7 +459,7 @@ mod tests {
                     for _ in 0..5 {
                         let expected: Vec<OpId> =
                             (0..t.operators.len() as OpId).filter(|&o| t.applicable(&s, o)).collect();
-                        succ.applicable(&t, &s, &mut got);
+                        succ.applicable(&s, &mut got);
                         assert_eq!(got, expected);
                         for o in 0..t.operators.len() as OpId {
                             succ.apply_into(&t, &s, o, &mut out);

@@ -60,7 +60,7 @@ impl SearchEngine for AStar {
                 stats.registered_states = reg.len() as u64;
                 return SearchOutcome::Limit(why);
             }
-            succ.applicable(task, &s, &mut ops);
+            succ.applicable(&s, &mut ops);
             for &op in &ops {
                 let gs = g[i].saturating_add(task.cost(op));
                 stats.generated += 1;

@@ -39,7 +39,7 @@ impl SearchEngine for BreadthFirst {
                 return SearchOutcome::Limit(why);
             }
             reg.load(id, &mut s);
-            succ.applicable(task, &s, &mut ops);
+            succ.applicable(&s, &mut ops);
             for &op in &ops {
                 stats.generated += 1;
                 succ.apply_into(task, &s, op, &mut t);

@@ -173,7 +173,7 @@ impl SearchEngine for Bfws {
             }
             reg.load(id, &mut s);
             let pi = info[id as usize];
-            succ.applicable(task, &s, &mut ops);
+            succ.applicable(&s, &mut ops);
             for &op in &ops {
                 stats.generated += 1;
                 succ.apply_into(task, &s, op, &mut t);

@@ -100,7 +100,7 @@ impl SearchEngine for GreedyBestFirst {
                 }
             }
             let pref = if self.preferred { h.preferred().to_vec() } else { Vec::new() };
-            succ.applicable(task, &s, &mut ops);
+            succ.applicable(&s, &mut ops);
             // Preferred successors first, then the rest, each in operator order.
             for &op in &ops {
                 if pref.binary_search(&op).is_ok() {

@@ -280,7 +280,7 @@ fn shortcut_along(task: &Task, succ: &crate::pddl::task::SuccessorGenerator, mut
                 plan.drain(i..j);
                 continue 'restart;
             }
-            succ.applicable(task, &states[i], &mut ops);
+            succ.applicable(&states[i], &mut ops);
             let mut best: Option<(usize, OpId)> = None;
             for &op in &ops {
                 let t = task.apply(&states[i], op);

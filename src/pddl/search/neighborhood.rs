@@ -68,7 +68,7 @@ pub fn neighborhood_search(
                 break 'grow;
             }
             reg.load(id, &mut cur);
-            succ.applicable(task, &cur, &mut ops);
+            succ.applicable(&cur, &mut ops);
             let start = edges.len() as u32;
             for &op in &ops {
                 succ.apply_into(task, &cur, op, &mut t);
