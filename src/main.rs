@@ -9,7 +9,7 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     let result = match cli::parse_planner() {
         Some((verbose, command)) => {
-            cli::init_tracing(verbose);
+            cli::init_planner_tracing(verbose);
             cli::dispatch_command(command)
         }
         None => {

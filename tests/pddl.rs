@@ -234,6 +234,21 @@ fn plan_neighborhood_search_shortens_plans_and_finds_the_optimum_when_the_graph_
             let p = pddl::search::shortest_in_neighborhood(&task, &succ, &padded, budget).unwrap_or(padded.clone());
             assert!(task.is_plan(&p), "{name}: budget {budget}: invalid");
             assert!(p.len() <= padded.len() && p.len() >= optimum, "{name}: budget {budget}: {} steps", p.len());
+            // Graphs searched one after another, each around the last one's plan, keep what they expanded:
+            // each gives what a graph grown alone gives.
+            let mut graphs = pddl::search::NeighborhoodGraphs::new(&task, budget);
+            let (mut plan, mut rounds) = (padded.clone(), 0);
+            loop {
+                let alone = pddl::search::neighborhood_search(&task, &succ, &plan, budget);
+                assert_eq!(
+                    graphs.search(&task, &succ, &plan, budget),
+                    alone,
+                    "{name}: budget {budget}, round {rounds}"
+                );
+                let Some(shorter) = alone.0 else { break };
+                plan = shorter;
+                rounds += 1;
+            }
         }
     }
 }

@@ -22,6 +22,7 @@ mod junit;
 mod numbers;
 mod parallel;
 mod plan;
+mod planner_args;
 mod regress;
 mod run;
 mod shard;
@@ -190,6 +191,70 @@ pub fn init_tracing(verbose: u8) {
     let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
 }
 
+/// Installs the log subscriber of `plan` and `validate`: as [`init_tracing`]'s, but at verbosity 0 with no
+/// `RUST_LOG` the formatting subscriber is only built by the first warning or error (most runs log none). Its
+/// environment filter and span registry cost about 60 us of a `kitchen-sim plan` that must take under 2 ms.
+pub fn init_planner_tracing(verbose: u8) {
+    use tracing_subscriber::util::SubscriberInitExt as _;
+    if verbose > 0 || std::env::var_os("RUST_LOG").is_some() {
+        return init_tracing(verbose);
+    }
+    let _ = WarningsOnDemand::default().try_init();
+}
+
+/// Warnings and errors, formatted as [`init_tracing`] formats them, by a subscriber built when the first one
+/// comes (the filter answers from the level alone before that).
+#[derive(Default)]
+struct WarningsOnDemand {
+    inner: std::sync::OnceLock<Box<dyn tracing::Subscriber + Send + Sync>>,
+}
+
+impl WarningsOnDemand {
+    const LEVEL: tracing::level_filters::LevelFilter = tracing::level_filters::LevelFilter::WARN;
+
+    fn inner(&self) -> &(dyn tracing::Subscriber + Send + Sync) {
+        &**self.inner.get_or_init(|| {
+            Box::new(tracing_subscriber::fmt().with_max_level(Self::LEVEL).with_writer(std::io::stderr).finish())
+        })
+    }
+}
+
+impl tracing::Subscriber for WarningsOnDemand {
+    fn register_callsite(&self, m: &'static tracing::Metadata<'static>) -> tracing::subscriber::Interest {
+        if self.enabled(m) { tracing::subscriber::Interest::always() } else { tracing::subscriber::Interest::never() }
+    }
+    fn enabled(&self, m: &tracing::Metadata<'_>) -> bool {
+        *m.level() <= Self::LEVEL
+    }
+    fn max_level_hint(&self) -> Option<tracing::level_filters::LevelFilter> {
+        Some(Self::LEVEL)
+    }
+    fn new_span(&self, span: &tracing::span::Attributes<'_>) -> tracing::span::Id {
+        self.inner().new_span(span)
+    }
+    fn record(&self, span: &tracing::span::Id, values: &tracing::span::Record<'_>) {
+        self.inner().record(span, values)
+    }
+    fn record_follows_from(&self, span: &tracing::span::Id, follows: &tracing::span::Id) {
+        self.inner().record_follows_from(span, follows)
+    }
+    fn event(&self, event: &tracing::Event<'_>) {
+        self.inner().event(event)
+    }
+    fn enter(&self, span: &tracing::span::Id) {
+        self.inner().enter(span)
+    }
+    fn exit(&self, span: &tracing::span::Id) {
+        self.inner().exit(span)
+    }
+    fn clone_span(&self, id: &tracing::span::Id) -> tracing::span::Id {
+        self.inner().clone_span(id)
+    }
+    fn try_close(&self, id: tracing::span::Id) -> bool {
+        self.inner().try_close(id)
+    }
+}
+
 impl Cli {
     /// Parses the command line as [`Parser::parse`] does (clap's message and exit code 2 on an error), and
     /// refuses the main run's own options (`--scene`, `--record`, `--seed`, ...) before a subcommand, which would
@@ -219,33 +284,11 @@ impl Cli {
     }
 }
 
-/// The command line of `plan` and `validate`, parsed against that subcommand alone, with the verbosity.
-///
-/// Scripts and `bench pddl` start these once per problem, and building clap's whole command tree (every
-/// subcommand's arguments and help) costs about 0.35 ms of a `kitchen-sim plan` that takes 2 ms in all. `None`
-/// for any other command line and for anything this small parser does not accept (help, version, an error):
-/// the caller parses it again with [`Cli`], so help and error messages are the whole tree's.
+/// `plan` and `validate` command lines in their plain forms, read without clap (see [`planner_args`]); `None`
+/// for any other command line, which the caller parses with [`Cli`].
 pub fn parse_planner() -> Option<(u8, Command)> {
     let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
-    match args.get(1)?.to_str()? {
-        "plan" => parse_one("plan", &args, Command::Plan),
-        "validate" => parse_one("validate", &args, Command::Validate),
-        _ => None,
-    }
-}
-
-/// `args` parsed as `kitchen-sim NAME ...` with `A` the subcommand's arguments alone.
-fn parse_one<A: Args + clap::FromArgMatches>(
-    name: &'static str,
-    args: &[std::ffi::OsString],
-    wrap: fn(A) -> Command,
-) -> Option<(u8, Command)> {
-    let root = Verbosity::augment_args(clap::Command::new("kitchen-sim"))
-        .subcommand(A::augment_args(clap::Command::new(name)));
-    let mut m = root.try_get_matches_from(args).ok()?;
-    let (_, mut sm) = m.remove_subcommand()?;
-    let verbose = sm.get_count("verbose").max(m.get_count("verbose"));
-    Some((verbose, wrap(A::from_arg_matches_mut(&mut sm).ok()?)))
+    planner_args::parse(&args)
 }
 
 pub fn dispatch(mut cli: Cli) -> anyhow::Result<ExitCode> {

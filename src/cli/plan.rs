@@ -29,7 +29,7 @@ pub struct PlanArgs {
     #[arg(long)]
     pub plan_file: Option<PathBuf>,
     /// Time limit for grounding and search, in seconds.
-    #[arg(long, value_parser = super::numbers::in_range(0.0..=1e6, true))]
+    #[arg(long, value_parser = timeout_value)]
     pub timeout: Option<f64>,
     /// Keep the plan exactly as the search found it (no shortcuts, no redundant-action elimination, no anytime
     /// improvement).
@@ -45,6 +45,11 @@ pub struct PlanArgs {
     /// Print the statistics as one JSON object instead of comment lines.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `--timeout`'s value: seconds, above 0 and at most 10^6.
+pub fn timeout_value(s: &str) -> Result<f64, String> {
+    super::numbers::in_range(0.0..=1e6, true)(s)
 }
 
 #[derive(Args, Debug)]

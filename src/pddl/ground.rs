@@ -734,7 +734,12 @@ impl<'a> Grounder<'a> {
         if key[0] as usize == self.pred_names.len() {
             return "(goal-reached)".into();
         }
-        let mut s = format!("({}", self.pred_names[key[0] as usize]);
+        let pred = &self.pred_names[key[0] as usize];
+        let mut s = String::with_capacity(
+            2 + pred.len() + key[1..].iter().map(|&o| 1 + self.objects[o as usize].len()).sum::<usize>(),
+        );
+        s.push('(');
+        s.push_str(pred);
         for &o in &key[1..] {
             s.push(' ');
             s.push_str(&self.objects[o as usize]);
@@ -920,7 +925,10 @@ pub fn ground_within(
     let mut raws = Vec::with_capacity(g.actions.len());
     for (si, b) in &g.actions {
         let s = &g.schemas[*si];
-        let mut name = s.name.clone();
+        // Sized first: growing hundreds of names piece by piece was a tenth of grounding the kitchen.
+        let mut name =
+            String::with_capacity(s.name.len() + b.iter().map(|&o| 1 + g.objects[o as usize].len()).sum::<usize>());
+        name.push_str(&s.name);
         for &o in b {
             name.push(' ');
             name.push_str(&g.objects[o as usize]);

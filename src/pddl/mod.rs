@@ -288,7 +288,12 @@ pub fn solve_task(task: &task::Task, opts: &PlanOptions, ground_time: Duration) 
                                 };
                             }
                             SearchOutcome::Limit(_) => break,
-                            _ => {}
+                            // A pass that runs out of states has expanded every state whose best `g`
+                            // through unpruned states keeps `g + h` under the bound: a set that the weight,
+                            // which only orders the expansions, does not change. The next pass, with the same
+                            // bound, would evaluate the same states and find nothing either.
+                            SearchOutcome::Unsolvable => break,
+                            SearchOutcome::Solved(_) => {}
                         }
                     }
                 }

@@ -48,7 +48,7 @@ impl Ctx<'_> {
         Err(PddlError::at(self.file, pos, msg))
     }
 
-    fn list<'e>(&self, e: &'e SExpr, what: &str) -> Result<&'e [SExpr], PddlError> {
+    fn list<'e, 't>(&self, e: &'e SExpr<'t>, what: &str) -> Result<&'e [SExpr<'t>], PddlError> {
         match e {
             SExpr::List(v, _) => Ok(v),
             SExpr::Atom(..) => self.err(e.pos(), format!("expected {what}, found {}", e.describe())),
@@ -354,7 +354,7 @@ impl Ctx<'_> {
     }
 
     /// `(define (KIND name) ...)`: returns the name and the sections.
-    fn define<'e>(&self, top: &'e [SExpr], kind: &str) -> Result<(String, &'e [SExpr]), PddlError> {
+    fn define<'e, 't>(&self, top: &'e [SExpr<'t>], kind: &str) -> Result<(String, &'e [SExpr<'t>]), PddlError> {
         let Some(first) = top.first() else {
             return self
                 .err(Pos { line: 1, col: 1 }, format!("the file is empty: expected `(define ({kind} ...) ...)`"));
@@ -381,7 +381,7 @@ impl Ctx<'_> {
     }
 }
 
-fn section<'e>(c: &Ctx, e: &'e SExpr) -> Result<(&'e str, &'e [SExpr], Pos), PddlError> {
+fn section<'e, 't>(c: &Ctx, e: &'e SExpr<'t>) -> Result<(&'e str, &'e [SExpr<'t>], Pos), PddlError> {
     let l = c.list(e, "a section like `(:predicates ...)`")?;
     let Some(head) = l.first() else {
         return c.err(e.pos(), "expected a section like `(:predicates ...)`, found `()`");

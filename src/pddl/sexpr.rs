@@ -2,19 +2,22 @@
 //! here), `;` starts a comment that runs to the end of the line, CR/LF and tabs are whitespace, and `)(` needs
 //! no space; `?` starts a new token (`(at?x?y)` is `at ?x ?y`). Nesting is bounded so hostile input cannot overflow the stack.
 
+use std::borrow::Cow;
+
 use super::{PddlError, Pos};
 
 /// Deepest nesting accepted (real domains stay below 20).
 const MAX_DEPTH: usize = 256;
 
-/// An s-expression: an atom (lower-cased) or a parenthesised list.
+/// An s-expression: an atom (lower-cased; borrowed from the text when it is lower case there already, as
+/// most PDDL is, so reading a file allocates once per list, not once per word) or a parenthesised list.
 #[derive(Clone, Debug, PartialEq)]
-pub enum SExpr {
-    Atom(String, Pos),
-    List(Vec<SExpr>, Pos),
+pub enum SExpr<'a> {
+    Atom(Cow<'a, str>, Pos),
+    List(Vec<SExpr<'a>>, Pos),
 }
 
-impl SExpr {
+impl<'a> SExpr<'a> {
     pub fn pos(&self) -> Pos {
         match self {
             SExpr::Atom(_, p) | SExpr::List(_, p) => *p,
@@ -28,7 +31,7 @@ impl SExpr {
         }
     }
 
-    pub fn list(&self) -> Option<&[SExpr]> {
+    pub fn list(&self) -> Option<&[SExpr<'a>]> {
         match self {
             SExpr::List(v, _) => Some(v),
             SExpr::Atom(..) => None,
@@ -52,8 +55,8 @@ impl SExpr {
 ///
 /// Written over bytes, with `char` decoding only for non-ASCII text: the parse is part of every `kitchen-sim
 /// plan` process, and reading char by char through a peekable iterator cost 4x as much on the kitchen's files.
-pub fn parse(text: &str, file: &str) -> Result<Vec<SExpr>, PddlError> {
-    let mut stack: Vec<(Vec<SExpr>, Pos)> = Vec::new();
+pub fn parse<'a>(text: &'a str, file: &str) -> Result<Vec<SExpr<'a>>, PddlError> {
+    let mut stack: Vec<(Vec<SExpr<'a>>, Pos)> = Vec::new();
     let mut top = Vec::new();
     let mut line = 1u32;
     let mut col = 1u32;
@@ -107,6 +110,23 @@ pub fn parse(text: &str, file: &str) -> Result<Vec<SExpr>, PddlError> {
             _ => {
                 let start = i;
                 while i < bytes.len() {
+                    let b = bytes[i];
+                    if b < 0x80 {
+                        // ASCII, byte by byte (`char::is_whitespace` also counts the vertical tab 0x0b).
+                        if b.is_ascii_whitespace() || matches!(b, 0x0b | b'(' | b')' | b';') || (b == b'?' && i > start)
+                        {
+                            break;
+                        }
+                        if b.is_ascii_control() {
+                            return Err(err(
+                                Pos { line, col },
+                                format!("unexpected control character {:?}", b as char),
+                            ));
+                        }
+                        i += 1;
+                        col += 1;
+                        continue;
+                    }
                     let (c, n) = char_at(i);
                     // `?` starts a token (PDDL's lexical rules: `(at?x)` is `at` then `?x`).
                     if c.is_whitespace() || c == '(' || c == ')' || c == ';' || (c == '?' && i > start) {
@@ -119,10 +139,12 @@ pub fn parse(text: &str, file: &str) -> Result<Vec<SExpr>, PddlError> {
                     col += 1;
                 }
                 let word = &text[start..i];
-                let s = if word.is_ascii() {
-                    word.to_ascii_lowercase()
+                let s = if !word.is_ascii() {
+                    Cow::Owned(word.chars().flat_map(char::to_lowercase).collect())
+                } else if word.bytes().any(|b| b.is_ascii_uppercase()) {
+                    Cow::Owned(word.to_ascii_lowercase())
                 } else {
-                    word.chars().flat_map(char::to_lowercase).collect()
+                    Cow::Borrowed(word)
                 };
                 let e = SExpr::Atom(s, pos);
                 match stack.last_mut() {

@@ -246,6 +246,9 @@ pub struct SuccessorGenerator {
     /// graph search twice as slow (450 -> 900 us).
     dense: Option<Vec<u64>>,
     stride: usize,
+    /// One-word tasks (up to 64 facts) without conditional effects: every operator as `(precondition, delete,
+    /// add)` masks of the one word, so a successor is `(x & !delete) | add` (see [`Self::one_word`]).
+    one_word: Option<Vec<(u64, u64, u64)>>,
 }
 
 /// Largest operators-times-words product scanned densely.
@@ -315,7 +318,24 @@ impl SuccessorGenerator {
             }
             d
         });
-        SuccessorGenerator { by_fact, always, pre, pre_span, eff, eff_span, conditional, dense, stride }
+        let one_word = (stride == 1 && !conditional.contains(&true)).then(|| {
+            (0..task.operators.len())
+                .map(|i| {
+                    let p = pre[pre_span[i] as usize..pre_span[i + 1] as usize].iter().fold(0, |m, (_, x)| m | x);
+                    eff[eff_span[i] as usize..eff_span[i + 1] as usize]
+                        .iter()
+                        .fold((p, 0, 0), |(p, d, a), &(_, dm, am)| (p, d | dm, a | am))
+                })
+                .collect()
+        });
+        SuccessorGenerator { by_fact, always, pre, pre_span, eff, eff_span, conditional, dense, stride, one_word }
+    }
+
+    /// For a task whose states are one word and whose operators have no conditional effects: each operator's
+    /// `(precondition, delete, add)` masks, in operator order. Operator `i` applies to `x` when
+    /// `x & pre == pre` and gives `(x & !delete) | add`, the same successor as [`Self::apply_into`].
+    pub fn one_word(&self) -> Option<&[(u64, u64, u64)]> {
+        self.one_word.as_deref()
     }
 
     /// Whether `op` is applicable in `s` (the same answer as [`Task::applicable`]).
@@ -356,7 +376,11 @@ impl SuccessorGenerator {
             task.apply_into(s, op, out);
             return;
         }
-        out.bits.copy_from_slice(&s.bits);
+        if let ([o], [x]) = (&mut *out.bits, &*s.bits) {
+            *o = *x; // not a call to memcpy for one word
+        } else {
+            out.bits.copy_from_slice(&s.bits);
+        }
         let (a, b) = (self.eff_span[op as usize] as usize, self.eff_span[op as usize + 1] as usize);
         for &(w, del, add) in &self.eff[a..b] {
             let x = &mut out.bits[w as usize];
@@ -451,7 +475,25 @@ mod tests {
                 unreachable_goal: None,
                 metric: false,
             };
-            // Both ways of finding applicable operators: filed under a precondition, and the dense scan.
+            // Both ways of finding applicable operators: filed under a precondition, and the dense scan. With
+            // the conditional effects left out, a one-word task also gets the operators as masks.
+            let strips =
+                Task { operators: t.operators.iter().filter(|o| o.cond.is_empty()).cloned().collect(), ..t.clone() };
+            let words = SuccessorGenerator::new(&strips);
+            assert_eq!(words.one_word().is_some(), n <= 64);
+            assert!(SuccessorGenerator::new(&t).one_word().is_none(), "conditional effects are not masks");
+            if let Some(masks) = words.one_word() {
+                let mut out = t.init.clone();
+                for _ in 0..300 {
+                    let s = State::from_facts(n as usize, pick(&mut rng, n as usize * 3 / 5));
+                    for (o, &(pre, del, add)) in masks.iter().enumerate() {
+                        let x = s.bits[0];
+                        assert_eq!(x & pre == pre, strips.applicable(&s, o as OpId), "operator {o}");
+                        out.bits[0] = (x & !del) | add;
+                        assert_eq!(out, strips.apply(&s, o as OpId), "operator {o}");
+                    }
+                }
+            }
             for succ in [SuccessorGenerator::build(&t, 0), SuccessorGenerator::build(&t, usize::MAX)] {
                 let (mut got, mut out) = (Vec::new(), t.init.clone());
                 for _ in 0..300 {

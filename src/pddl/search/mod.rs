@@ -20,7 +20,7 @@ pub use bfs::BreadthFirst;
 pub use bfws::Bfws;
 pub use ehc::EnforcedHillClimbing;
 pub use gbfs::GreedyBestFirst;
-pub use neighborhood::{neighborhood_search, shortest_in_neighborhood};
+pub use neighborhood::{NeighborhoodGraphs, neighborhood_search, shortest_in_neighborhood};
 
 use super::heuristic::Heuristic;
 use super::task::{OpId, State, Task};
@@ -108,17 +108,18 @@ pub trait SearchEngine {
 }
 
 /// States seen by a search, with the operator and parent that reached each. States live packed in one arena
-/// (no allocation per state); the hash table holds only their ids.
+/// (no allocation per state); the hash table holds only their ids, 4 bytes a slot (a state's words are hashed
+/// again when the table grows).
 pub(crate) struct Registry {
     stride: usize,
     words: Vec<u64>,
-    /// `(hash, id)`: the hash is kept so that growing the table does not hash every state again.
-    table: hashbrown::HashTable<(u64, u32)>,
+    table: hashbrown::HashTable<u32>,
     parent: Vec<(u32, OpId)>,
 }
 
 pub(crate) const NO_PARENT: u32 = u32::MAX;
 
+#[inline]
 fn hash_bits(bits: &[u64]) -> u64 {
     use std::hash::Hasher;
     let mut h = rustc_hash::FxHasher::default();
@@ -144,31 +145,72 @@ impl Registry {
         }
     }
 
+    #[inline]
     fn slice(words: &[u64], stride: usize, id: u32) -> &[u64] {
         &words[id as usize * stride..(id as usize + 1) * stride]
     }
 
     /// Registers a state; returns its id and whether it is new.
     pub fn insert(&mut self, s: &State, parent: u32, op: OpId) -> (u32, bool) {
+        if let [x] = *s.bits {
+            // One-word states (up to 64 facts, as the kitchen's): no slices to cut and check.
+            return self.insert_word(x, parent, op);
+        }
         let h = hash_bits(&s.bits);
         let (words, stride) = (&self.words, self.stride);
         // A word loop, not a slice `==`: states are a few words long and memcmp's call costs more.
-        let same = |&(hh, id): &(u64, u32)| {
-            hh == h && Self::slice(words, stride, id).iter().zip(s.bits.iter()).all(|(a, b)| a == b)
-        };
-        if let Some(&(_, id)) = self.table.find(h, same) {
-            return (id, false);
+        let same = |&id: &u32| Self::slice(words, stride, id).iter().zip(s.bits.iter()).all(|(a, b)| a == b);
+        let rehash = |&id: &u32| hash_bits(Self::slice(words, stride, id));
+        let entry = self.table.entry(h, same, rehash);
+        Self::finish_insert(entry, &mut self.words, &mut self.parent, &s.bits, parent, op)
+    }
+
+    /// Registers a one-word state (the registry's states must be one word long).
+    #[inline]
+    pub fn insert_word(&mut self, x: u64, parent: u32, op: OpId) -> (u32, bool) {
+        debug_assert_eq!(self.stride, 1);
+        let words = &self.words;
+        let entry =
+            self.table.entry(hash_bits(&[x]), |&id| words[id as usize] == x, |&id| hash_bits(&[words[id as usize]]));
+        Self::finish_insert(entry, &mut self.words, &mut self.parent, &[x], parent, op)
+    }
+
+    /// The word of a one-word state.
+    #[inline]
+    pub fn word(&self, id: u32) -> u64 {
+        self.words[id as usize]
+    }
+
+    /// Files a new state where `entry` is vacant.
+    #[inline]
+    fn finish_insert(
+        entry: hashbrown::hash_table::Entry<'_, u32>,
+        words: &mut Vec<u64>,
+        parents: &mut Vec<(u32, OpId)>,
+        bits: &[u64],
+        parent: u32,
+        op: OpId,
+    ) -> (u32, bool) {
+        match entry {
+            hashbrown::hash_table::Entry::Occupied(e) => (*e.get(), false),
+            hashbrown::hash_table::Entry::Vacant(e) => {
+                let id = parents.len() as u32;
+                e.insert(id);
+                words.extend_from_slice(bits);
+                parents.push((parent, op));
+                (id, true)
+            }
         }
-        let id = self.parent.len() as u32;
-        self.words.extend_from_slice(&s.bits);
-        self.table.insert_unique(h, (h, id), |&(hh, _)| hh);
-        self.parent.push((parent, op));
-        (id, true)
     }
 
     /// Copies state `id` into `out`.
     pub fn load(&self, id: u32, out: &mut State) {
         out.bits.copy_from_slice(Self::slice(&self.words, self.stride, id));
+    }
+
+    /// The parent of `id` and the operator that reached it.
+    pub fn parent(&self, id: u32) -> (u32, OpId) {
+        self.parent[id as usize]
     }
 
     pub fn set_parent(&mut self, id: u32, parent: u32, op: OpId) {
@@ -238,6 +280,7 @@ pub fn improve_plan(task: &Task, plan: &[OpId], neighborhood_transitions: usize)
 pub fn improve_plan_proving(task: &Task, plan: &[OpId], neighborhood_transitions: usize) -> (Vec<OpId>, bool) {
     let succ = crate::pddl::task::SuccessorGenerator::new(task);
     let mut plan = plan.to_vec();
+    let mut graphs = NeighborhoodGraphs::new(task, neighborhood_transitions.min(NEIGHBORHOOD_PER_STEP * plan.len()));
     loop {
         loop {
             let before = plan.len();
@@ -251,7 +294,7 @@ pub fn improve_plan_proving(task: &Task, plan: &[OpId], neighborhood_transitions
             return (plan, false);
         }
         let budget = neighborhood_transitions.min(NEIGHBORHOOD_PER_STEP * plan.len());
-        match neighborhood_search(task, &succ, &plan, budget) {
+        match graphs.search(task, &succ, &plan, budget) {
             (Some(p), true) => return (p, true),
             (None, complete) => return (plan, complete),
             (Some(p), false) => plan = p,
