@@ -297,8 +297,8 @@ fn fmt_run(r: &Run) -> String {
     }
 }
 
-/// Processes timed for a kitchen problem.
-const KITCHEN_RUNS: usize = 11;
+/// Processes timed for a kitchen problem (a few milliseconds each: enough for a median that load moves less).
+const KITCHEN_RUNS: usize = 31;
 
 /// The median whole-process time of `KITCHEN_RUNS` runs of our planner (`first` is the one already made).
 fn kitchen_median_ms(args: &BenchPddlArgs, domain: &Path, problem: &Path, first: f64) -> anyhow::Result<f64> {
