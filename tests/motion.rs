@@ -514,10 +514,18 @@ fn a_kitchen_query_is_solved_home_to_a_pregrasp_at_the_spam_box() {
 /// `bench motion` on the first eight box problems with `args`: the problem rows of its JSON output (None
 /// without ../shared).
 fn bench_motion_rows(tag: &str, args: &[&str]) -> Option<Vec<serde_json::Value>> {
+    let rows = bench_motion_rows_of(tag, "box.json", &(0..8).collect::<Vec<_>>(), args)?;
+    assert!(rows.len() >= 6, "{} problem rows", rows.len());
+    Some(rows)
+}
+
+/// `bench motion` on the problems at `indices` of a MotionBenchMaker file with `args`: the problem rows of its
+/// JSON output (None without ../shared).
+fn bench_motion_rows_of(tag: &str, file: &str, indices: &[usize], args: &[&str]) -> Option<Vec<serde_json::Value>> {
     let dir = Some(root().join("../shared/bench/mbm")).filter(|d| d.exists())?;
-    let mut set: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("box.json")).unwrap()).unwrap();
-    set["problems"].as_array_mut().unwrap().truncate(8);
+    let mut set: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join(file)).unwrap()).unwrap();
+    let all = set["problems"].as_array().unwrap().clone();
+    set["problems"] = indices.iter().map(|&i| all[i].clone()).collect();
     let file = std::env::temp_dir().join(format!("kitchen-sim-{tag}-{}.json", std::process::id()));
     std::fs::write(&file, set.to_string()).unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_kitchen-sim"))
@@ -535,8 +543,36 @@ fn bench_motion_rows(tag: &str, args: &[&str]) -> Option<Vec<serde_json::Value>>
         .map(|l| serde_json::from_str(l).unwrap())
         .filter(|v: &serde_json::Value| v.get("id").is_some())
         .collect();
-    assert!(rows.len() >= 6, "{} problem rows", rows.len());
     Some(rows)
+}
+
+/// MotionBenchMaker's problems are checked with the robot they were made with: its sets' (old) joint limits and
+/// VAMP's sphere model accept the goals that VAMP and OMPL accept and refuse table_pick 41, the one goal in
+/// collision; the kitchen's Panda (current limits, capsules) refuses two goals at joint 4's old limit.
+#[test]
+fn motionbenchmaker_problems_are_checked_with_the_robot_they_were_made_for() {
+    // The problems' ids count from 1.
+    let at: Vec<usize> = [31, 41, 49, 50, 60].iter().map(|id| id - 1).collect();
+    let Some(rows) = bench_motion_rows_of("mbm-robot", "table_pick.json", &at, &[]) else { return };
+    let valid = |rows: &[serde_json::Value], id: usize| {
+        let r = rows
+            .iter()
+            .find(|r| r["id"].as_str() == Some(id.to_string().as_str()))
+            .unwrap_or_else(|| panic!("no row {id}"));
+        (r["valid"] == true, r["invalid_reason"].as_str().unwrap_or("").to_string())
+    };
+    for id in [31, 49, 50, 60] {
+        assert!(valid(&rows, id).0, "table_pick {id}: {:?}", valid(&rows, id));
+    }
+    let (ok, why) = valid(&rows, 41);
+    assert!(!ok && why.contains("goal in collision"), "table_pick 41: {why}");
+    let current =
+        bench_motion_rows_of("kitchen-robot", "table_pick.json", &at, &["--urdf", "assets/franka_panda/panda.urdf"])
+            .expect("../shared is there");
+    for id in [31, 49] {
+        let (ok, why) = valid(&current, id);
+        assert!(!ok && why.contains("joint limits"), "table_pick {id} with the current limits: {why}");
+    }
 }
 
 /// `bench motion --repeat` plans each problem again from scratch and must get the same path every time (the

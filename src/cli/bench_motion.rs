@@ -1,6 +1,6 @@
 //! `kitchen-sim bench motion FILES...`: the sampling-based planners on MotionBenchMaker problem sets and on the
 //! kitchen run's own queries (home to each action's pose; their own row, outside the overall figures). Per
-//! problem: validity (start and goal within the current joint limits and collision-free), planning time of the
+//! problem: validity (start and goal within the robot's joint limits and collision-free), planning time of the
 //! whole call (the fastest of `--repeat` runs from scratch, which must return the same path; the first runs'
 //! median is printed too), simplification time, path length before and after, configuration checks; every
 //! path is re-checked by sampling at 5x finer resolution without the planning margin. Per scene and overall: medians and 95th percentiles,
@@ -82,9 +82,9 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         let strict = CollisionChecker::new(checker.robot.clone(), checker.env.clone(), 0.0);
         let mut row = Row { scene: p.scene.clone(), id: p.id.clone(), ..Default::default() };
         let reason = if !space.contains(&p.start) {
-            Some("start outside the current joint limits".to_string())
+            Some("start outside the joint limits of the robot (--urdf)".to_string())
         } else if !space.contains(&p.goal) {
-            Some("goal outside the current joint limits".to_string())
+            Some("goal outside the joint limits of the robot (--urdf)".to_string())
         } else if let Some(c) = checker.contact(&p.start) {
             Some(format!("start in collision: {c}"))
         } else {

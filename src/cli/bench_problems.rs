@@ -17,6 +17,9 @@ use kitchen_sim::robot::RobotModel;
 use kitchen_sim::scene::Scene;
 use kitchen_sim::sim::Sim;
 
+/// MotionBenchMaker's Panda, as its problem sets define it (see the file's header).
+pub const MBM_URDF: &str = "assets/franka_panda/panda_mbm.urdf";
+
 /// The problem arguments both motion benchmarks take.
 #[derive(Args, Debug)]
 pub struct ProblemArgs {
@@ -26,7 +29,9 @@ pub struct ProblemArgs {
     /// The scene whose run's queries are benchmarked too ("none" to skip).
     #[arg(long, default_value = "scenes/kitchen/scene.toml")]
     pub kitchen: String,
-    #[arg(long, default_value = "assets/franka_panda/panda.urdf")]
+    /// The robot for the problem files: by default MotionBenchMaker's Panda (the joint limits its sets were
+    /// generated with, VAMP's 59 collision spheres).
+    #[arg(long, default_value = MBM_URDF)]
     pub urdf: PathBuf,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -53,9 +58,15 @@ impl ProblemArgs {
 
     /// The robot model the problem files are checked with, for the benchmarks' header.
     pub fn describe_robot(&self) -> String {
+        let mbm = self.urdf == Path::new(MBM_URDF);
         format!(
-            "robot: {} as spheres, fingers {:.3} m from the hand's centre plane{} (kitchen queries: the scene's own model)",
+            "robot: {}{}, fingers {:.3} m from the hand's centre plane{} (kitchen queries: the scene's own model)",
             self.urdf.display(),
+            if mbm {
+                " (MotionBenchMaker's Panda: its sets' joint limits, VAMP's 59 spheres)"
+            } else {
+                " (its collision geometry as spheres)"
+            },
             self.finger_opening,
             if self.finger_opening == MBM_FINGER_OPENING { ", as MotionBenchMaker's sets define it" } else { "" }
         )

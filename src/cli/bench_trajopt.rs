@@ -81,9 +81,9 @@ fn bench_one(index: usize, p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs
     let space = JointSpace::new(&p.checker.robot.limits);
     let mut row = Row { scene: p.scene.clone(), id: p.id.clone(), ..Default::default() };
     let reason = if !space.contains(&p.start) {
-        Some("start outside the current joint limits".to_string())
+        Some("start outside the joint limits of the robot (--urdf)".to_string())
     } else if !space.contains(&p.goal) {
-        Some("goal outside the current joint limits".to_string())
+        Some("goal outside the joint limits of the robot (--urdf)".to_string())
     } else if let Some(c) = p.checker.contact(&p.start) {
         Some(format!("start in collision: {c}"))
     } else {
