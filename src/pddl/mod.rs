@@ -258,8 +258,11 @@ pub fn solve_task(task: &task::Task, opts: &PlanOptions, ground_time: Duration) 
             SearchOutcome::Solved(mut plan) => {
                 raw_length = Some(plan.len());
                 let mut proven = false;
+                // One successor generator for post-processing and the passes, built if either runs.
+                let succ = std::cell::OnceCell::new();
+                let succ = || succ.get_or_init(|| task::SuccessorGenerator::new(task));
                 if opts.postprocess && !opts.search.optimal(hk) {
-                    (plan, proven) = search::improve_plan_proving(task, &plan, opts.neighborhood_transitions);
+                    (plan, proven) = search::improve_plan_with(task, succ(), &plan, opts.neighborhood_transitions);
                 }
                 // A plan proven optimal (the neighborhood graph was the whole state space) needs no passes.
                 if opts.improve_evaluations > 0 && !opts.search.optimal(hk) && !proven {
@@ -278,11 +281,11 @@ pub fn solve_task(task: &task::Task, opts: &PlanOptions, ground_time: Duration) 
                             Some(c) => c,
                             None => h.as_mut(),
                         };
-                        match pass.search(task, hp, &improve_limits, &mut stats) {
+                        match pass.search_with(task, succ(), hp, &improve_limits, &mut stats) {
                             SearchOutcome::Solved(p) if measure(&p) < measure(&plan) => {
                                 stats.improvements += 1;
                                 plan = if opts.postprocess {
-                                    search::improve_plan(task, &p, opts.neighborhood_transitions)
+                                    search::improve_plan_with(task, succ(), &p, opts.neighborhood_transitions).0
                                 } else {
                                     p
                                 };

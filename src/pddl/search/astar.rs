@@ -26,7 +26,21 @@ impl SearchEngine for AStar {
         limits: &Limits,
         stats: &mut SearchStats,
     ) -> SearchOutcome {
-        let succ = SuccessorGenerator::new(task);
+        self.search_with(task, &SuccessorGenerator::new(task), h, limits, stats)
+    }
+}
+
+impl AStar {
+    /// [`SearchEngine::search`] with the task's successor generator already built (the improvement passes
+    /// share post-processing's).
+    pub fn search_with(
+        &mut self,
+        task: &Task,
+        succ: &SuccessorGenerator,
+        h: &mut dyn Heuristic,
+        limits: &Limits,
+        stats: &mut SearchStats,
+    ) -> SearchOutcome {
         let mut reg = Registry::new(task);
         let (root, _) = reg.insert(&task.init, NO_PARENT, 0);
         let mut s = State::empty(task.facts.len());

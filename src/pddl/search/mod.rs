@@ -23,7 +23,7 @@ pub use gbfs::GreedyBestFirst;
 pub use neighborhood::{NeighborhoodGraphs, neighborhood_search, shortest_in_neighborhood};
 
 use super::heuristic::Heuristic;
-use super::task::{OpId, State, Task};
+use super::task::{OpId, State, SuccessorGenerator, Task};
 
 /// Search statistics, printed on every run.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -278,13 +278,22 @@ pub fn improve_plan(task: &Task, plan: &[OpId], neighborhood_transitions: usize)
 /// As [`improve_plan`], and whether the plan is proven optimal (the neighborhood graph grew to the whole
 /// reachable state space), so no further improvement is worth searching for.
 pub fn improve_plan_proving(task: &Task, plan: &[OpId], neighborhood_transitions: usize) -> (Vec<OpId>, bool) {
-    let succ = crate::pddl::task::SuccessorGenerator::new(task);
+    improve_plan_with(task, &SuccessorGenerator::new(task), plan, neighborhood_transitions)
+}
+
+/// As [`improve_plan_proving`], with the task's successor generator already built.
+pub fn improve_plan_with(
+    task: &Task,
+    succ: &SuccessorGenerator,
+    plan: &[OpId],
+    neighborhood_transitions: usize,
+) -> (Vec<OpId>, bool) {
     let mut plan = plan.to_vec();
     let mut graphs = NeighborhoodGraphs::new(task, neighborhood_transitions.min(NEIGHBORHOOD_PER_STEP * plan.len()));
     loop {
         loop {
             let before = plan.len();
-            plan = shortcut_along(task, &succ, plan);
+            plan = shortcut_along(task, succ, plan);
             plan = eliminate_redundant_actions(task, &plan);
             if plan.len() >= before {
                 break;
@@ -294,7 +303,7 @@ pub fn improve_plan_proving(task: &Task, plan: &[OpId], neighborhood_transitions
             return (plan, false);
         }
         let budget = neighborhood_transitions.min(NEIGHBORHOOD_PER_STEP * plan.len());
-        match graphs.search(task, &succ, &plan, budget) {
+        match graphs.search(task, succ, &plan, budget) {
             (Some(p), true) => return (p, true),
             (None, complete) => return (plan, complete),
             (Some(p), false) => plan = p,
@@ -303,7 +312,7 @@ pub fn improve_plan_proving(task: &Task, plan: &[OpId], neighborhood_transitions
 }
 
 /// Cuts loops and replaces runs of steps by one operator where the states allow it (see [`improve_plan`]).
-fn shortcut_along(task: &Task, succ: &crate::pddl::task::SuccessorGenerator, mut plan: Vec<OpId>) -> Vec<OpId> {
+fn shortcut_along(task: &Task, succ: &SuccessorGenerator, mut plan: Vec<OpId>) -> Vec<OpId> {
     let mut ops = Vec::new();
     'restart: loop {
         let mut states = Vec::with_capacity(plan.len() + 1);
