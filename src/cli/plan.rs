@@ -20,7 +20,7 @@ pub struct PlanArgs {
     pub domain: PathBuf,
     pub problem: PathBuf,
     /// Search engine.
-    #[arg(long, value_enum, default_value = "ehc")]
+    #[arg(long, value_enum, default_value_t = PlanOptions::default().search)]
     pub search: SearchKind,
     /// Heuristic (default: h_FF for ehc/gbfs/wastar, h_max for astar, none for bfs).
     #[arg(long, value_enum)]
@@ -37,10 +37,10 @@ pub struct PlanArgs {
     pub no_postprocess: bool,
     /// Heuristic evaluations for anytime improvement of satisficing plans (at least as many as the first plan
     /// took; 0: off). A count, not a time, so plans do not depend on the machine.
-    #[arg(long, default_value_t = 5000)]
+    #[arg(long, default_value_t = PlanOptions::default().improve_evaluations)]
     pub improve: u64,
     /// Transitions in the plan neighborhood graph searched for a shorter plan during post-processing (0: off).
-    #[arg(long, default_value_t = 100_000)]
+    #[arg(long, default_value_t = PlanOptions::default().neighborhood_transitions)]
     pub neighborhood: usize,
     /// Print the statistics as one JSON object instead of comment lines.
     #[arg(long)]

@@ -76,16 +76,18 @@ pub fn parse(args: &[OsString]) -> Option<(u8, Command)> {
 
 fn plan_args(files: Vec<PathBuf>, options: &[(&str, &str)]) -> Option<PlanArgs> {
     let [domain, problem] = <[PathBuf; 2]>::try_from(files).ok()?;
+    // The library's defaults, as PlanArgs' own.
+    let d = pddl::PlanOptions::default();
     let mut a = PlanArgs {
         domain,
         problem,
-        search: pddl::SearchKind::Ehc,
+        search: d.search,
         heuristic: None,
         plan_file: None,
         timeout: None,
         no_postprocess: false,
-        improve: 5000,
-        neighborhood: 100_000,
+        improve: d.improve_evaluations,
+        neighborhood: d.neighborhood_transitions,
         json: false,
     };
     for &(key, value) in options {
