@@ -324,3 +324,22 @@ pub fn dispatch_command(command: Command) -> anyhow::Result<ExitCode> {
         Command::Scenes(ScenesCommand::Export { dir }) => export(&dir),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::WarningsOnDemand;
+
+    /// The planner's subscriber passes warnings and errors only, and builds its formatter on the first of them.
+    #[test]
+    fn warnings_on_demand_build_the_formatter_on_the_first_warning() {
+        let sub = std::sync::Arc::new(WarningsOnDemand::default());
+        let dispatch = tracing::Dispatch::from(sub.clone());
+        tracing::dispatcher::with_default(&dispatch, || {
+            tracing::info!("not shown");
+            tracing::debug!("not shown");
+            assert!(sub.inner.get().is_none(), "built by an info event");
+            tracing::warn!("a warning from the warnings_on_demand test");
+        });
+        assert!(sub.inner.get().is_some(), "a warning reaches the formatter");
+    }
+}
