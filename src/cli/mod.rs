@@ -220,9 +220,6 @@ impl WarningsOnDemand {
 }
 
 impl tracing::Subscriber for WarningsOnDemand {
-    fn register_callsite(&self, m: &'static tracing::Metadata<'static>) -> tracing::subscriber::Interest {
-        if self.enabled(m) { tracing::subscriber::Interest::always() } else { tracing::subscriber::Interest::never() }
-    }
     fn enabled(&self, m: &tracing::Metadata<'_>) -> bool {
         *m.level() <= Self::LEVEL
     }

@@ -147,59 +147,23 @@ mod tests {
         }
     }
 
+    /// The subcommand's options that take a value.
+    const VALUED: &[&str] = &["search", "heuristic", "plan-file", "timeout", "improve", "neighborhood"];
+
+    /// Words a command line is made of: subcommands, flags, values (good and bad) and file names.
+    #[rustfmt::skip]
+    const WORDS: &[&str] = &[
+        "plan", "validate", "-v", "-vv", "--verbose", "-x", "--", "-", "--json", "--json=", "--no-postprocess",
+        "--help", "--seed", "ehc", "gbfs", "bfs", "astar", "wastar", "bfws", "ff", "max", "add", "blind", "EHC",
+        "1", "0", "+5", "1e3", "-1", "0.5", "nan", "inf", "1e7", "1e999", "-0",
+    ];
+
     fn token() -> impl Strategy<Value = String> {
         prop_oneof![
-            Just("plan".to_string()),
-            Just("validate".to_string()),
-            Just("-v".to_string()),
-            Just("-vv".to_string()),
-            Just("--verbose".to_string()),
-            Just("-x".to_string()),
-            Just("--".to_string()),
-            Just("-".to_string()),
-            Just("--json".to_string()),
-            Just("--json=".to_string()),
-            Just("--no-postprocess".to_string()),
-            Just("--help".to_string()),
-            prop::sample::select(vec![
-                "search",
-                "heuristic",
-                "plan-file",
-                "timeout",
-                "improve",
-                "neighborhood",
-                "seed"
-            ])
-            .prop_map(|k| format!("--{k}")),
-            (
-                prop::sample::select(vec!["search", "heuristic", "plan-file", "timeout", "improve", "neighborhood"]),
-                "[a-z0-9.+-]{0,4}"
-            )
-                .prop_map(|(k, v)| format!("--{k}={v}")),
-            prop::sample::select(vec![
-                "ehc",
-                "gbfs",
-                "bfs",
-                "astar",
-                "wastar",
-                "bfws",
-                "ff",
-                "max",
-                "add",
-                "blind",
-                "EHC",
-                "1",
-                "0",
-                "+5",
-                "1e3",
-                "-1",
-                "0.5",
-                "nan",
-                "inf",
-                "1e7",
-                "18446744073709551616",
-            ])
-            .prop_map(String::from),
+            prop::sample::select(WORDS).prop_map(String::from),
+            prop::sample::select(VALUED).prop_map(|k| format!("--{k}")),
+            (prop::sample::select(VALUED), "[a-z0-9.+-]{0,4}").prop_map(|(k, v)| format!("--{k}={v}")),
+            Just("18446744073709551616".to_string()),
             "[a-z]{1,3}\\.pddl",
         ]
     }

@@ -187,7 +187,9 @@ impl Relaxed {
             is_goal[g as usize] = true;
         }
         let mask = |facts: &[u32]| facts.iter().fold(0u64, |m, &f| m | 1 << f);
-        let word_ops = (n <= 64).then(|| relaxed.iter().map(|o| (mask(&o.pre), mask(&o.add))).collect());
+        // Only the layered kinds (h_max, h_FF) explore by words; h_add's queue goes fact by fact.
+        let layered = matches!(kind, RelaxedKind::Max | RelaxedKind::FF);
+        let word_ops = (n <= 64 && layered).then(|| relaxed.iter().map(|o| (mask(&o.pre), mask(&o.add))).collect());
         Relaxed {
             kind,
             owner_marked: vec![false; ocost.len()],

@@ -262,7 +262,7 @@ pub fn solve_task(task: &task::Task, opts: &PlanOptions, ground_time: Duration) 
                 let succ = std::cell::OnceCell::new();
                 let succ = || succ.get_or_init(|| task::SuccessorGenerator::new(task));
                 if opts.postprocess && !opts.search.optimal(hk) {
-                    (plan, proven) = search::improve_plan_with(task, succ(), &plan, opts.neighborhood_transitions);
+                    (plan, proven) = search::improve_plan(task, succ(), &plan, opts.neighborhood_transitions);
                 }
                 // A plan proven optimal (the neighborhood graph was the whole state space) needs no passes.
                 if opts.improve_evaluations > 0 && !opts.search.optimal(hk) && !proven {
@@ -285,7 +285,7 @@ pub fn solve_task(task: &task::Task, opts: &PlanOptions, ground_time: Duration) 
                             SearchOutcome::Solved(p) if measure(&p) < measure(&plan) => {
                                 stats.improvements += 1;
                                 plan = if opts.postprocess {
-                                    search::improve_plan_with(task, succ(), &p, opts.neighborhood_transitions).0
+                                    search::improve_plan(task, succ(), &p, opts.neighborhood_transitions).0
                                 } else {
                                     p
                                 };

@@ -270,19 +270,9 @@ pub const NEIGHBORHOOD_PER_STEP: usize = 1000;
 /// shortest plan in the plan's neighborhood graph of about `neighborhood_transitions` transitions (at most
 /// [`NEIGHBORHOOD_PER_STEP`] per plan step, so short plans stay cheap) replaces it if shorter;
 /// all of it repeats until the plan stops shrinking. Deterministic; the result is a valid plan no longer than
-/// the input.
-pub fn improve_plan(task: &Task, plan: &[OpId], neighborhood_transitions: usize) -> Vec<OpId> {
-    improve_plan_proving(task, plan, neighborhood_transitions).0
-}
-
-/// As [`improve_plan`], and whether the plan is proven optimal (the neighborhood graph grew to the whole
-/// reachable state space), so no further improvement is worth searching for.
-pub fn improve_plan_proving(task: &Task, plan: &[OpId], neighborhood_transitions: usize) -> (Vec<OpId>, bool) {
-    improve_plan_with(task, &SuccessorGenerator::new(task), plan, neighborhood_transitions)
-}
-
-/// As [`improve_plan_proving`], with the task's successor generator already built.
-pub fn improve_plan_with(
+/// the input, with whether it is proven optimal (the neighborhood graph grew to the whole reachable state space),
+/// so no further improvement is worth searching for. `succ` is the task's successor generator.
+pub fn improve_plan(
     task: &Task,
     succ: &SuccessorGenerator,
     plan: &[OpId],

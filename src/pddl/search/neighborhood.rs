@@ -140,6 +140,13 @@ impl NeighborhoodGraphs {
         true
     }
 
+    fn push_edge(&mut self, to: u32, op: OpId) {
+        self.edges.push(to);
+        if self.metric {
+            self.edge_ops.push(op);
+        }
+    }
+
     /// The successor list of state `id`, expanded now if it never was.
     fn expand(&mut self, task: &Task, succ: &SuccessorGenerator, id: u32, scratch: &mut Scratch) -> (u32, u32) {
         let span = self.span[id as usize];
@@ -153,25 +160,17 @@ impl NeighborhoodGraphs {
             for (op, &(pre, del, add)) in masks.iter().enumerate() {
                 if x & pre == pre {
                     let to = self.register_word(task, (x & !del) | add, scratch);
-                    self.edges.push(to);
-                    if self.metric {
-                        self.edge_ops.push(op as OpId);
-                    }
+                    self.push_edge(to, op as OpId);
                 }
             }
-            let span = (start, self.edges.len() as u32);
-            self.span[id as usize] = span;
-            return span;
-        }
-        let Scratch { ops, cur, t } = scratch;
-        self.reg.load(id, cur);
-        succ.applicable(cur, ops);
-        for &op in ops.iter() {
-            succ.apply_into(task, cur, op, t);
-            let to = self.register(task, t);
-            self.edges.push(to);
-            if self.metric {
-                self.edge_ops.push(op);
+        } else {
+            let Scratch { ops, cur, t } = scratch;
+            self.reg.load(id, cur);
+            succ.applicable(cur, ops);
+            for &op in ops.iter() {
+                succ.apply_into(task, cur, op, t);
+                let to = self.register(task, t);
+                self.push_edge(to, op);
             }
         }
         let span = (start, self.edges.len() as u32);
