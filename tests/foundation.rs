@@ -325,3 +325,52 @@ fn the_step_profile_counts_every_step_and_its_stages_add_up_without_changing_the
     profiled.set_profiling(false);
     assert!(profiled.profile().is_none());
 }
+
+/// The program headers' types of a 64-bit little-endian ELF file (`None` for anything else).
+fn elf_segment_types(path: &Path) -> Option<Vec<u32>> {
+    let b = std::fs::read(path).ok()?;
+    if b.len() < 64 || &b[..4] != b"\x7fELF" || b[4] != 2 || b[5] != 1 {
+        return None;
+    }
+    let u16_at = |o: usize| u16::from_le_bytes([b[o], b[o + 1]]) as usize;
+    let phoff = u64::from_le_bytes(b[32..40].try_into().ok()?) as usize;
+    let (phentsize, phnum) = (u16_at(54), u16_at(56));
+    (0..phnum)
+        .map(|i| {
+            let o = phoff + i * phentsize;
+            Some(u32::from_le_bytes(b.get(o..o + 4)?.try_into().ok()?))
+        })
+        .collect()
+}
+
+#[test]
+fn the_binary_starts_without_the_dynamic_loader_where_glibc_static_libraries_are_installed() {
+    // scripts/rustc-static-bin.sh links the binary statically when the C compiler finds glibc's libc.a.
+    if !cfg!(all(target_os = "linux", target_env = "gnu")) {
+        return;
+    }
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let found = std::process::Command::new(cc)
+        .arg("-print-file-name=libc.a")
+        .output()
+        .ok()
+        .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim()))
+        .filter(|p| p.is_absolute() && p.is_file());
+    let exe = PathBuf::from(env!("CARGO_BIN_EXE_kitchen-sim"));
+    let types = elf_segment_types(&exe).expect("the binary is a 64-bit little-endian ELF file");
+    const PT_DYNAMIC: u32 = 2;
+    const PT_INTERP: u32 = 3;
+    let dynamic = types.contains(&PT_INTERP) || types.contains(&PT_DYNAMIC);
+    match found {
+        Some(libc_a) => assert!(
+            !dynamic,
+            "{} is linked dynamically although {} is installed: the workspace's rustc wrapper (.cargo/config.toml) \
+             did not link it statically",
+            exe.display(),
+            libc_a.display()
+        ),
+        None => assert!(dynamic, "without glibc's static libraries the binary is linked dynamically"),
+    }
+    let out = bin().arg("--version").output().unwrap();
+    assert!(out.status.success() && String::from_utf8_lossy(&out.stdout).starts_with("kitchen-sim "));
+}
