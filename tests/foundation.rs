@@ -141,6 +141,22 @@ fn fk_from_urdf_matches_the_franka_facts() {
     let expect = root_pose * model.chain.named_link_pose("panda_hand", &sim.arm_positions(), 0.04).unwrap();
     let got = sim.hand_pose();
     assert!((expect.translation - got.translation).length() < 1e-4, "sim hand {got:?} vs FK {expect:?}");
+    // Every arm link, those folded into another link's body (link0 into the chassis; link8, the hand and the
+    // TCP into link 7) as well as the bodies' own, is where the model puts it.
+    let mut compared = Vec::new();
+    for (name, got) in sim.robot_link_poses() {
+        if kitchen_sim::robot::FINGER_LINKS.contains(&name.as_str()) {
+            continue;
+        }
+        let Some(expect) = model.chain.named_link_pose(&name, &sim.arm_positions(), 0.04) else { continue };
+        let expect = root_pose * expect;
+        assert!((expect.translation - got.translation).length() < 1e-4, "sim {name} {got:?} vs FK {expect:?}");
+        assert!(kitchen_sim::math::angle_between(expect.rotation, got.rotation) < 1e-4, "{name} orientation");
+        compared.push(name);
+    }
+    for name in ["panda_link0", "panda_link7", FLANGE_LINK, "panda_hand"] {
+        assert!(compared.iter().any(|n| n == name), "{name} compared: {compared:?}");
+    }
 }
 
 #[test]

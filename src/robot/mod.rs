@@ -6,6 +6,7 @@
 
 pub mod base;
 pub mod chain;
+pub mod fold;
 
 use std::path::{Path, PathBuf};
 

@@ -11,7 +11,7 @@ use crate::math::{DVec3, Iso};
 use crate::robot::{self, RobotModel, base::BASE_JOINTS};
 use crate::scene::{DrawerSpec, Scene, ShapeSpec};
 
-use super::{BodyKind, DrawerBody, MotorJoint, NamedCollider, ObjectBody, RobotBodies, Sim, SimError};
+use super::{BodyKind, DrawerBody, MotorJoint, NamedCollider, ObjectBody, RobotBodies, RobotLink, Sim, SimError};
 
 /// Collision group of robot colliders.
 pub const GROUP_ROBOT: Group = Group::GROUP_1;
@@ -216,9 +216,16 @@ fn insert_robot(
     };
     let urdf_dir = scene.resolve(&spec.urdf);
     let mesh_dir = urdf_dir.parent().unwrap_or_else(|| std::path::Path::new("."));
-    let loaded = UrdfRobot::from_robot(&full, options, mesh_dir);
-    let link_names: Vec<String> = loaded.links.iter().map(|l| full.links[l.urdf_link_index].name.clone()).collect();
-    let joint_names: Vec<String> = loaded.joints.iter().map(|j| full.joints[j.urdf_joint_index].name.clone()).collect();
+    // One multibody link per moving body: links on fixed joints (the arm's root on the chassis, the flange and
+    // the hand on link 7) are folded into their parents' bodies (see robot::fold).
+    let folded = robot::fold::fold_fixed_links(&full);
+    let sim_urdf = &folded.robot;
+    let loaded = UrdfRobot::from_robot(sim_urdf, options, mesh_dir);
+    let link_names: Vec<String> = loaded.links.iter().map(|l| sim_urdf.links[l.urdf_link_index].name.clone()).collect();
+    let collider_links: Vec<&[String]> =
+        loaded.links.iter().map(|l| folded.collision_links[l.urdf_link_index].as_slice()).collect();
+    let joint_names: Vec<String> =
+        loaded.joints.iter().map(|j| sim_urdf.joints[j.urdf_joint_index].name.clone()).collect();
     let handles = loaded.insert_using_multibody_joints(
         &mut world.bodies,
         &mut world.colliders,
@@ -227,26 +234,34 @@ fn insert_robot(
     );
 
     let mut links = Vec::new();
-    for (name, lh) in link_names.iter().zip(&handles.links) {
-        let is_finger = robot::FINGER_LINKS.contains(&name.as_str());
-        for ch in &lh.colliders {
-            if is_finger {
+    for ((name, lh), sources) in link_names.iter().zip(&handles.links).zip(&collider_links) {
+        // Each collider is named for the URDF link its shape came from (one collider per collision shape;
+        // where the loader made another number, for the body's own link).
+        let one_each = sources.len() == lh.colliders.len();
+        for (i, ch) in lh.colliders.iter().enumerate() {
+            let source = if one_each { &sources[i] } else { name };
+            if robot::FINGER_LINKS.contains(&source.as_str()) {
                 world.colliders[ch.handle].set_friction(FINGER_FRICTION);
             }
-            colliders.push(NamedCollider { handle: ch.handle, name: name.clone(), kind: BodyKind::Robot });
+            colliders.push(NamedCollider { handle: ch.handle, name: source.clone(), kind: BodyKind::Robot });
         }
-        links.push((name.clone(), lh.body));
+        links.push(RobotLink { name: name.clone(), body: lh.body, offset: Iso::IDENTITY });
+    }
+    for f in &folded.folded {
+        if let Some(body) = links.iter().find(|l| l.name == f.into).map(|l| l.body) {
+            links.push(RobotLink { name: f.name.clone(), body, offset: f.offset });
+        }
     }
     let find_joint = |name: &str| -> Result<MultibodyJointHandle, SimError> {
         joint_names.iter().position(|n| n == name).and_then(|i| handles.joints[i].joint).ok_or_else(|| {
             SimError::Scene { field: "robot.urdf".into(), reason: format!("joint {name:?} was not inserted") }
         })
     };
-    let body_of = |name: &str| -> Result<RigidBodyHandle, SimError> {
+    let body_of = |name: &str| -> Result<(RigidBodyHandle, Iso), SimError> {
         links
             .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, b)| *b)
+            .find(|l| l.name == name)
+            .map(|l| (l.body, l.offset))
             .ok_or_else(|| SimError::Scene { field: "robot.urdf".into(), reason: format!("link {name:?} has no body") })
     };
 

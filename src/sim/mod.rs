@@ -63,17 +63,28 @@ pub(crate) struct MotorJoint {
 /// Handles of the robot's bodies and joints.
 #[derive(Clone, Debug)]
 pub(crate) struct RobotBodies {
-    /// Every link body with its URDF name.
-    pub links: Vec<(String, RigidBodyHandle)>,
+    /// Every URDF link with the body it moves with (links on fixed joints share their parent's body).
+    pub links: Vec<RobotLink>,
     pub arm: Vec<MotorJoint>,
     pub fingers: [MotorJoint; 2],
     pub base: [MotorJoint; 3],
-    pub hand: RigidBodyHandle,
-    pub arm_root: RigidBodyHandle,
+    /// The hand's body, and the hand link's pose in that body's frame.
+    pub hand: (RigidBodyHandle, Iso),
+    /// The arm root's body, and the root link's pose in that body's frame.
+    pub arm_root: (RigidBodyHandle, Iso),
     /// TCP in the hand frame.
     pub tcp_offset: Iso,
     /// The composed URDF (base + arm) that was inserted.
     pub urdf: urdf_rs::Robot,
+}
+
+/// A URDF link of the robot: the body it moves with and its pose in that body's frame (the identity for the
+/// body's own link; see `robot::fold`).
+#[derive(Clone, Debug)]
+pub(crate) struct RobotLink {
+    pub name: String,
+    pub body: RigidBodyHandle,
+    pub offset: Iso,
 }
 
 /// A drawer's body and joint.
@@ -451,12 +462,17 @@ impl Sim {
 
     /// Pose of the arm's root link (`panda_link0`) in the world.
     pub fn arm_root_pose(&self) -> Iso {
-        Iso::from_pose(self.world.bodies[self.robot.arm_root].position())
+        self.link_frame(self.robot.arm_root)
     }
 
     /// Pose of the hand link in the world.
     pub fn hand_pose(&self) -> Iso {
-        Iso::from_pose(self.world.bodies[self.robot.hand].position())
+        self.link_frame(self.robot.hand)
+    }
+
+    /// The world pose of a link frame given as a body and the frame's pose in it.
+    fn link_frame(&self, (body, offset): (RigidBodyHandle, Iso)) -> Iso {
+        Iso::from_pose(self.world.bodies[body].position()) * offset
     }
 
     /// Pose of the TCP in the world (from the simulated hand body).
@@ -539,7 +555,7 @@ impl Sim {
 
     /// Applies a constant world-frame force to a named body every step until [`Sim::clear_forces`].
     pub fn apply_force(&mut self, body: &str, force: DVec3, point: Option<DVec3>) -> Result<(), SimError> {
-        let h = self.body_handle(body)?;
+        let (h, _) = self.body_handle(body)?;
         self.external_forces.push((h, force, point));
         Ok(())
     }
@@ -559,27 +575,31 @@ impl Sim {
 
     // ----- bodies and contacts ------------------------------------------------------------------------------
 
-    fn body_handle(&self, name: &str) -> Result<RigidBodyHandle, SimError> {
+    /// The body of a named object, drawer (or drawer handle) or robot link, with the named frame's pose in it.
+    fn body_handle(&self, name: &str) -> Result<(RigidBodyHandle, Iso), SimError> {
         if let Some(o) = self.objects.iter().find(|o| o.name == name) {
-            return Ok(o.body);
+            return Ok((o.body, Iso::IDENTITY));
         }
         if let Some(d) = self.drawers.iter().find(|d| d.name == name || d.handle_name == name) {
-            return Ok(d.body);
+            return Ok((d.body, Iso::IDENTITY));
         }
-        if let Some((_, b)) = self.robot.links.iter().find(|(n, _)| n == name) {
-            return Ok(*b);
+        if let Some(l) = self.robot.links.iter().find(|l| l.name == name) {
+            return Ok((l.body, l.offset));
         }
         Err(SimError::UnknownBody(name.into()))
     }
 
     /// Pose of a named body (object, drawer, drawer handle's drawer, or robot link).
     pub fn body_pose(&self, name: &str) -> Result<Iso, SimError> {
-        Ok(Iso::from_pose(self.world.bodies[self.body_handle(name)?].position()))
+        Ok(self.link_frame(self.body_handle(name)?))
     }
 
-    /// Linear velocity of a named body.
+    /// Linear velocity of a named body (of a robot link's frame origin).
     pub fn body_linvel(&self, name: &str) -> Result<DVec3, SimError> {
-        let v = self.world.bodies[self.body_handle(name)?].linvel();
+        let (h, offset) = self.body_handle(name)?;
+        let b = &self.world.bodies[h];
+        let at = Iso::from_pose(b.position()).transform_point(offset.translation).as_vec3();
+        let v = b.velocity_at_point(rapier3d::math::Vector::new(at.x, at.y, at.z));
         Ok(DVec3::new(v.x as f64, v.y as f64, v.z as f64))
     }
 
@@ -595,12 +615,13 @@ impl Sim {
 
     /// World pose of robot link `index` (in [`Sim::robot_link_poses`] order).
     pub fn robot_link_pose(&self, index: usize) -> Iso {
-        Iso::from_pose(self.world.bodies[self.robot.links[index].1].position())
+        let l = &self.robot.links[index];
+        self.link_frame((l.body, l.offset))
     }
 
     /// The robot's link bodies with their names.
     pub fn robot_link_poses(&self) -> Vec<(String, Iso)> {
-        self.robot.links.iter().map(|(n, b)| (n.clone(), Iso::from_pose(self.world.bodies[*b].position()))).collect()
+        self.robot.links.iter().map(|l| (l.name.clone(), self.link_frame((l.body, l.offset)))).collect()
     }
 
     fn collider_info(&self, h: ColliderHandle) -> Option<&NamedCollider> {
@@ -758,7 +779,7 @@ impl Sim {
                 reason: format!("both fingers must touch it (left {}, right {})", touching[0], touching[1]),
             });
         }
-        let hand = *self.world.bodies[self.robot.hand].position();
+        let hand = *self.world.bodies[self.robot.hand.0].position();
         let obj = *self.world.bodies[self.objects[idx].body].position();
         let rel = hand.inverse() * obj;
         let weld =
@@ -768,7 +789,7 @@ impl Sim {
         let joint = self
             .world
             .multibody_joints
-            .insert(self.robot.hand, body, weld, true)
+            .insert(self.robot.hand.0, body, weld, true)
             .ok_or_else(|| SimError::Attach { object: object.into(), reason: "rapier refused the weld".into() })?;
         self.grasp = Some(Grasp { object: idx, joint });
         Ok(())
