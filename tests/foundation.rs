@@ -157,6 +157,17 @@ fn fk_from_urdf_matches_the_franka_facts() {
     for name in ["panda_link0", "panda_link7", FLANGE_LINK, "panda_hand"] {
         assert!(compared.iter().any(|n| n == name), "{name} compared: {compared:?}");
     }
+    // The base is one multibody joint (x, y, yaw); its intermediate URDF frames are placed from its coordinates:
+    // after x, after x and y, and the chassis after all three.
+    let [x, y, yaw] = sim.base_pose();
+    assert!((x - scene.spec.robot.base.start[0]).abs() < 1e-6 && (y - scene.spec.robot.base.start[1]).abs() < 1e-6);
+    let poses: std::collections::HashMap<String, kitchen_sim::math::Iso> = sim.robot_link_poses().into_iter().collect();
+    let near = |a: DVec3, b: DVec3| (a - b).length() < 1e-5;
+    assert!(near(poses["base_x_link"].translation, DVec3::new(x, 0.0, 0.0)), "{:?}", poses["base_x_link"]);
+    assert!(near(poses["base_y_link"].translation, DVec3::new(x, y, 0.0)), "{:?}", poses["base_y_link"]);
+    let chassis = poses[kitchen_sim::robot::base::BASE_LINK];
+    assert!(near(chassis.translation, DVec3::new(x, y, 0.0)), "{chassis:?}");
+    assert!((kitchen_sim::math::yaw_of(chassis.rotation) - kitchen_sim::math::wrap_angle(yaw)).abs() < 1e-5);
 }
 
 #[test]
@@ -389,4 +400,28 @@ fn the_binary_starts_without_the_dynamic_loader_where_glibc_static_libraries_are
     }
     let out = bin().arg("--version").output().unwrap();
     assert!(out.status.success() && String::from_utf8_lossy(&out.stdout).starts_with("kitchen-sim "));
+}
+
+#[test]
+fn the_base_motors_drive_x_y_and_yaw_and_its_frames_follow() {
+    // x, y and yaw are three free axes of one multibody joint: each motor must move its own coordinate.
+    let scene = kitchen();
+    let mut sim = Sim::new(&scene).unwrap();
+    let [x0, y0, yaw0] = sim.base_pose();
+    let goal = [x0 - 0.15, y0 + 0.1, yaw0 + 0.4];
+    sim.set_base_target(goal, [0.0; 3]);
+    sim.step_n((3.0 / sim.dt()) as usize);
+    let [x, y, yaw] = sim.base_pose();
+    assert!((x - goal[0]).abs() < 5e-3 && (y - goal[1]).abs() < 5e-3, "base at ({x}, {y}), goal {goal:?}");
+    assert!((yaw - goal[2]).abs() < 1e-2, "yaw {yaw}, goal {}", goal[2]);
+    let poses: std::collections::HashMap<String, kitchen_sim::math::Iso> = sim.robot_link_poses().into_iter().collect();
+    let chassis = poses[kitchen_sim::robot::base::BASE_LINK];
+    assert!((chassis.translation - DVec3::new(x, y, 0.0)).length() < 1e-4, "{chassis:?}");
+    assert!((kitchen_sim::math::yaw_of(chassis.rotation) - kitchen_sim::math::wrap_angle(yaw)).abs() < 1e-4);
+    assert!((poses["base_y_link"].translation - DVec3::new(x, y, 0.0)).length() < 1e-5);
+    assert!((poses["base_x_link"].translation - DVec3::new(x, 0.0, 0.0)).length() < 1e-5);
+    // The arm rides on the chassis: its root is the chassis pose times the mount.
+    let m = scene.spec.robot.base.mount;
+    let mount = chassis.transform_point(DVec3::new(m[0], m[1], m[2]));
+    assert!((sim.arm_root_pose().translation - mount).length() < 1e-4, "{:?} vs {mount:?}", sim.arm_root_pose());
 }

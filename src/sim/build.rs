@@ -220,7 +220,8 @@ fn insert_robot(
     // the hand on link 7) are folded into their parents' bodies (see robot::fold).
     let folded = robot::fold::fold_fixed_links(&full);
     let sim_urdf = &folded.robot;
-    let loaded = UrdfRobot::from_robot(sim_urdf, options, mesh_dir);
+    let mut loaded = UrdfRobot::from_robot(sim_urdf, options, mesh_dir);
+    let virtual_base = merge_base_joints(&mut loaded, sim_urdf);
     let link_names: Vec<String> = loaded.links.iter().map(|l| sim_urdf.links[l.urdf_link_index].name.clone()).collect();
     let collider_links: Vec<&[String]> =
         loaded.links.iter().map(|l| folded.collision_links[l.urdf_link_index].as_slice()).collect();
@@ -245,11 +246,20 @@ fn insert_robot(
             }
             colliders.push(NamedCollider { handle: ch.handle, name: source.clone(), kind: BodyKind::Robot });
         }
-        links.push(RobotLink { name: name.clone(), body: lh.body, offset: Iso::IDENTITY });
+        links.push(RobotLink { name: name.clone(), body: lh.body, offset: Iso::IDENTITY, base_axes: 0 });
     }
     for f in &folded.folded {
         if let Some(body) = links.iter().find(|l| l.name == f.into).map(|l| l.body) {
-            links.push(RobotLink { name: f.name.clone(), body, offset: f.offset });
+            links.push(RobotLink { name: f.name.clone(), body, offset: f.offset, base_axes: 0 });
+        }
+    }
+    // The base's two intermediate frames (after x, after x and y), now without bodies: placed from the base's
+    // coordinates on the root's body.
+    if let Some((root, names)) = &virtual_base
+        && let Some(body) = links.iter().find(|l| l.name == *root).map(|l| l.body)
+    {
+        for (i, name) in names.iter().enumerate() {
+            links.push(RobotLink { name: name.clone(), body, offset: Iso::IDENTITY, base_axes: i as u8 + 1 });
         }
     }
     let find_joint = |name: &str| -> Result<MultibodyJointHandle, SimError> {
@@ -275,6 +285,7 @@ fn insert_robot(
             name: j.name.clone(),
             handle: find_joint(&j.name)?,
             axis: kind_axis,
+            dof: 0,
             stiffness: motors.arm_stiffness,
             damping: motors.arm_damping,
             max_force: j.limits.effort,
@@ -285,17 +296,25 @@ fn insert_robot(
             name: name.to_string(),
             handle: find_joint(name)?,
             axis: JointAxis::LinX,
+            dof: 0,
             stiffness: motors.finger_stiffness,
             damping: motors.finger_damping,
             max_force: motors.finger_force.min(model.finger_limits.effort),
         })
     };
     let fingers = [finger(robot::FINGER_JOINTS[0])?, finger(robot::FINGER_JOINTS[1])?];
+    // With the base's joints merged, x, y and yaw are the three free axes (dofs 0, 1, 2) of one joint that
+    // carries the yaw joint's name; otherwise three one-dof joints.
     let base_joint = |i: usize, axis: JointAxis| -> Result<MotorJoint, SimError> {
+        let (name, axis, dof) = match virtual_base {
+            Some(_) => (BASE_JOINTS[2], [JointAxis::LinX, JointAxis::LinY, JointAxis::AngZ][i], i),
+            None => (BASE_JOINTS[i], axis, 0),
+        };
         Ok(MotorJoint {
             name: BASE_JOINTS[i].to_string(),
-            handle: find_joint(BASE_JOINTS[i])?,
+            handle: find_joint(name)?,
             axis,
+            dof,
             stiffness: motors.base_stiffness,
             damping: motors.base_damping,
             max_force: motors.base_force,
@@ -329,4 +348,58 @@ fn insert_robot(
     // The finger joints have no joint damping in rapier unless set.
     bodies.links.shrink_to_fit();
     Ok(bodies)
+}
+
+/// Merges the base's three one-dof joints (x, then y, then yaw, through two intermediate links without shapes)
+/// into one multibody joint with those three free axes: the same motion (`T(x) T(y) Rz(yaw)` from the root),
+/// two multibody links fewer, each of which cost the mass matrix a term every step. The intermediate links'
+/// 1 kg placeholder masses go with them (the x and y motors move 2 and 1 kg less of about 60). Returns the
+/// root link's name and the intermediate links' names (after x, after x and y), whose frames the simulation
+/// places from the base's coordinates; `None` (nothing changed) if the base is not built as `robot::base`
+/// builds it.
+fn merge_base_joints(loaded: &mut UrdfRobot, urdf: &urdf_rs::Robot) -> Option<(String, [String; 2])> {
+    let jname = |j: &rapier3d_urdf::UrdfJoint| urdf.joints[j.urdf_joint_index].name.clone();
+    let find = |loaded: &UrdfRobot, n: &str| loaded.joints.iter().position(|j| jname(j) == n);
+    let (jx, jy, jyaw) = (find(loaded, BASE_JOINTS[0])?, find(loaded, BASE_JOINTS[1])?, find(loaded, BASE_JOINTS[2])?);
+    let (x, y, yaw) = (&loaded.joints[jx], &loaded.joints[jy], &loaded.joints[jyaw]);
+    // The chain root -> x -> y -> yaw, each origin at its parent's frame, along the root's x, y and z.
+    let (ux, uy, uyaw) =
+        (&urdf.joints[x.urdf_joint_index], &urdf.joints[y.urdf_joint_index], &urdf.joints[yaw.urdf_joint_index]);
+    let at_origin = |j: &urdf_rs::Joint| j.origin.xyz.0 == [0.0; 3] && j.origin.rpy.0 == [0.0; 3];
+    if y.link1 != x.link2
+        || yaw.link1 != y.link2
+        || ![ux, uy, uyaw].into_iter().all(at_origin)
+        || ux.axis.xyz.0 != [1.0, 0.0, 0.0]
+        || uy.axis.xyz.0 != [0.0, 1.0, 0.0]
+        || uyaw.axis.xyz.0 != [0.0, 0.0, 1.0]
+    {
+        return None;
+    }
+    let (root, lx, ly) = (x.link1, x.link2, y.link2);
+    if !loaded.links[lx].colliders.is_empty() || !loaded.links[ly].colliders.is_empty() {
+        return None;
+    }
+    let lname = |i: usize| urdf.links[loaded.links[i].urdf_link_index].name.clone();
+    let names = (lname(root), [lname(lx), lname(ly)]);
+    let joint = GenericJointBuilder::new(JointAxesMask::LIN_Z | JointAxesMask::ANG_X | JointAxesMask::ANG_Y)
+        .limits(JointAxis::LinX, [ux.limit.lower as f32, ux.limit.upper as f32])
+        .limits(JointAxis::LinY, [uy.limit.lower as f32, uy.limit.upper as f32])
+        .contacts_enabled(false)
+        .build();
+    loaded.joints[jyaw].joint = joint;
+    loaded.joints[jyaw].link1 = root;
+    let (first, second) = (jx.max(jy), jx.min(jy));
+    loaded.joints.remove(first);
+    loaded.joints.remove(second);
+    for gone in [lx.max(ly), lx.min(ly)] {
+        loaded.links.remove(gone);
+        for j in &mut loaded.joints {
+            for l in [&mut j.link1, &mut j.link2] {
+                if *l > gone {
+                    *l -= 1;
+                }
+            }
+        }
+    }
+    Some((names.0, names.1))
 }

@@ -55,6 +55,8 @@ pub(crate) struct MotorJoint {
     pub name: String,
     pub handle: MultibodyJointHandle,
     pub axis: JointAxis,
+    /// The axis's place among the joint's free axes (0 for a one-dof joint).
+    pub dof: usize,
     pub stiffness: f64,
     pub damping: f64,
     pub max_force: f64,
@@ -85,6 +87,9 @@ pub(crate) struct RobotLink {
     pub name: String,
     pub body: RigidBodyHandle,
     pub offset: Iso,
+    /// For the base's bodiless intermediate frames: 1 after the x joint, 2 after x and y (placed on `body`,
+    /// the root, from the base's coordinates); 0 for every other link.
+    pub base_axes: u8,
 }
 
 /// A drawer's body and joint.
@@ -299,17 +304,14 @@ impl Sim {
 
     fn joint_coord(&self, m: &MotorJoint) -> f64 {
         let (mb, id) = self.world.multibody_joints.get(m.handle).expect("robot joint");
-        let c = mb.link(id).expect("link").joint().coords();
-        match m.axis {
-            JointAxis::AngX => c[3] as f64,
-            _ => c[0] as f64,
-        }
+        // A joint's coordinates are indexed by axis (LinX..LinZ, AngX..AngZ).
+        mb.link(id).expect("link").joint().coords()[m.axis as usize] as f64
     }
 
     fn joint_vel(&self, m: &MotorJoint) -> f64 {
         let (mb, id) = self.world.multibody_joints.get(m.handle).expect("robot joint");
         let link = mb.link(id).expect("link");
-        mb.joint_velocity(link)[0] as f64
+        mb.joint_velocity(link)[m.dof] as f64
     }
 
     fn set_motor(world: &mut PhysicsWorld, m: &MotorJoint, pos: f64, vel: f64) {
@@ -470,6 +472,19 @@ impl Sim {
         self.link_frame(self.robot.hand)
     }
 
+    /// A robot link's pose in its body's frame: fixed, or for the base's intermediate frames, the base's x
+    /// (and y) coordinates.
+    fn link_offset(&self, l: &RobotLink) -> Iso {
+        match l.base_axes {
+            0 => l.offset,
+            n => {
+                let b = self.base_pose();
+                let y = if n >= 2 { b[1] } else { 0.0 };
+                l.offset * Iso::from_translation(DVec3::new(b[0], y, 0.0))
+            }
+        }
+    }
+
     /// The world pose of a link frame given as a body and the frame's pose in it.
     fn link_frame(&self, (body, offset): (RigidBodyHandle, Iso)) -> Iso {
         Iso::from_pose(self.world.bodies[body].position()) * offset
@@ -495,7 +510,10 @@ impl Sim {
         for (m, v) in &all {
             let cur = self.joint_coord(m);
             let (mb, id) = self.world.multibody_joints.get_mut(m.handle).expect("joint");
-            mb.link_mut(id).expect("link").joint.apply_displacement(&[(*v - cur) as f32]);
+            let joint = &mut mb.link_mut(id).expect("link").joint;
+            let mut disp = [0.0f32; 6];
+            disp[m.dof] = (*v - cur) as f32;
+            joint.apply_displacement(&disp[..joint.ndofs()]);
         }
         let root = self.robot.base[0].handle;
         let (mb, _) = self.world.multibody_joints.get_mut(root).expect("joint");
@@ -584,7 +602,7 @@ impl Sim {
             return Ok((d.body, Iso::IDENTITY));
         }
         if let Some(l) = self.robot.links.iter().find(|l| l.name == name) {
-            return Ok((l.body, l.offset));
+            return Ok((l.body, self.link_offset(l)));
         }
         Err(SimError::UnknownBody(name.into()))
     }
@@ -616,12 +634,12 @@ impl Sim {
     /// World pose of robot link `index` (in [`Sim::robot_link_poses`] order).
     pub fn robot_link_pose(&self, index: usize) -> Iso {
         let l = &self.robot.links[index];
-        self.link_frame((l.body, l.offset))
+        self.link_frame((l.body, self.link_offset(l)))
     }
 
     /// The robot's link bodies with their names.
     pub fn robot_link_poses(&self) -> Vec<(String, Iso)> {
-        self.robot.links.iter().map(|l| (l.name.clone(), self.link_frame((l.body, l.offset)))).collect()
+        self.robot.links.iter().map(|l| (l.name.clone(), self.link_frame((l.body, self.link_offset(l))))).collect()
     }
 
     fn collider_info(&self, h: ColliderHandle) -> Option<&NamedCollider> {
