@@ -2,7 +2,8 @@
 //! composition of the arm with the planar mobile base that the simulation inserts as one multibody.
 //!
 //! Kinematics (forward kinematics of every link, the TCP pose, the geometric Jacobian) live in [`chain`];
-//! the mobile base's URDF links are built in [`base`].
+//! the mobile base's URDF links are built in [`base`]; [`fold`] folds links on fixed joints into their parents
+//! for the simulation.
 
 pub mod base;
 pub mod chain;
