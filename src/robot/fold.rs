@@ -99,6 +99,12 @@ fn tensor_in_link(i: &Inertial) -> DMat3 {
     r * local * r.transpose()
 }
 
+/// What a point mass at offset `d` adds to an inertia tensor: `mass (|d|^2 E - d d^T)`.
+fn parallel_axis(mass: f64, d: DVec3) -> DMat3 {
+    DMat3::from_diagonal(DVec3::splat(mass * d.length_squared()))
+        - DMat3::from_cols(d * (mass * d.x), d * (mass * d.y), d * (mass * d.z))
+}
+
 /// The mass properties of two rigidly joined links in the first one's frame (`t`: the second's pose in it).
 fn combine(a: &Inertial, b: &Inertial, t: &Iso) -> Inertial {
     let (ma, mb) = (a.mass.value, b.mass.value);
@@ -108,16 +114,11 @@ fn combine(a: &Inertial, b: &Inertial, t: &Iso) -> Inertial {
     }
     let ca = DVec3::from_array(a.origin.xyz.0);
     let cb = t.transform_point(DVec3::from_array(b.origin.xyz.0));
-    let c = if m > 0.0 { (ca * ma + cb * mb) / m } else { ca };
+    let c = (ca * ma + cb * mb) / m;
     let ia = tensor_in_link(a);
     let rb = DMat3::from_quat(t.rotation);
     let ib = rb * tensor_in_link(b) * rb.transpose();
-    // Parallel axes: a point mass m at offset d adds m (|d|^2 E - d d^T).
-    let shift = |mass: f64, d: DVec3| {
-        DMat3::from_diagonal(DVec3::splat(mass * d.length_squared()))
-            - DMat3::from_cols(d * (mass * d.x), d * (mass * d.y), d * (mass * d.z))
-    };
-    let i = ia + shift(ma, ca - c) + ib + shift(mb, cb - c);
+    let i = ia + parallel_axis(ma, ca - c) + ib + parallel_axis(mb, cb - c);
     Inertial {
         origin: Pose { xyz: Vec3(c.to_array()), rpy: Vec3([0.0; 3]) },
         mass: Mass { value: m },
@@ -172,6 +173,7 @@ mod tests {
             .collect();
         let m: f64 = parts.iter().map(|p| p.0).sum();
         let c = parts.iter().fold(DVec3::ZERO, |a, p| a + p.1 * p.0) / m;
+        // The parallel-axis term written out again (not `parallel_axis`), so the test does not trust it.
         let i = parts.iter().fold(DMat3::ZERO, |a, (mi, ci, ii)| {
             let d = *ci - c;
             a + *ii + DMat3::from_diagonal(DVec3::splat(mi * d.length_squared()))

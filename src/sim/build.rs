@@ -11,7 +11,9 @@ use crate::math::{DVec3, Iso};
 use crate::robot::{self, RobotModel, base::BASE_JOINTS};
 use crate::scene::{DrawerSpec, Scene, ShapeSpec};
 
-use super::{BodyKind, DrawerBody, MotorJoint, NamedCollider, ObjectBody, RobotBodies, RobotLink, Sim, SimError};
+use super::{
+    BodyKind, DrawerBody, MotorJoint, NamedCollider, ObjectBody, Placement, RobotBodies, RobotLink, Sim, SimError,
+};
 
 /// Collision group of robot colliders.
 pub const GROUP_ROBOT: Group = Group::GROUP_1;
@@ -246,11 +248,11 @@ fn insert_robot(
             }
             colliders.push(NamedCollider { handle: ch.handle, name: source.clone(), kind: BodyKind::Robot });
         }
-        links.push(RobotLink { name: name.clone(), body: lh.body, offset: Iso::IDENTITY, base_axes: 0 });
+        links.push(RobotLink { name: name.clone(), body: lh.body, placement: Placement::Fixed(Iso::IDENTITY) });
     }
     for f in &folded.folded {
         if let Some(body) = links.iter().find(|l| l.name == f.into).map(|l| l.body) {
-            links.push(RobotLink { name: f.name.clone(), body, offset: f.offset, base_axes: 0 });
+            links.push(RobotLink { name: f.name.clone(), body, placement: Placement::Fixed(f.offset) });
         }
     }
     // The base's two intermediate frames (after x, after x and y), now without bodies: placed from the base's
@@ -258,8 +260,8 @@ fn insert_robot(
     if let Some((root, names)) = &virtual_base
         && let Some(body) = links.iter().find(|l| l.name == *root).map(|l| l.body)
     {
-        for (i, name) in names.iter().enumerate() {
-            links.push(RobotLink { name: name.clone(), body, offset: Iso::IDENTITY, base_axes: i as u8 + 1 });
+        for (name, y) in names.iter().zip([false, true]) {
+            links.push(RobotLink { name: name.clone(), body, placement: Placement::Base { y } });
         }
     }
     let find_joint = |name: &str| -> Result<MultibodyJointHandle, SimError> {
@@ -270,8 +272,10 @@ fn insert_robot(
     let body_of = |name: &str| -> Result<(RigidBodyHandle, Iso), SimError> {
         links
             .iter()
-            .find(|l| l.name == name)
-            .map(|l| (l.body, l.offset))
+            .find_map(|l| match l.placement {
+                Placement::Fixed(offset) if l.name == name => Some((l.body, offset)),
+                _ => None,
+            })
             .ok_or_else(|| SimError::Scene { field: "robot.urdf".into(), reason: format!("link {name:?} has no body") })
     };
 

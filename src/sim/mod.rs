@@ -80,16 +80,22 @@ pub(crate) struct RobotBodies {
     pub urdf: urdf_rs::Robot,
 }
 
-/// A URDF link of the robot: the body it moves with and its pose in that body's frame (the identity for the
-/// body's own link; see `robot::fold`).
+/// A URDF link of the robot: the body it moves with and where its frame lies in that body's frame.
 #[derive(Clone, Debug)]
 pub(crate) struct RobotLink {
     pub name: String,
     pub body: RigidBodyHandle,
-    pub offset: Iso,
-    /// For the base's bodiless intermediate frames: 1 after the x joint, 2 after x and y (placed on `body`,
-    /// the root, from the base's coordinates); 0 for every other link.
-    pub base_axes: u8,
+    pub placement: Placement,
+}
+
+/// Where a robot link's frame lies in its body's frame.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Placement {
+    /// A fixed pose: the identity for the body's own link, a folded link's offset (see `robot::fold`).
+    Fixed(Iso),
+    /// One of the base's intermediate frames, which have no body since the base's joints were merged: on the
+    /// root's body, moved by the base's x coordinate (and its y, with `y`).
+    Base { y: bool },
 }
 
 /// A drawer's body and joint.
@@ -472,17 +478,20 @@ impl Sim {
         self.link_frame(self.robot.hand)
     }
 
-    /// A robot link's pose in its body's frame: fixed, or for the base's intermediate frames, the base's x
-    /// (and y) coordinates.
+    /// A robot link's pose in its body's frame.
     fn link_offset(&self, l: &RobotLink) -> Iso {
-        match l.base_axes {
-            0 => l.offset,
-            n => {
+        match l.placement {
+            Placement::Fixed(offset) => offset,
+            Placement::Base { y } => {
                 let b = self.base_pose();
-                let y = if n >= 2 { b[1] } else { 0.0 };
-                l.offset * Iso::from_translation(DVec3::new(b[0], y, 0.0))
+                Iso::from_translation(DVec3::new(b[0], if y { b[1] } else { 0.0 }, 0.0))
             }
         }
+    }
+
+    /// A robot link's world pose.
+    fn robot_link_frame(&self, l: &RobotLink) -> Iso {
+        self.link_frame((l.body, self.link_offset(l)))
     }
 
     /// The world pose of a link frame given as a body and the frame's pose in it.
@@ -633,13 +642,12 @@ impl Sim {
 
     /// World pose of robot link `index` (in [`Sim::robot_link_poses`] order).
     pub fn robot_link_pose(&self, index: usize) -> Iso {
-        let l = &self.robot.links[index];
-        self.link_frame((l.body, self.link_offset(l)))
+        self.robot_link_frame(&self.robot.links[index])
     }
 
     /// The robot's link bodies with their names.
     pub fn robot_link_poses(&self) -> Vec<(String, Iso)> {
-        self.robot.links.iter().map(|l| (l.name.clone(), self.link_frame((l.body, self.link_offset(l))))).collect()
+        self.robot.links.iter().map(|l| (l.name.clone(), self.robot_link_frame(l))).collect()
     }
 
     fn collider_info(&self, h: ColliderHandle) -> Option<&NamedCollider> {
