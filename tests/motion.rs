@@ -117,6 +117,38 @@ fn ik_round_trips_on_1000_random_reachable_poses() {
     assert!(ok >= 995, "IK success {ok} / 1000");
 }
 
+/// A Cartesian move into an obstacle fails at its first colliding waypoint (waypoints are checked in batches):
+/// with a ball on the line ahead at several distances, the reported step is the one a waypoint-by-waypoint
+/// check finds.
+#[test]
+fn cartesian_line_stops_at_its_first_colliding_waypoint() {
+    let m = panda();
+    let start = [0.0, -0.3, 0.0, -2.2, 0.0, 1.9, FRAC_PI_4];
+    let from = m.chain.tip_pose(&start);
+    let target = Iso::new(from.translation + DVec3::new(0.25, 0.05, -0.15), from.rotation);
+    let free_path = cartesian_path(&m.chain, &start, &target, &CartesianOptions::default(), None).unwrap();
+    let g = RobotGeometry::new(&m, 0.04, None).unwrap();
+    let mut steps_seen = std::collections::BTreeSet::new();
+    let dir = (target.translation - from.translation).normalize();
+    for d in [0.12, 0.15, 0.18, 0.21, 0.24, 0.27, 0.3, 0.33, 0.36] {
+        let mut env = Environment::default();
+        let pose = Xf::from_iso(&Iso::from_translation(from.translation + dir * d));
+        env.push("ball", Obstacle::new(Shape::Ball { radius: 0.02 }, pose));
+        let c = CollisionChecker::new(g.clone(), env, 0.0);
+        // Where the waypoints one by one first collide (the start free, or the case says nothing).
+        let Some(first) = free_path.iter().position(|q| !c.is_free(q)).filter(|&i| i > 0) else { continue };
+        match cartesian_path(&m.chain, &start, &target, &CartesianOptions::default(), Some(&c)) {
+            Err(kitchen_sim::motion::ik::IkError::CartesianBroken { step, reason, .. }) => {
+                assert_eq!(step, first, "ball {d} m along: {reason}");
+                assert!(reason.contains("collision"), "{reason}");
+            }
+            other => panic!("ball {d} m along: {other:?}"),
+        }
+        steps_seen.insert(first);
+    }
+    assert!(steps_seen.len() >= 4, "the obstacles should stop the move at different steps: {steps_seen:?}");
+}
+
 #[test]
 fn cartesian_line_moves_the_tcp_straight_and_continuously() {
     let m = panda();
@@ -416,6 +448,68 @@ fn every_planner_returns_valid_deterministic_paths() {
             assert_eq!(p, plan(kind, &checker, &start, &goal, 42, simp), "{kind:?}: same seed, same path");
         }
     }
+}
+
+/// The motion validator's verdicts do not depend on batching: every edge gets the same answer from a checker
+/// that checks eight configurations at once and from the same checker one configuration at a time, in both of
+/// the validator's modes (proved by clearances, and sampled).
+#[test]
+fn edges_get_the_same_verdict_batched_or_one_by_one() {
+    use kitchen_sim::collision::checker::Clearances;
+    use kitchen_sim::motion::ValidityChecker;
+    struct OneByOne<'a>(&'a CollisionChecker);
+    impl ValidityChecker for OneByOne<'_> {
+        fn is_valid(&self, q: &[f64]) -> bool {
+            self.0.is_free(q)
+        }
+        fn lever_arms(&self) -> Option<&[f64]> {
+            self.0.lever_arms()
+        }
+        fn has_clearance(&self) -> bool {
+            true
+        }
+        fn link_clearances(&self, q: &[f64], cap: f32, out: &mut Clearances) -> bool {
+            self.0.link_clearances(q, cap, out)
+        }
+        fn self_pairs(&self) -> &[(u16, u16)] {
+            ValidityChecker::self_pairs(self.0)
+        }
+    }
+    let m = panda();
+    let g = RobotGeometry::new(&m, 0.04, None).unwrap();
+    let space = JointSpace::new(&g.limits);
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    let mut env = Environment::default();
+    for i in 0..8 {
+        // Around the arm, clear of its shoulder.
+        let (r, phi) = (rng.random_range(0.4..0.8), rng.random_range(-PI..PI));
+        let at = DVec3::new(r * phi.cos(), r * phi.sin(), rng.random_range(0.0..1.0));
+        let half = Vec3A::new(rng.random_range(0.03..0.2), rng.random_range(0.03..0.2), rng.random_range(0.03..0.2));
+        env.push(format!("box {i}"), Obstacle::new(Shape::Box { half }, Xf::from_iso(&Iso::from_translation(at))));
+    }
+    let checker = CollisionChecker::new(g, env, 0.01);
+    let one = OneByOne(&checker);
+    let (batched, single) = (MotionValidator::new(&checker, 0.03), MotionValidator::new(&one, 0.03));
+    let (sb, so) = (SampledOnly(&checker), SampledOnly(&one));
+    let (sampled_batched, sampled_single) = (MotionValidator::new(&sb, 0.03), MotionValidator::new(&so, 0.03));
+    let (mut a, mut b) = (vec![0.0; 7], vec![0.0; 7]);
+    let (mut valid, mut invalid) = (0, 0);
+    for _ in 0..3000 {
+        space.sample(&mut rng, &mut a);
+        space.sample(&mut rng, &mut b);
+        let len = rng.random_range(0.05..3.0) / JointSpace::distance(&a, &b).max(1e-9);
+        for (y, x) in b.iter_mut().zip(&a) {
+            *y = x + (*y - x) * len.min(1.0);
+        }
+        if !checker.is_free(&a) || !checker.is_free(&b) {
+            continue;
+        }
+        let v = batched.edge_valid(&a, &b);
+        assert_eq!(v, single.edge_valid(&a, &b), "{a:?} -> {b:?}");
+        assert_eq!(sampled_batched.edge_valid(&a, &b), sampled_single.edge_valid(&a, &b), "{a:?} -> {b:?}");
+        if v { valid += 1 } else { invalid += 1 }
+    }
+    assert!(valid > 300 && invalid > 100, "{valid} valid and {invalid} invalid edges: both kinds tested");
 }
 
 #[test]

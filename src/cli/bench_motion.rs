@@ -74,6 +74,9 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
     let (_, problems) = a.problems.load(a.margin, None)?;
     let mut rows: Vec<Row> = Vec::new();
     let mut check_cost_ns: Vec<f64> = Vec::new();
+    let mut batch_cost_ns: Vec<f64> = Vec::new();
+    let mut rake_cost_ns: Vec<f64> = Vec::new();
+    let mut batch_disagrees: Vec<String> = Vec::new();
     let budget =
         Budget { max_iterations: a.max_iterations as u64, time_limit: Some(Duration::from_secs_f64(a.time_limit)) };
     for (index, p) in problems.iter().enumerate() {
@@ -160,6 +163,38 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             free += checker.is_free(s) as usize;
         }
         check_cost_ns.push(t2.elapsed().as_secs_f64() * 1e9 / samples.len() as f64);
+        // Rakes as the motion validator checks them: eight configurations spread along a random edge as long as
+        // RRT-Connect's step (0.5 rad), checked one by one and eight to a batch; the answers must agree.
+        let mut rakes: Vec<f64> = Vec::with_capacity(250 * 8 * space.dof());
+        let (mut a0, mut b0, mut qt) = (q.clone(), q.clone(), q.clone());
+        for _ in 0..250 {
+            space.sample(&mut crng, &mut a0);
+            space.sample(&mut crng, &mut b0);
+            let d = JointSpace::distance(&a0, &b0).max(1e-9);
+            for (b, a) in b0.iter_mut().zip(&a0) {
+                *b = a + (*b - a) * (0.5 / d).min(1.0);
+            }
+            for i in 0..8 {
+                JointSpace::interpolate(&a0, &b0, (i as f64 + 0.5) / 8.0, &mut qt);
+                rakes.extend_from_slice(&qt);
+            }
+        }
+        let n = rakes.len() / space.dof();
+        let t3 = Instant::now();
+        let mut rake_free = 0usize;
+        for s in rakes.chunks(space.dof()) {
+            rake_free += checker.is_free(s) as usize;
+        }
+        rake_cost_ns.push(t3.elapsed().as_secs_f64() * 1e9 / n as f64);
+        let t4 = Instant::now();
+        let mut batch_free = 0usize;
+        for chunk in rakes.chunks(8 * space.dof()) {
+            batch_free += checker.free_mask(space.dof(), chunk).count_ones() as usize;
+        }
+        batch_cost_ns.push(t4.elapsed().as_secs_f64() * 1e9 / n as f64);
+        if batch_free != rake_free {
+            batch_disagrees.push(format!("{} #{}", row.scene, row.id));
+        }
         std::hint::black_box(free);
         rows.push(row);
     }
@@ -186,7 +221,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         );
         outln!("{}", a.problems.describe_robot());
         outln!(
-            "{:<16} {:>6} {:>7} {:>7} {:>10} {:>10} {:>11} {:>9} {:>9} {:>9} {:>8}",
+            "{:<16} {:>6} {:>7} {:>7} {:>10} {:>10} {:>11} {:>9} {:>9} {:>9} {:>8} {:>8}",
             "scene",
             "valid",
             "solved",
@@ -197,9 +232,10 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             "length",
             "simpl len",
             "checks",
-            "check ns"
+            "check ns",
+            "batch ns"
         );
-        outln!("{:>120}", "(edges)");
+        outln!("{:>129}", "(edges)");
     }
     let (mut overall_median, mut overall_first) = (f64::NAN, f64::NAN);
     for sc in &scenes {
@@ -222,17 +258,18 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             overall_first = first;
         }
         let cost = percentile(check_cost_ns.iter().copied(), 0.5);
+        let batch_cost = percentile(batch_cost_ns.iter().copied(), 0.5);
         if a.json {
             outln!(
                 "{}",
                 serde_json::json!({"scene": sc, "valid": valid, "solved": solved.len(), "paths_checked": checked,
                 "median_plan_us": med, "median_first_run_plan_us": first, "p95_plan_us": p95, "median_simplify_us": percentile(st.iter().copied(), 0.5),
                 "median_length": percentile(l.iter().copied(), 0.5), "median_simplified_length": percentile(ls.iter().copied(), 0.5),
-                "median_checks": percentile(c.iter().copied(), 0.5), "median_edges": percentile(e.iter().copied(), 0.5), "configuration_check_ns": cost})
+                "median_checks": percentile(c.iter().copied(), 0.5), "median_edges": percentile(e.iter().copied(), 0.5), "configuration_check_ns": cost, "batched_check_ns": batch_cost})
             );
         } else {
             outln!(
-                "{:<16} {:>6} {:>7} {:>7} {:>10.1} {:>10.1} {:>11.1} {:>9.3} {:>9.3} {:>9.0} {:>8.0} {:>6.0}",
+                "{:<16} {:>6} {:>7} {:>7} {:>10.1} {:>10.1} {:>11.1} {:>9.3} {:>9.3} {:>9.0} {:>8.0} {:>8.0} {:>6.0}",
                 sc,
                 valid,
                 solved.len(),
@@ -244,6 +281,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
                 percentile(ls.iter().copied(), 0.5),
                 percentile(c.iter().copied(), 0.5),
                 cost,
+                batch_cost,
                 percentile(e.iter().copied(), 0.5)
             );
         }
@@ -258,9 +296,21 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         for r in rows.iter().filter(|r| r.solved && !r.path_checked) {
             outln!("  PATH FAILS THE FINE RE-CHECK: {} #{}", r.scene, r.id);
         }
+        for p in &batch_disagrees {
+            outln!("  BATCHED CHECK DISAGREES WITH THE SCALAR ONE: {p}");
+        }
         for r in rows.iter().filter(|r| r.valid && !r.repeatable) {
             outln!("  NOT REPEATABLE (another path from the same seed): {} #{}", r.scene, r.id);
         }
+        let med = |v: &[f64]| percentile(v.iter().copied(), 0.5);
+        let (rake, batch) = (med(&rake_cost_ns), med(&batch_cost_ns));
+        outln!(
+            "\nconfiguration check, median over problems: {:.0} ns random configurations one by one; rakes of 8 along \
+             0.5 rad edges: {rake:.0} ns one by one, {batch:.0} ns a configuration batched ({:.2}x)",
+            med(&check_cost_ns),
+            rake / batch
+        );
+        outln!("batched on {}", kitchen_sim::collision::lanes::describe_simd());
         if let Some(v) = vamp_median_us {
             outln!(
                 "\nreference (../shared/bench/mbm/README.md, one core, machine like ours): VAMP RRT-Connect median {v} us planning; OMPL RRT-Connect median about 4 ms"

@@ -51,19 +51,63 @@ pub struct CollisionChecker {
     pub self_collision: bool,
     configurations: Cell<u64>,
     tests: Cell<u64>,
+    /// The batched check's frames and centres, reused across calls.
+    pub(crate) lanes: std::cell::RefCell<super::batch::LaneScratch>,
+    scalar: std::cell::RefCell<Scratch>,
 }
 
-/// The smallest gap between link `k`'s spheres (frame `f`) and a ball of radius `r` at `c`; the first spheres'
-/// root-frame centres go to `keep`.
-fn spheres_to_bound(robot: &RobotGeometry, k: usize, f: &Xf, c: Vec3A, r: f32, keep: &mut [Vec3A]) -> f32 {
+/// The scalar check's frames and centres, kept between calls.
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    frames: Vec<Xf>,
+    links: Vec<Xf>,
+    centers: Vec<Vec3A>,
+    /// Every sphere's centre (root frame), by link as first needed ([`Spheres`]).
+    spheres: Vec<Vec3A>,
+}
+
+/// The robot's sphere centres at one configuration, each link's transformed once, when first needed (by
+/// several obstacles or pairs).
+struct Spheres<'s> {
+    at: &'s mut [Vec3A],
+    /// Links whose centres are in `at`.
+    done: u32,
+}
+
+impl<'s> Spheres<'s> {
+    fn new(at: &'s mut Vec<Vec3A>, r: &RobotGeometry) -> Spheres<'s> {
+        at.resize(r.spheres.len(), Vec3A::ZERO);
+        Spheres { at, done: 0 }
+    }
+
+    /// Link `k`'s centres (link frame `f`).
+    #[inline]
+    fn link(&mut self, r: &RobotGeometry, k: usize, f: &Xf) -> &[Vec3A] {
+        let l = &r.links[k];
+        let at = &mut self.at[l.first..l.first + l.count];
+        if self.done & (1 << k) == 0 {
+            self.done |= 1 << k;
+            for (slot, s) in at.iter_mut().zip(&r.spheres[l.first..l.first + l.count]) {
+                *slot = f.apply(s.c);
+            }
+        }
+        at
+    }
+
+    /// Link `k`'s centres, after [`Spheres::link`].
+    #[inline]
+    fn of(&self, r: &RobotGeometry, k: usize) -> &[Vec3A] {
+        let l = &r.links[k];
+        &self.at[l.first..l.first + l.count]
+    }
+}
+
+/// The smallest gap between spheres (centres `at`, radii those of link `k`) and a ball of radius `r` at `c`.
+fn spheres_to_bound(robot: &RobotGeometry, k: usize, at: &[Vec3A], c: Vec3A, r: f32) -> f32 {
     let l = &robot.links[k];
     let mut gap = f32::INFINITY;
-    for (i, s) in robot.spheres[l.first..l.first + l.count].iter().enumerate() {
-        let p = f.apply(s.c);
-        if let Some(slot) = keep.get_mut(i) {
-            *slot = p;
-        }
-        gap = gap.min((p - c).length() - s.r - r);
+    for (s, p) in robot.spheres[l.first..l.first + l.count].iter().zip(at) {
+        gap = gap.min((*p - c).length() - s.r - r);
     }
     gap
 }
@@ -138,16 +182,31 @@ impl std::fmt::Display for Contact {
 pub const MAX_DOF: usize = 16;
 /// Most links (arm, base, attached objects) the checker handles.
 pub const MAX_LINKS: usize = 32;
-/// Spheres of one link kept transformed during a self-collision pair's clearance (more are transformed again).
-const MAX_PAIR_SPHERES: usize = 64;
 
 impl CollisionChecker {
     pub fn new(robot: RobotGeometry, env: Environment, margin: f32) -> Self {
-        CollisionChecker { robot, env, margin, self_collision: true, configurations: Cell::new(0), tests: Cell::new(0) }
+        CollisionChecker {
+            robot,
+            env,
+            margin,
+            self_collision: true,
+            configurations: Cell::new(0),
+            tests: Cell::new(0),
+            lanes: Default::default(),
+            scalar: Default::default(),
+        }
     }
 
     pub fn counts(&self) -> CheckCounts {
         CheckCounts { configurations: self.configurations.get(), primitive_tests: self.tests.get() }
+    }
+
+    pub(crate) fn add_configurations(&self, n: u64) {
+        self.configurations.set(self.configurations.get() + n);
+    }
+
+    pub(crate) fn add_tests(&self, n: u64) {
+        self.tests.set(self.tests.get() + n);
     }
 
     pub fn reset_counts(&self) {
@@ -174,22 +233,29 @@ impl CollisionChecker {
     fn first_contact_f32(&self, q: &[f32], fast: bool) -> Option<Contact> {
         self.configurations.set(self.configurations.get() + 1);
         let r = &self.robot;
-        let mut frames = [Xf::IDENTITY; MAX_DOF];
-        r.joint_frames(q, &mut frames[..q.len()]);
+        // Frames and centres live in the checker between calls (stack arrays would be filled on every call).
+        let mut scratch = self.scalar.borrow_mut();
+        let nl = r.links.len().min(MAX_LINKS);
+        let Scratch { frames, links: lf, centers, spheres } = &mut *scratch;
+        let mut sp = Spheres::new(spheres, r);
+        frames.resize(q.len().min(MAX_DOF), Xf::IDENTITY);
+        lf.resize(nl, Xf::IDENTITY);
+        centers.resize(nl, Vec3A::ZERO);
+        r.joint_frames(q, frames);
         let m = self.margin;
         let mut tests = 0u64;
-        // Link frames, distal links first (they move most, so they hit first).
-        let mut lf = [Xf::IDENTITY; MAX_LINKS];
-        let nl = r.links.len().min(MAX_LINKS);
+        // Link frames (visited distal links first: they move most, so they hit first), and bounding-sphere
+        // centres once per link, for the obstacles and every pair the link is in.
         for k in 0..nl {
-            lf[k] = r.link_frame(k, &frames);
+            lf[k] = r.link_frame(k, frames);
+            centers[k] = lf[k].apply(r.links[k].bound_c);
         }
         for k in (0..nl).rev() {
             let l = &r.links[k];
             if l.joint.is_none() && !l.attached {
                 continue; // root-fixed links (link0, chassis) never move relative to the environment
             }
-            let bc = lf[k].apply(l.bound_c);
+            let bc = centers[k];
             let br = l.bound_r + m;
             for (oi, o) in self.env.obstacles.iter().enumerate() {
                 tests += 1;
@@ -200,6 +266,7 @@ impl CollisionChecker {
                 }
                 for s in &r.spheres[l.first..l.first + l.count] {
                     tests += 1;
+                    // Transformed here, not cached: the first hit ends the check.
                     let (c, sr) = (lf[k].apply(s.c), s.r + m);
                     let reach = sr + o.bound;
                     if (c - o.center).length_squared() <= reach * reach && o.overlaps_sphere(c, sr) {
@@ -217,7 +284,7 @@ impl CollisionChecker {
             for (i, &(a, b)) in r.self_pairs.iter().enumerate() {
                 let (a, b) = (a as usize, b as usize);
                 let (la, lb) = (&r.links[a], &r.links[b]);
-                let (ca, cb) = (lf[a].apply(la.bound_c), lf[b].apply(lb.bound_c));
+                let (ca, cb) = (centers[a], centers[b]);
                 let rr = la.bound_r + lb.bound_r + 2.0 * m;
                 tests += 1;
                 if (ca - cb).length_squared() > rr * rr
@@ -225,16 +292,17 @@ impl CollisionChecker {
                 {
                     continue;
                 }
-                for sa in &r.spheres[la.first..la.first + la.count] {
-                    let pa = lf[a].apply(sa.c);
+                sp.link(r, a, &lf[a]);
+                sp.link(r, b, &lf[b]);
+                let (at_a, at_b) = (sp.of(r, a), sp.of(r, b));
+                for (sa, &pa) in r.spheres[la.first..la.first + la.count].iter().zip(at_a) {
                     // Skip spheres of `a` that cannot reach `b`'s bound.
                     let ra = sa.r + lb.bound_r + 2.0 * m;
                     if (pa - cb).length_squared() > ra * ra {
                         continue;
                     }
-                    for sb in &r.spheres[lb.first..lb.first + lb.count] {
+                    for (sb, &pb) in r.spheres[lb.first..lb.first + lb.count].iter().zip(at_b) {
                         tests += 1;
-                        let pb: Vec3A = lf[b].apply(sb.c);
                         let rs = sa.r + sb.r + 2.0 * m;
                         if (pa - pb).length_squared() <= rs * rs {
                             self.tests.set(self.tests.get() + tests);
@@ -271,10 +339,14 @@ impl CollisionChecker {
             *d = *s as f32;
         }
         let n = q.len().min(MAX_DOF);
-        let mut frames = [Xf::IDENTITY; MAX_DOF];
-        r.joint_frames(&qf[..n], &mut frames[..n]);
-        let m = self.margin;
         let nl = r.links.len().min(MAX_LINKS);
+        let mut scratch = self.scalar.borrow_mut();
+        let Scratch { frames, links: lf, spheres, .. } = &mut *scratch;
+        let mut sp = Spheres::new(spheres, r);
+        frames.resize(n, Xf::IDENTITY);
+        lf.resize(nl, Xf::IDENTITY);
+        r.joint_frames(&qf[..n], frames);
+        let m = self.margin;
         out.links = nl;
         out.dof = n;
         out.pairs.clear();
@@ -288,12 +360,11 @@ impl CollisionChecker {
         out.radii.resize(nl, 0.0);
         out.axes.resize(n, (Vec3A::ZERO, Vec3A::ZERO));
         for (i, axis) in out.axes.iter_mut().enumerate() {
-            *axis = (r.joint_axis(i, &frames), frames[i].t);
+            *axis = (r.joint_axis(i, frames), frames[i].t);
         }
         let (clear, lever, centers) = (&mut out.clear, &mut out.lever, &mut out.centers);
-        let mut lf = [Xf::IDENTITY; MAX_LINKS];
         for k in 0..nl {
-            lf[k] = r.link_frame(k, &frames);
+            lf[k] = r.link_frame(k, frames);
             centers[k] = lf[k].apply(r.links[k].bound_c);
             let moved_by = r.links[k].joint.map_or(0, |j| j + 1).min(n);
             out.moved_by[k] = moved_by as u8;
@@ -329,9 +400,9 @@ impl CollisionChecker {
                     clear[k] = d;
                     continue;
                 }
-                for s in &r.spheres[l.first..l.first + l.count] {
+                for (s, c) in r.spheres[l.first..l.first + l.count].iter().zip(sp.link(r, k, &lf[k])) {
                     tests += 1;
-                    let ds = o.distance(lf[k].apply(s.c)) - s.r - m;
+                    let ds = o.distance(*c) - s.r - m;
                     if ds < clear[k] {
                         clear[k] = ds;
                         if ds <= 0.0 {
@@ -364,20 +435,18 @@ impl CollisionChecker {
                 if best <= 2.0 * refine {
                     // Each link's spheres against the other's bound: both are lower bounds on the gap, so the
                     // larger is too, at a few square roots instead of every sphere pair.
-                    let (pa, pb) = (&mut [Vec3A::ZERO; MAX_PAIR_SPHERES], &mut [Vec3A::ZERO; MAX_PAIR_SPHERES]);
-                    let (na, nb) = (la.count.min(MAX_PAIR_SPHERES), lb.count.min(MAX_PAIR_SPHERES));
-                    let ga = spheres_to_bound(r, a, &lf[a], centers[b], lb.bound_r + 2.0 * m, &mut pa[..na]);
-                    let gb = spheres_to_bound(r, b, &lf[b], centers[a], la.bound_r + 2.0 * m, &mut pb[..nb]);
+                    sp.link(r, a, &lf[a]);
+                    sp.link(r, b, &lf[b]);
+                    let (at_a, at_b) = (sp.of(r, a), sp.of(r, b));
+                    let ga = spheres_to_bound(r, a, at_a, centers[b], lb.bound_r + 2.0 * m);
+                    let gb = spheres_to_bound(r, b, at_b, centers[a], la.bound_r + 2.0 * m);
                     best = best.max(ga.max(gb));
                     if best <= refine {
-                        // Close: every sphere pair (transformed again past the kept ones), squared before any
-                        // square root.
+                        // Close: every sphere pair, squared before any square root.
                         best = far;
-                        for (i, sa) in r.spheres[la.first..la.first + la.count].iter().enumerate() {
-                            let p = if i < na { pa[i] } else { lf[a].apply(sa.c) };
-                            for (j, sb) in r.spheres[lb.first..lb.first + lb.count].iter().enumerate() {
+                        for (sa, &p) in r.spheres[la.first..la.first + la.count].iter().zip(at_a) {
+                            for (sb, &o) in r.spheres[lb.first..lb.first + lb.count].iter().zip(at_b) {
                                 tests += 1;
-                                let o = if j < nb { pb[j] } else { lf[b].apply(sb.c) };
                                 // ds < best  <=>  |p - o| < best + sa.r + sb.r + 2m
                                 let reach = best + sa.r + sb.r + 2.0 * m;
                                 let d2 = (p - o).length_squared();

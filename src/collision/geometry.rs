@@ -58,7 +58,8 @@ pub enum Shape {
 pub struct Obstacle {
     pub shape: Shape,
     pub pose: Xf,
-    inv: Xf,
+    /// The inverse pose (world to local).
+    pub(crate) inv: Xf,
     /// Bounding sphere (world): centre and radius.
     pub center: Vec3A,
     pub bound: f32,

@@ -10,6 +10,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::checker::MAX_DOF;
 use super::geometry::{Vec3A, Xf};
 use super::pair_table::PairTables;
 use crate::math::Iso;
@@ -56,13 +57,15 @@ pub enum ModelError {
     UnsupportedJoint(String),
     #[error("mesh geometry on link {0:?} is not supported")]
     Mesh(String),
+    #[error("the arm has {0} joints; the collision checker handles at most {max}", max = super::checker::MAX_DOF)]
+    TooManyJoints(usize),
 }
 
 /// The robot collision model.
 #[derive(Clone, Debug)]
 pub struct RobotGeometry {
     /// Per joint: origin transform and axis sign (+1 or -1 about z).
-    origins: Vec<(Xf, f32)>,
+    pub(crate) origins: Vec<(Xf, f32)>,
     pub links: Vec<LinkGeometry>,
     pub spheres: Vec<Sphere>,
     /// The exact primitives each link's spheres cover (same order as `links`).
@@ -136,6 +139,9 @@ impl RobotGeometry {
         chassis: Option<(Iso, [f64; 3])>,
     ) -> Result<RobotGeometry, ModelError> {
         let chain: &Chain = &robot.chain;
+        if chain.joints.len() > MAX_DOF {
+            return Err(ModelError::TooManyJoints(chain.joints.len()));
+        }
         let mut origins = Vec::new();
         for j in &chain.joints {
             if j.kind != JointKind::Revolute || (j.axis.x.abs() > 1e-9 || j.axis.y.abs() > 1e-9) {
@@ -283,10 +289,17 @@ impl RobotGeometry {
     /// Joint frames for `q` (f32 forward kinematics).
     #[inline]
     pub fn joint_frames(&self, q: &[f32], frames: &mut [Xf]) {
+        let n = self.origins.len();
+        let (mut angle, mut sin, mut cos) = ([0f32; MAX_DOF], [0f32; MAX_DOF], [0f32; MAX_DOF]);
+        for (a, ((_, sign), q)) in angle.iter_mut().zip(self.origins.iter().zip(q)) {
+            *a = sign * q;
+        }
+        // The batched check's trigonometry, so that its lanes repeat these frames bit for bit.
+        super::lanes::sin_cos_each(&angle[..n], &mut sin[..n], &mut cos[..n]);
         let mut cur = Xf::IDENTITY;
-        for (i, (o, sign)) in self.origins.iter().enumerate() {
+        for (i, (o, _)) in self.origins.iter().enumerate() {
             let m = cur.mul(o);
-            let (s, c) = (sign * q[i]).sin_cos();
+            let (s, c) = (sin[i], cos[i]);
             let (x, y) = (m.r.x_axis, m.r.y_axis);
             cur = Xf { r: rapier3d::math::glamx::Mat3A::from_cols(x * c + y * s, y * c - x * s, m.r.z_axis), t: m.t };
             frames[i] = cur;

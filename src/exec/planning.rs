@@ -48,6 +48,16 @@ impl ValidityChecker for EndpointsRelaxed<'_> {
         self.pick(q).is_free(q)
     }
 
+    fn valid_mask(&self, dof: usize, qs: &[f64]) -> u32 {
+        // One batch where a single checker judges every configuration, else one by one.
+        let Some(c) = qs.get(..dof).map(|q| self.pick(q)) else { return 0 };
+        if qs.chunks_exact(dof.max(1)).take(crate::motion::BATCH).all(|q| std::ptr::eq(self.pick(q), c)) {
+            c.free_mask(dof, qs)
+        } else {
+            crate::motion::valid_one_by_one(self, dof, qs)
+        }
+    }
+
     fn lever_arms(&self) -> Option<&[f64]> {
         Some(&self.margin.robot.lever_arms)
     }

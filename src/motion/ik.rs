@@ -5,7 +5,7 @@
 use nalgebra::{Matrix6, Vector6};
 use rand_chacha::ChaCha8Rng;
 
-use super::{JointSpace, Path, ValidityChecker};
+use super::{BATCH, JointSpace, Path, ValidityChecker};
 use crate::math::{DQuat, DVec3, Iso, rotation_vector};
 use crate::robot::Chain;
 
@@ -192,27 +192,49 @@ pub fn cartesian_path(
     let mut rng = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
     let mut path = vec![start.to_vec()];
     let mut q = start.to_vec();
+    // Waypoints are checked for collision BATCH at a time (the first colliding one is reported, before any
+    // later failure to solve).
+    let mut checked = 1;
+    let check = |path: &Path, checked: &mut usize| -> Result<(), IkError> {
+        let Some(v) = validity else { return Ok(()) };
+        let dof = start.len();
+        while *checked < path.len() {
+            let batch = &path[*checked..path.len().min(*checked + BATCH)];
+            let flat: Vec<f64> = batch.concat();
+            let free = v.valid_mask(dof, &flat);
+            if let Some(i) = (0..batch.len()).find(|i| free >> i & 1 == 0) {
+                return Err(IkError::CartesianBroken {
+                    step: *checked + i,
+                    steps,
+                    reason: "the waypoint is in collision".into(),
+                });
+            }
+            *checked += batch.len();
+        }
+        Ok(())
+    };
     for k in 1..=steps {
         let t = k as f64 / steps as f64;
         let p: DVec3 = from.translation.lerp(target.translation, t);
         let r: DQuat = from.rotation.slerp(target.rotation, t);
         let goal = Iso::new(p, r);
-        let s = solve_ik(chain, &goal, &q, &ik, &mut rng, None).map_err(|e| IkError::CartesianBroken {
-            step: k,
-            steps,
-            reason: e.to_string(),
-        })?;
-        let jump = s.q.iter().zip(&q).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        if jump > opts.max_joint_jump {
-            return Err(IkError::CartesianBroken { step: k, steps, reason: format!("a joint jumps {jump:.3} rad") });
+        let broken = match solve_ik(chain, &goal, &q, &ik, &mut rng, None) {
+            Err(e) => Some(e.to_string()),
+            Ok(s) => {
+                let jump = s.q.iter().zip(&q).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                q = s.q;
+                (jump > opts.max_joint_jump).then(|| format!("a joint jumps {jump:.3} rad"))
+            }
+        };
+        if let Some(reason) = broken {
+            check(&path, &mut checked)?;
+            return Err(IkError::CartesianBroken { step: k, steps, reason });
         }
-        if let Some(v) = validity
-            && !v.is_valid(&s.q)
-        {
-            return Err(IkError::CartesianBroken { step: k, steps, reason: "the waypoint is in collision".into() });
-        }
-        q = s.q;
         path.push(q.clone());
+        if path.len() - checked == BATCH {
+            check(&path, &mut checked)?;
+        }
     }
+    check(&path, &mut checked)?;
     Ok(path)
 }

@@ -37,6 +37,12 @@ pub type Path = Vec<Vec<f64>>;
 /// Decides whether a configuration is valid.
 pub trait ValidityChecker {
     fn is_valid(&self, q: &[f64]) -> bool;
+    /// Which of up to [`BATCH`] configurations are valid (`qs`: one after another, `dof` values each): bit `i`
+    /// for configuration `i`, the answers of [`ValidityChecker::is_valid`]. Checkers that compute several
+    /// together (on SIMD lanes) override it.
+    fn valid_mask(&self, dof: usize, qs: &[f64]) -> u32 {
+        valid_one_by_one(self, dof, qs)
+    }
     /// For each joint, a bound on the distance from the joint's origin to any point of the robot it moves, so
     /// also on how far such a point moves per radian of that joint (m/rad): lets the motion validator bound
     /// the Cartesian gap between checked samples, and the acceleration of points along an edge.
@@ -58,9 +64,24 @@ pub trait ValidityChecker {
     }
 }
 
+/// [`ValidityChecker::valid_mask`] from [`ValidityChecker::is_valid`], one configuration at a time.
+pub fn valid_one_by_one<V: ValidityChecker + ?Sized>(v: &V, dof: usize, qs: &[f64]) -> u32 {
+    if dof == 0 {
+        return 0;
+    }
+    qs.chunks_exact(dof).take(BATCH).enumerate().fold(0, |m, (i, q)| m | (v.is_valid(q) as u32) << i)
+}
+
+/// Most configurations in one [`ValidityChecker::valid_mask`] call.
+pub const BATCH: usize = crate::collision::lanes::LANES;
+
 impl ValidityChecker for CollisionChecker {
     fn is_valid(&self, q: &[f64]) -> bool {
         self.is_free(q)
+    }
+
+    fn valid_mask(&self, dof: usize, qs: &[f64]) -> u32 {
+        self.free_mask(dof, qs)
     }
 
     fn lever_arms(&self) -> Option<&[f64]> {
@@ -88,6 +109,10 @@ pub struct SampledOnly<'a>(pub &'a dyn ValidityChecker);
 impl ValidityChecker for SampledOnly<'_> {
     fn is_valid(&self, q: &[f64]) -> bool {
         self.0.is_valid(q)
+    }
+
+    fn valid_mask(&self, dof: usize, qs: &[f64]) -> u32 {
+        self.0.valid_mask(dof, qs)
     }
 
     fn lever_arms(&self) -> Option<&[f64]> {

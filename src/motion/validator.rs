@@ -6,7 +6,7 @@ use std::hash::Hasher;
 
 use rustc_hash::FxHashMap;
 
-use super::{JointSpace, ValidityChecker};
+use super::{BATCH, JointSpace, ValidityChecker};
 use crate::collision::Vec3A;
 use crate::collision::checker::{Clearances, MAX_DOF};
 
@@ -45,6 +45,8 @@ const STRIDE: f64 = 1.8;
 /// A reach (edge parameter) beyond which a tighter bound is not worth computing: two such samples cover an
 /// edge.
 const ENOUGH: f64 = 0.5;
+/// Fewest samples checked as one batch (fewer are checked one by one).
+const MIN_BATCH: usize = 4;
 /// Edge ends whose clearances a validator keeps.
 const END_CACHE: usize = 8192;
 
@@ -104,17 +106,41 @@ impl<'a> MotionValidator<'a> {
             return self.edge_valid_advancing(a, b);
         }
         let n = self.segments(a, b);
-        if n <= 1 {
-            return true;
+        n <= 1 || self.samples_valid(a, b, n, bisection_order(n))
+    }
+
+    /// Whether the configurations `a + i / n (b - a)` are valid for every `i` of `order`, checked in that
+    /// order, [`BATCH`] at a time where the validity checker batches (runs of fewer than [`MIN_BATCH`] one by
+    /// one: a batch costs about that many single checks).
+    fn samples_valid(&self, a: &[f64], b: &[f64], n: usize, order: impl Iterator<Item = usize>) -> bool {
+        let dof = a.len();
+        let mut buf = [0.0; MAX_DOF * BATCH];
+        if dof > MAX_DOF {
+            let mut q = vec![0.0; dof];
+            return order.into_iter().all(|i| {
+                JointSpace::interpolate(a, b, i as f64 / n as f64, &mut q);
+                self.is_valid(&q)
+            });
         }
-        let mut q = vec![0.0; a.len()];
-        for i in bisection_order(n) {
-            JointSpace::interpolate(a, b, i as f64 / n as f64, &mut q);
-            if !self.is_valid(&q) {
-                return false;
+        let mut k = 0;
+        let flush = |k: usize, buf: &[f64]| -> bool {
+            if k < MIN_BATCH {
+                return buf[..k * dof].chunks_exact(dof).all(|q| self.is_valid(q));
+            }
+            self.checks.set(self.checks.get() + k as u64);
+            self.validity.valid_mask(dof, &buf[..k * dof]) == (1 << k) - 1
+        };
+        for i in order {
+            JointSpace::interpolate(a, b, i as f64 / n as f64, &mut buf[k * dof..(k + 1) * dof]);
+            k += 1;
+            if k == BATCH {
+                if !flush(k, &buf) {
+                    return false;
+                }
+                k = 0;
             }
         }
-        true
+        k == 0 || flush(k, &buf)
     }
 
     fn edge_valid_advancing(&self, a: &[f64], b: &[f64]) -> bool {
@@ -134,13 +160,9 @@ impl<'a> MotionValidator<'a> {
         // PRECHECK_SPACING * 2, one more level of bisection per doubling, so that long shortcuts through
         // obstacles are rejected before advancing along them.
         let n = ((JointSpace::distance(a, b) / PRECHECK_SPACING) as usize + 1).next_power_of_two().clamp(2, 64);
-        for i in bisection_order(n).skip(1) {
-            let t = i as f64 / n as f64;
-            JointSpace::interpolate(a, b, t, q);
-            if !self.is_valid(q) {
-                self.mid.replace(mid);
-                return false;
-            }
+        if !self.samples_valid(a, b, n, bisection_order(n).skip(1)) {
+            self.mid.replace(mid);
+            return false;
         }
         let (mut step, mut dq) = ([0.0; MAX_DOF], [0.0; MAX_DOF]);
         for i in 0..dof {

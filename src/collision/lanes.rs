@@ -1,0 +1,234 @@
+//! Eight f32 lanes of 3-vectors and rigid transforms (structure of arrays over `wide::f32x8`), for checking
+//! eight configurations at once. Every operation repeats, lane by lane, the arithmetic of the scalar types in
+//! [`super::geometry`] (glam's `Vec3A`, `Mat3A` and [`Xf`]) in the same order, with no fused multiply-add, so a
+//! lane holds the scalar result bit for bit. `wide` compiles to AVX where the build enables it, to two SSE
+//! halves on baseline x86-64, and to portable code elsewhere; the bits are the same in each.
+//!
+//! Sines and cosines come from `wide`'s lane-wise polynomial ([`sin_cos`]); the scalar forward kinematics
+//! calls the same function (eight joints to a call), so both paths see the same angles' bits.
+
+use std::ops::{Add, Sub};
+
+use wide::f32x8;
+
+use super::geometry::{Vec3A, Xf};
+
+/// Lanes per batch.
+pub const LANES: usize = 8;
+
+/// Eight 3-vectors.
+#[derive(Clone, Copy, Debug)]
+pub struct V3 {
+    pub x: f32x8,
+    pub y: f32x8,
+    pub z: f32x8,
+}
+
+impl V3 {
+    pub const ZERO: V3 = V3 { x: f32x8::ZERO, y: f32x8::ZERO, z: f32x8::ZERO };
+
+    #[inline(always)]
+    pub fn splat(v: Vec3A) -> V3 {
+        V3 { x: f32x8::splat(v.x), y: f32x8::splat(v.y), z: f32x8::splat(v.z) }
+    }
+
+    /// Lane `i` as a scalar vector.
+    pub fn lane(&self, i: usize) -> Vec3A {
+        Vec3A::new(self.x.as_array()[i], self.y.as_array()[i], self.z.as_array()[i])
+    }
+
+    #[inline(always)]
+    pub fn scale(self, s: f32x8) -> V3 {
+        V3 { x: self.x * s, y: self.y * s, z: self.z * s }
+    }
+
+    /// `Vec3A::length_squared`: (x x + y y) + z z.
+    #[inline(always)]
+    pub fn length_squared(self) -> f32x8 {
+        self.x * self.x + self.y * self.y + self.z * self.z
+    }
+
+    /// `Vec3A::abs`.
+    #[inline(always)]
+    pub fn abs(self) -> V3 {
+        V3 { x: self.x.abs(), y: self.y.abs(), z: self.z.abs() }
+    }
+
+    /// `Vec3A::max` (SSE's `maxps`: the second operand where either is not a number).
+    #[inline(always)]
+    pub fn max(self, o: V3) -> V3 {
+        V3 { x: self.x.fast_max(o.x), y: self.y.fast_max(o.y), z: self.z.fast_max(o.z) }
+    }
+}
+
+impl Add for V3 {
+    type Output = V3;
+    #[inline(always)]
+    fn add(self, o: V3) -> V3 {
+        V3 { x: self.x + o.x, y: self.y + o.y, z: self.z + o.z }
+    }
+}
+
+impl Sub for V3 {
+    type Output = V3;
+    #[inline(always)]
+    fn sub(self, o: V3) -> V3 {
+        V3 { x: self.x - o.x, y: self.y - o.y, z: self.z - o.z }
+    }
+}
+
+/// Eight rigid transforms: rotation columns and translation.
+#[derive(Clone, Copy, Debug)]
+pub struct X8 {
+    pub cols: [V3; 3],
+    pub t: V3,
+}
+
+impl X8 {
+    #[inline(always)]
+    pub fn splat(x: &Xf) -> X8 {
+        X8 { cols: [V3::splat(x.r.x_axis), V3::splat(x.r.y_axis), V3::splat(x.r.z_axis)], t: V3::splat(x.t) }
+    }
+
+    /// `Mat3A * Vec3A`: (x_axis v.x + y_axis v.y) + z_axis v.z.
+    #[inline(always)]
+    pub fn rotate(&self, v: V3) -> V3 {
+        self.cols[0].scale(v.x).add(self.cols[1].scale(v.y)).add(self.cols[2].scale(v.z))
+    }
+
+    /// The rotation applied to a vector that is the same in every lane.
+    #[inline(always)]
+    pub fn rotate_const(&self, v: Vec3A) -> V3 {
+        let s = |c: f32| f32x8::splat(c);
+        self.cols[0].scale(s(v.x)).add(self.cols[1].scale(s(v.y))).add(self.cols[2].scale(s(v.z)))
+    }
+
+    /// [`Xf::apply`] to a point that is the same in every lane.
+    #[inline(always)]
+    pub fn apply_const(&self, p: Vec3A) -> V3 {
+        self.rotate_const(p).add(self.t)
+    }
+
+    /// [`Xf::apply`].
+    #[inline(always)]
+    pub fn apply(&self, p: V3) -> V3 {
+        self.rotate(p).add(self.t)
+    }
+
+    /// [`Xf::mul`] by a transform that is the same in every lane.
+    #[inline(always)]
+    pub fn mul_const(&self, o: &Xf) -> X8 {
+        X8 {
+            cols: [self.rotate_const(o.r.x_axis), self.rotate_const(o.r.y_axis), self.rotate_const(o.r.z_axis)],
+            t: self.rotate_const(o.t).add(self.t),
+        }
+    }
+}
+
+/// What the lanes compile to in this build, and what the CPU offers (for benchmark output).
+pub fn describe_simd() -> String {
+    let build = if cfg!(target_feature = "avx") {
+        "f32x8 on AVX (256-bit)"
+    } else if cfg!(target_feature = "sse2") {
+        "f32x8 as two SSE halves (128-bit)"
+    } else if cfg!(target_feature = "neon") {
+        "f32x8 as two NEON halves (128-bit)"
+    } else {
+        "f32x8 in portable scalar code"
+    };
+    #[cfg(target_arch = "x86_64")]
+    let cpu = {
+        let mut f = Vec::new();
+        if std::arch::is_x86_feature_detected!("avx2") {
+            f.push("avx2");
+        }
+        if std::arch::is_x86_feature_detected!("fma") {
+            f.push("fma");
+        }
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            f.push("avx512f");
+        }
+        if f.is_empty() { String::new() } else { format!("; this CPU also has {}, unused", f.join(", ")) }
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let cpu = String::new();
+    format!("{build}, no fused multiply-add{cpu}")
+}
+
+/// Sine and cosine of eight angles (lane-wise; the one trigonometry of the checker's forward kinematics).
+#[inline(always)]
+pub fn sin_cos(a: f32x8) -> (f32x8, f32x8) {
+    a.sin_cos()
+}
+
+/// Sines and cosines of up to any number of angles, eight to a call of [`sin_cos`].
+#[inline]
+pub fn sin_cos_each(a: &[f32], sin: &mut [f32], cos: &mut [f32]) {
+    for ((a, s), c) in a.chunks(LANES).zip(sin.chunks_mut(LANES)).zip(cos.chunks_mut(LANES)) {
+        let mut v = [0f32; LANES];
+        v[..a.len()].copy_from_slice(a);
+        let (vs, vc) = sin_cos(f32x8::from_array(v));
+        s.copy_from_slice(&vs.as_array()[..a.len()]);
+        c.copy_from_slice(&vc.as_array()[..a.len()]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+    use crate::collision::geometry::Mat3A;
+
+    fn random_xf(rng: &mut ChaCha8Rng) -> Xf {
+        let mut v =
+            || Vec3A::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+        Xf { r: Mat3A::from_cols(v(), v(), v()), t: v() }
+    }
+
+    /// Each lane's transform products and applications are the scalar ones bit for bit.
+    #[test]
+    fn lanes_repeat_the_scalar_arithmetic_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..200 {
+            let xs: Vec<Xf> = (0..LANES).map(|_| random_xf(&mut rng)).collect();
+            let o = random_xf(&mut rng);
+            let p = Vec3A::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), 0.37);
+            let lanes = |f: &dyn Fn(&Xf) -> f32| f32x8::from_array(std::array::from_fn(|i| f(&xs[i])));
+            let x8 = X8 {
+                cols: [0, 1, 2].map(|c| V3 {
+                    x: lanes(&|x| x.r.col(c).x),
+                    y: lanes(&|x| x.r.col(c).y),
+                    z: lanes(&|x| x.r.col(c).z),
+                }),
+                t: V3 { x: lanes(&|x| x.t.x), y: lanes(&|x| x.t.y), z: lanes(&|x| x.t.z) },
+            };
+            let m = x8.mul_const(&o);
+            let a = x8.apply_const(p);
+            for (i, x) in xs.iter().enumerate() {
+                let s = x.mul(&o);
+                for c in 0..3 {
+                    assert_eq!(m.cols[c].lane(i).to_array().map(f32::to_bits), s.r.col(c).to_array().map(f32::to_bits));
+                }
+                assert_eq!(m.t.lane(i).to_array().map(f32::to_bits), s.t.to_array().map(f32::to_bits));
+                assert_eq!(a.lane(i).to_array().map(f32::to_bits), x.apply(p).to_array().map(f32::to_bits));
+                let d = x.apply(p) - x.t;
+                assert_eq!(a.sub(x8.t).length_squared().as_array()[i].to_bits(), d.length_squared().to_bits());
+            }
+        }
+    }
+
+    /// The lane-wise sine and cosine are within 2e-7 of the correctly rounded ones over several turns.
+    #[test]
+    fn sin_cos_is_accurate_over_joint_ranges() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let a: Vec<f32> = (0..4096).map(|_| rng.random_range(-13.0f32..13.0)).collect();
+        let (mut s, mut c) = (vec![0.0; a.len()], vec![0.0; a.len()]);
+        sin_cos_each(&a, &mut s, &mut c);
+        for ((a, s), c) in a.iter().zip(&s).zip(&c) {
+            let (es, ec) = (*a as f64).sin_cos();
+            assert!((*s as f64 - es).abs() < 2e-7 && (*c as f64 - ec).abs() < 2e-7, "{a}: {s} {c}");
+        }
+    }
+}
