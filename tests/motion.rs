@@ -451,8 +451,8 @@ fn every_planner_returns_valid_deterministic_paths() {
 }
 
 /// The motion validator's verdicts do not depend on batching: every edge gets the same answer from a checker
-/// that checks eight configurations at once and from the same checker one configuration at a time, in both of
-/// the validator's modes (proved by clearances, and sampled).
+/// that checks eight configurations (and their clearances) at once and from the same checker one configuration
+/// at a time, in both of the validator's modes (proved by clearances, and sampled).
 #[test]
 fn edges_get_the_same_verdict_batched_or_one_by_one() {
     use kitchen_sim::collision::checker::Clearances;

@@ -17,23 +17,23 @@ use super::robot::RobotGeometry;
 /// What a batch computes, kept in the checker between batches (sized to the robot once).
 #[derive(Clone, Debug, Default)]
 pub struct LaneScratch {
-    frames: Vec<X8>,
-    links: Vec<X8>,
-    centers: Vec<V3>,
-    spheres: Vec<V3>,
+    pub(super) frames: Vec<X8>,
+    pub(super) links: Vec<X8>,
+    pub(super) centers: Vec<V3>,
+    pub(super) spheres: Vec<V3>,
 }
 
 /// The robot's sphere centres in a batch, each link's transformed once when first needed.
-struct Centers<'s> {
-    kept: &'s mut [V3],
+pub(super) struct Centers<'s> {
+    pub(super) kept: &'s mut [V3],
     /// Links whose spheres are in `kept`.
-    done: u32,
+    pub(super) done: u32,
 }
 
 impl Centers<'_> {
     /// Link `k`'s spheres (frame `f`) into `kept` if not there yet.
     #[inline(always)]
-    fn link(&mut self, r: &RobotGeometry, k: usize, f: &X8) {
+    pub(super) fn link(&mut self, r: &RobotGeometry, k: usize, f: &X8) {
         if self.done & (1 << k) != 0 {
             return;
         }
@@ -46,7 +46,7 @@ impl Centers<'_> {
 
     /// Sphere `i`, after [`Centers::link`] for its link.
     #[inline(always)]
-    fn get(&self, i: usize) -> V3 {
+    pub(super) fn get(&self, i: usize) -> V3 {
         self.kept[i]
     }
 }
@@ -93,7 +93,7 @@ fn overlaps(o: &Obstacle, c: V3, r: f32x8) -> u32 {
 
 impl RobotGeometry {
     /// [`RobotGeometry::joint_frames`] for eight configurations (`q[i]`: joint `i` in every lane).
-    #[inline]
+    #[inline(always)]
     pub fn joint_frames_x8(&self, q: &[f32x8], frames: &mut [X8]) {
         let mut cur = X8::splat(&Xf::IDENTITY);
         for (i, (o, sign)) in self.origins.iter().enumerate() {
@@ -106,7 +106,7 @@ impl RobotGeometry {
     }
 
     /// [`RobotGeometry::link_frame`] in every lane.
-    #[inline]
+    #[inline(always)]
     pub fn link_frame_x8(&self, k: usize, frames: &[X8]) -> X8 {
         let l = &self.links[k];
         match l.joint {
@@ -117,44 +117,71 @@ impl RobotGeometry {
 }
 
 impl CollisionChecker {
+    /// The checker's batch scratch, taken out of it (put back when done) and sized for `joints` joints.
+    pub(super) fn lane_scratch(&self, joints: usize) -> LaneScratch {
+        let r = &self.robot;
+        let nl = r.links.len().min(MAX_LINKS);
+        let mut s = std::mem::take(&mut *self.lanes.borrow_mut());
+        s.frames.resize(joints, X8::splat(&Xf::IDENTITY));
+        s.links.resize(nl, X8::splat(&Xf::IDENTITY));
+        s.centers.resize(nl, V3::ZERO);
+        s.spheres.resize(r.spheres.len(), V3::ZERO);
+        s
+    }
+}
+
+/// Up to eight configurations on lanes: lane `i` holds configuration `i`; the spare lanes repeat the first
+/// and are never reported.
+pub(super) struct Loaded {
+    pub count: usize,
+    /// The lanes holding configurations.
+    pub live: u32,
+    /// Joints per configuration used (at most [`MAX_DOF`]).
+    pub joints: usize,
+    /// Per joint, its value in every lane.
+    pub q8: [f32x8; MAX_DOF],
+    /// The same values lane by lane (for the self-collision pairs' gap tables).
+    pub by_lane: [[f32; MAX_DOF]; LANES],
+}
+
+impl Loaded {
+    /// The first `limit` (at most eight) configurations of `qs` (`dof` values each), or `None` if there are
+    /// none.
+    pub fn new(dof: usize, qs: &[f64], limit: usize) -> Option<Loaded> {
+        let count = qs.len().checked_div(dof).unwrap_or(0).min(LANES).min(limit);
+        if count == 0 {
+            return None;
+        }
+        let joints = dof.min(MAX_DOF);
+        let mut by_lane = [[0f32; MAX_DOF]; LANES];
+        for (lane, q) in by_lane.iter_mut().enumerate() {
+            let i = lane.min(count - 1);
+            for (v, x) in q.iter_mut().zip(&qs[i * dof..i * dof + joints]) {
+                *v = *x as f32;
+            }
+        }
+        let mut q8 = [f32x8::ZERO; MAX_DOF];
+        for (j, v) in q8.iter_mut().enumerate().take(joints) {
+            *v = f32x8::from_array(std::array::from_fn(|lane| by_lane[lane][j]));
+        }
+        Some(Loaded { count, live: (1 << count) - 1, joints, q8, by_lane })
+    }
+}
+
+impl CollisionChecker {
     /// Which of up to eight configurations are collision-free: `qs` holds them one after another, `dof`
     /// values each; bit `i` of the result is set when configuration `i` is free, exactly when
     /// [`CollisionChecker::is_free`] says so. Configurations past the eighth are not looked at.
     pub fn free_mask(&self, dof: usize, qs: &[f64]) -> u32 {
-        let n = qs.len().checked_div(dof).unwrap_or(0).min(LANES);
-        if n == 0 {
+        let Some(Loaded { count: n, live, joints: dof, q8, by_lane }) = Loaded::new(dof, qs, LANES) else {
             return 0;
-        }
-        let dof = dof.min(MAX_DOF);
+        };
         self.add_configurations(n as u64);
-        let live: u32 = (1 << n) - 1;
-        // Lane i holds configuration i; the spare lanes repeat the first and are never reported.
-        let mut qf = [[0f32; LANES]; MAX_DOF];
-        for (lane, i) in (0..LANES).map(|i| (i, i.min(n - 1))) {
-            for j in 0..dof {
-                qf[j][lane] = qs[i * dof + j] as f32;
-            }
-        }
-        // The same values lane by lane, for the self-collision pairs' gap tables.
-        let mut by_lane = [[0f32; MAX_DOF]; LANES];
-        for (lane, q) in by_lane.iter_mut().enumerate() {
-            for j in 0..dof {
-                q[j] = qf[j][lane];
-            }
-        }
-        let mut q8 = [f32x8::ZERO; MAX_DOF];
-        for j in 0..dof {
-            q8[j] = f32x8::from_array(qf[j]);
-        }
         let r = &self.robot;
         // Frames and centres live in the checker between calls: as stack arrays their 20 KB would be filled
         // on every call.
-        let mut scratch = std::mem::take(&mut *self.lanes.borrow_mut());
         let nl = r.links.len().min(MAX_LINKS);
-        scratch.frames.resize(dof, X8::splat(&Xf::IDENTITY));
-        scratch.links.resize(nl, X8::splat(&Xf::IDENTITY));
-        scratch.centers.resize(nl, V3::ZERO);
-        scratch.spheres.resize(r.spheres.len(), V3::ZERO);
+        let mut scratch = self.lane_scratch(dof);
         let LaneScratch { frames, links: lf, centers, spheres } = &mut scratch;
         r.joint_frames_x8(&q8[..dof], frames);
         let m = self.margin;
@@ -265,7 +292,7 @@ impl CollisionChecker {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -275,7 +302,8 @@ mod tests {
     use crate::motion::JointSpace;
     use crate::robot::RobotModel;
 
-    fn checker(seed: u64) -> CollisionChecker {
+    /// The Panda with a chassis and a box in its hand among twelve random boxes, cylinders and balls.
+    pub(in crate::collision) fn cluttered(seed: u64) -> CollisionChecker {
         let model = RobotModel::load(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/franka_panda/panda.urdf")).unwrap();
         let chassis = crate::math::Iso::from_xyz_rpy([0.0, 0.0, -0.2], [0.0, 0.0, 0.0]);
         let mut g = RobotGeometry::new(&model, 0.04, Some((chassis, [0.6, 0.5, 0.3]))).unwrap();
@@ -314,7 +342,7 @@ mod tests {
     fn batches_answer_as_the_scalar_check_bit_for_bit() {
         let (mut free, mut blocked) = (0, 0);
         for seed in 0..12 {
-            let mut c = checker(seed);
+            let mut c = cluttered(seed);
             c.self_collision = seed % 4 != 3;
             let space = JointSpace::new(&c.robot.limits);
             let dof = c.robot.dof();
@@ -339,7 +367,7 @@ mod tests {
 
     #[test]
     fn batched_forward_kinematics_is_the_scalar_one_bit_for_bit() {
-        let c = checker(0);
+        let c = cluttered(0);
         let (r, dof) = (&c.robot, c.robot.dof());
         let space = JointSpace::new(&r.limits);
         let mut rng = ChaCha8Rng::seed_from_u64(5);
@@ -372,7 +400,7 @@ mod tests {
 
     #[test]
     fn an_empty_batch_is_answered_without_looking() {
-        let c = checker(1);
+        let c = cluttered(1);
         assert_eq!(c.free_mask(7, &[]), 0);
         assert_eq!(c.free_mask(0, &[0.0; 7]), 0);
         assert_eq!(c.counts().configurations, 0);

@@ -144,6 +144,22 @@ impl Clearances {
         links.chain(self.pairs.iter().map(|p| p.gap)).fold(f32::INFINITY, f32::min) as f64
     }
 
+    /// Sized for `links` links and `dof` joints (once per robot; refilled in place), every clearance `cap`,
+    /// no close pairs, the lever arms 0.
+    pub(crate) fn reset(&mut self, links: usize, dof: usize, cap: f32) {
+        self.links = links;
+        self.dof = dof;
+        self.pairs.clear();
+        self.clear.resize(links, cap);
+        self.clear.fill(cap);
+        self.lever.resize(links * dof, 0.0);
+        self.lever.fill(0.0);
+        self.moved_by.resize(links, 0);
+        self.centers.resize(links, Vec3A::ZERO);
+        self.radii.resize(links, 0.0);
+        self.axes.resize(dof, (Vec3A::ZERO, Vec3A::ZERO));
+    }
+
     /// Link `k`'s lever arms, one per joint.
     #[inline]
     pub fn lever(&self, k: usize) -> &[f32] {
@@ -347,18 +363,7 @@ impl CollisionChecker {
         lf.resize(nl, Xf::IDENTITY);
         r.joint_frames(&qf[..n], frames);
         let m = self.margin;
-        out.links = nl;
-        out.dof = n;
-        out.pairs.clear();
-        // Sized once per robot; refilled in place.
-        out.clear.resize(nl, cap);
-        out.clear.fill(cap);
-        out.lever.resize(nl * n, 0.0);
-        out.lever.fill(0.0);
-        out.moved_by.resize(nl, 0);
-        out.centers.resize(nl, Vec3A::ZERO);
-        out.radii.resize(nl, 0.0);
-        out.axes.resize(n, (Vec3A::ZERO, Vec3A::ZERO));
+        out.reset(nl, n, cap);
         for (i, axis) in out.axes.iter_mut().enumerate() {
             *axis = (r.joint_axis(i, frames), frames[i].t);
         }

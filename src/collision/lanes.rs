@@ -5,7 +5,10 @@
 //! halves on baseline x86-64, and to portable code elsewhere; the bits are the same in each.
 //!
 //! Sines and cosines come from `wide`'s lane-wise polynomial ([`sin_cos`]); the scalar forward kinematics
-//! calls the same function (eight joints to a call), so both paths see the same angles' bits.
+//! calls the same function (eight joints to a call), so both paths see the same angles' bits. A build that
+//! enables FMA (`-C target-cpu=native` on most x86-64 CPUs) fuses that polynomial's multiply-adds: other bits
+//! than the default build's, so other runs (the regression scenarios' state hashes record them), but still
+//! the same in the scalar and batched checks.
 
 use std::ops::{Add, Sub};
 
@@ -46,6 +49,12 @@ impl V3 {
     #[inline(always)]
     pub fn length_squared(self) -> f32x8 {
         self.x * self.x + self.y * self.y + self.z * self.z
+    }
+
+    /// `Vec3A::length`.
+    #[inline(always)]
+    pub fn length(self) -> f32x8 {
+        self.length_squared().sqrt()
     }
 
     /// `Vec3A::abs`.
@@ -136,23 +145,24 @@ pub fn describe_simd() -> String {
     } else {
         "f32x8 in portable scalar code"
     };
+    let fma = if cfg!(target_feature = "fma") { "fused multiply-add in sin and cos" } else { "no fused multiply-add" };
     #[cfg(target_arch = "x86_64")]
     let cpu = {
         let mut f = Vec::new();
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if !cfg!(target_feature = "avx2") && std::arch::is_x86_feature_detected!("avx2") {
             f.push("avx2");
         }
-        if std::arch::is_x86_feature_detected!("fma") {
+        if !cfg!(target_feature = "fma") && std::arch::is_x86_feature_detected!("fma") {
             f.push("fma");
         }
-        if std::arch::is_x86_feature_detected!("avx512f") {
+        if !cfg!(target_feature = "avx512f") && std::arch::is_x86_feature_detected!("avx512f") {
             f.push("avx512f");
         }
-        if f.is_empty() { String::new() } else { format!("; this CPU also has {}, unused", f.join(", ")) }
+        if f.is_empty() { String::new() } else { format!("; this CPU also has {}, unused by this build", f.join(", ")) }
     };
     #[cfg(not(target_arch = "x86_64"))]
     let cpu = String::new();
-    format!("{build}, no fused multiply-add{cpu}")
+    format!("{build}, {fma}{cpu}")
 }
 
 /// Sine and cosine of eight angles (lane-wise; the one trigonometry of the checker's forward kinematics).

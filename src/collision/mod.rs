@@ -1,10 +1,12 @@
 //! Collision checking for motion planning: the robot as spheres covering its URDF collision primitives
 //! ([`robot`]), obstacles as exact primitives ([`geometry`]), the configuration checker ([`checker`]), and the
-//! same check for eight configurations at once on SIMD lanes ([`batch`], [`lanes`]).
+//! same check and its clearances for eight configurations at once on SIMD lanes ([`batch`],
+//! [`batch_clearances`], [`lanes`]).
 //! Everything here works in the arm's root frame (`panda_link0`) and in f32, for speed; exactness against the
 //! primitives is checked in the tests with parry3d's queries.
 
 pub mod batch;
+pub mod batch_clearances;
 pub mod checker;
 pub mod geometry;
 pub mod lanes;

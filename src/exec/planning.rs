@@ -41,6 +41,12 @@ impl EndpointsRelaxed<'_> {
     fn pick(&self, q: &[f64]) -> &CollisionChecker {
         if self.ends.iter().any(|e| JointSpace::distance(e, q) < RELAXED_RADIUS) { self.tight } else { self.margin }
     }
+
+    /// The checker that judges every configuration of a batch, if one does (else they go one by one).
+    fn single_checker(&self, dof: usize, qs: &[f64]) -> Option<&CollisionChecker> {
+        let c = self.pick(qs.get(..dof)?);
+        qs.chunks_exact(dof.max(1)).take(crate::motion::BATCH).all(|q| std::ptr::eq(self.pick(q), c)).then_some(c)
+    }
 }
 
 impl ValidityChecker for EndpointsRelaxed<'_> {
@@ -49,12 +55,9 @@ impl ValidityChecker for EndpointsRelaxed<'_> {
     }
 
     fn valid_mask(&self, dof: usize, qs: &[f64]) -> u32 {
-        // One batch where a single checker judges every configuration, else one by one.
-        let Some(c) = qs.get(..dof).map(|q| self.pick(q)) else { return 0 };
-        if qs.chunks_exact(dof.max(1)).take(crate::motion::BATCH).all(|q| std::ptr::eq(self.pick(q), c)) {
-            c.free_mask(dof, qs)
-        } else {
-            crate::motion::valid_one_by_one(self, dof, qs)
+        match self.single_checker(dof, qs) {
+            Some(c) => c.free_mask(dof, qs),
+            None => crate::motion::valid_one_by_one(self, dof, qs),
         }
     }
 
@@ -68,6 +71,13 @@ impl ValidityChecker for EndpointsRelaxed<'_> {
 
     fn link_clearances(&self, q: &[f64], cap: f32, out: &mut Clearances) -> bool {
         self.pick(q).link_clearances(q, cap, out)
+    }
+
+    fn link_clearances_batch(&self, dof: usize, qs: &[f64], cap: f32, outs: &mut [Clearances]) -> u32 {
+        match self.single_checker(dof, qs) {
+            Some(c) => c.link_clearances_batch(dof, qs, cap, outs),
+            None => crate::motion::clearances_one_by_one(self, dof, qs, cap, outs),
+        }
     }
 
     fn self_pairs(&self) -> &[(u16, u16)] {

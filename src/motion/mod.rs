@@ -58,6 +58,12 @@ pub trait ValidityChecker {
     fn link_clearances(&self, _q: &[f64], _cap: f32, _out: &mut Clearances) -> bool {
         false
     }
+    /// [`ValidityChecker::link_clearances`] for up to [`BATCH`] configurations (`qs`: one after another, `dof`
+    /// values each) into `outs` (one each); bit `i` of the result for configuration `i`. Checkers that compute
+    /// several together override it.
+    fn link_clearances_batch(&self, dof: usize, qs: &[f64], cap: f32, outs: &mut [Clearances]) -> u32 {
+        clearances_one_by_one(self, dof, qs, cap, outs)
+    }
     /// The self-collision pairs the clearances describe (link indices), in the order `ClosePair::index` uses.
     fn self_pairs(&self) -> &[(u16, u16)] {
         &[]
@@ -70,6 +76,24 @@ pub fn valid_one_by_one<V: ValidityChecker + ?Sized>(v: &V, dof: usize, qs: &[f6
         return 0;
     }
     qs.chunks_exact(dof).take(BATCH).enumerate().fold(0, |m, (i, q)| m | (v.is_valid(q) as u32) << i)
+}
+
+/// [`ValidityChecker::link_clearances_batch`] from [`ValidityChecker::link_clearances`], one at a time.
+pub fn clearances_one_by_one<V: ValidityChecker + ?Sized>(
+    v: &V,
+    dof: usize,
+    qs: &[f64],
+    cap: f32,
+    outs: &mut [Clearances],
+) -> u32 {
+    if dof == 0 {
+        return 0;
+    }
+    qs.chunks_exact(dof)
+        .take(BATCH)
+        .zip(outs)
+        .enumerate()
+        .fold(0, |m, (i, (q, out))| m | (v.link_clearances(q, cap, out) as u32) << i)
 }
 
 /// Most configurations in one [`ValidityChecker::valid_mask`] call.
@@ -94,6 +118,10 @@ impl ValidityChecker for CollisionChecker {
 
     fn link_clearances(&self, q: &[f64], cap: f32, out: &mut Clearances) -> bool {
         CollisionChecker::link_clearances(self, q, cap, out)
+    }
+
+    fn link_clearances_batch(&self, dof: usize, qs: &[f64], cap: f32, outs: &mut [Clearances]) -> u32 {
+        CollisionChecker::link_clearances_batch(self, dof, qs, cap, outs)
     }
 
     fn self_pairs(&self) -> &[(u16, u16)] {

@@ -27,6 +27,7 @@ pub struct MotionValidator<'a> {
     mid: Cell<Clearances>,
     reaches: Cell<Vec<Reach>>,
     pending: Cell<Vec<(f64, usize)>>,
+    batch: Cell<Vec<Clearances>>,
 }
 
 /// Clearances of the edge ends a validator has seen, by a hash of the configuration's bits (with the
@@ -45,6 +46,8 @@ const STRIDE: f64 = 1.8;
 /// A reach (edge parameter) beyond which a tighter bound is not worth computing: two such samples cover an
 /// edge.
 const ENOUGH: f64 = 0.5;
+/// Samples a gap must need (at its ends' reaches) to get a batch of clearances instead of one sample.
+const SPECULATE: f64 = 5.0;
 /// Fewest samples checked as one batch (fewer are checked one by one).
 const MIN_BATCH: usize = 4;
 /// Edge ends whose clearances a validator keeps.
@@ -68,6 +71,7 @@ impl<'a> MotionValidator<'a> {
             mid: Cell::new(Clearances::default()),
             reaches: Cell::new(Vec::new()),
             pending: Cell::new(Vec::new()),
+            batch: Cell::new(Vec::new()),
         }
     }
 
@@ -193,6 +197,7 @@ impl<'a> MotionValidator<'a> {
         self.mid.replace(mid);
         let mut left = (0.0, ra);
         let mut pending = self.pending.take();
+        let mut batch = self.batch.take();
         pending.clear();
         pending.push((1.0, rb));
         pending.push((0.5, rm));
@@ -204,9 +209,36 @@ impl<'a> MotionValidator<'a> {
                 left = pending.pop().expect("non-empty");
                 continue;
             }
-            // Not yet: a sample in the middle of the gap between the two reaches if it closes the gap reaching
-            // about as far as they do, or else a little less than two reaches on (clearances vary).
+            // Not yet. A gap that would take SPECULATE or more samples at these reaches gets BATCH of them at
+            // once, spread over it (computed together, at about the cost of SPECULATE one by one).
             let gap = span - r0.min - r1.min;
+            if gap >= SPECULATE * (r0.min + r1.min) {
+                let ts: [f64; BATCH] = std::array::from_fn(|i| t0 + r0.min + gap * (i as f64 + 0.5) / BATCH as f64);
+                if !ts.iter().all(|&t| t > t0 && t < t1) {
+                    valid = false;
+                    break;
+                }
+                let mut qs = [0.0; MAX_DOF * BATCH];
+                for (t, q) in ts.iter().zip(qs.chunks_exact_mut(dof)) {
+                    JointSpace::interpolate(a, b, *t, q);
+                }
+                self.checks.set(self.checks.get() + BATCH as u64);
+                batch.resize_with(BATCH, Clearances::default);
+                let free = self.validity.link_clearances_batch(dof, &qs[..BATCH * dof], CLEARANCE_CAP, &mut batch);
+                if free != (1 << BATCH) - 1 || batch.iter().any(|c| c.closest() < MIN_ADVANCE) {
+                    valid = false;
+                    break;
+                }
+                // Pushed farthest first: the stack's top stays the nearest sample.
+                for (t, c) in ts.iter().zip(&batch).rev() {
+                    let i = next(&mut reach);
+                    reach[i].compute(c, &edge);
+                    pending.push((*t, i));
+                }
+                continue;
+            }
+            // Otherwise a sample in the middle of the gap between the two reaches if it closes the gap reaching
+            // about as far as they do, or else a little less than two reaches on (clearances vary).
             let t = if gap <= r0.min + r1.min { t0 + r0.min + 0.5 * gap } else { t0 + STRIDE * r0.min };
             if !(t > t0 && t < t1) {
                 // No progress possible (a reach of zero or not a number): not proved.
@@ -228,6 +260,7 @@ impl<'a> MotionValidator<'a> {
         self.scratch.replace(scratch);
         self.reaches.replace(reach);
         self.pending.replace(pending);
+        self.batch.replace(batch);
         valid
     }
 

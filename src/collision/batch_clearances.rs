@@ -1,0 +1,332 @@
+//! Clearances for up to eight configurations at once, one per SIMD lane: the conservative-advancement
+//! clearances of [`CollisionChecker::link_clearances`] (per-link obstacle clearances, close self-collision
+//! pairs, lever arms, bounding spheres and joint axes), with each lane repeating the scalar computation's
+//! arithmetic and its order of comparisons, so that every lane's [`Clearances`] is the scalar one bit for bit
+//! (tested). A lane's test runs only while that lane needs it; the lanes are computed together while any does.
+
+use std::ops::Sub;
+
+use wide::f32x8;
+
+use super::batch::{Centers, LaneScratch, Loaded};
+use super::checker::{Clearances, ClosePair, CollisionChecker, MAX_LINKS};
+use super::geometry::{Obstacle, Shape};
+use super::lanes::{V3, X8};
+
+/// Where the scalar clearance switches from a link's bound to its spheres (m); see `link_clearances`.
+const REFINE: f32 = 0.03;
+
+#[inline(always)]
+fn bits(m: f32x8) -> u32 {
+    m.to_bitmask()
+}
+
+/// The lanes of `bits` as a select mask.
+#[inline(always)]
+fn mask(bits: u32) -> f32x8 {
+    f32x8::from_array(std::array::from_fn(|i| if bits >> i & 1 == 1 { f32::from_bits(u32::MAX) } else { 0.0 }))
+}
+
+/// `value` in the lanes of `lanes`, `old` elsewhere.
+#[inline(always)]
+fn set(lanes: u32, value: f32x8, old: f32x8) -> f32x8 {
+    mask(lanes).select(value, old)
+}
+
+#[inline(always)]
+fn splat(v: f32) -> f32x8 {
+    f32x8::splat(v)
+}
+
+/// [`Obstacle::distance`] in every lane.
+#[inline(always)]
+fn distance(o: &Obstacle, c: V3) -> f32x8 {
+    match o.shape {
+        Shape::Ball { radius } => c.sub(V3::splat(o.center)).length() - splat(radius),
+        Shape::Box { half } => {
+            let q = X8::splat(&o.inv).apply(c).abs().sub(V3::splat(half));
+            let out = q.max(V3::ZERO).length();
+            // The largest component (exact: a maximum of numbers does not round).
+            let inside = q.x.fast_max(q.y).fast_max(q.z);
+            out.simd_gt(f32x8::ZERO).select(out, inside)
+        }
+        Shape::Cylinder { radius, half_length } => {
+            let p = X8::splat(&o.inv).apply(c);
+            let dr = (p.x * p.x + p.y * p.y).sqrt() - splat(radius);
+            let dz = p.z.abs() - splat(half_length);
+            let (er, ez) = (dr.fast_max(f32x8::ZERO), dz.fast_max(f32x8::ZERO));
+            let outside = dr.simd_gt(f32x8::ZERO) | dz.simd_gt(f32x8::ZERO);
+            outside.select((er * er + ez * ez).sqrt(), dr.fast_max(dz))
+        }
+    }
+}
+
+impl CollisionChecker {
+    /// [`CollisionChecker::link_clearances`] for up to eight configurations (`qs`: one after another, `dof`
+    /// values each), into `outs[i]` for configuration `i`, each as the scalar call writes it. Returns the
+    /// configurations whose clearances are all positive (bit `i`). Configurations past the eighth, or past
+    /// `outs`, are not looked at.
+    pub fn link_clearances_batch(&self, dof: usize, qs: &[f64], cap: f32, outs: &mut [Clearances]) -> u32 {
+        let Some(Loaded { count, live, joints: n, q8, by_lane }) = Loaded::new(dof, qs, outs.len()) else {
+            return 0;
+        };
+        self.add_configurations(count as u64);
+        let r = &self.robot;
+        let m = self.margin;
+        let nl = r.links.len().min(MAX_LINKS);
+        let mut scratch = self.lane_scratch(n);
+        let LaneScratch { frames, links: lf, centers, spheres } = &mut scratch;
+        r.joint_frames_x8(&q8[..n], frames);
+        let outs = &mut outs[..count];
+        for out in outs.iter_mut() {
+            out.reset(nl, n, cap);
+        }
+        for i in 0..n {
+            let (z, t) = (frames[i].cols[2].scale(splat(r.origins[i].1)), frames[i].t);
+            for (lane, out) in outs.iter_mut().enumerate() {
+                out.axes[i] = (z.lane(lane), t.lane(lane));
+            }
+        }
+        for k in 0..nl {
+            let l = &r.links[k];
+            lf[k] = r.link_frame_x8(k, frames);
+            centers[k] = lf[k].apply_const(l.bound_c);
+            let moved_by = l.joint.map_or(0, |j| j + 1).min(n);
+            for (lane, out) in outs.iter_mut().enumerate() {
+                out.moved_by[k] = moved_by as u8;
+                out.centers[k] = centers[k].lane(lane);
+                out.radii[k] = l.bound_r + m;
+            }
+            for i in 0..moved_by {
+                // Distance from the bound's centre to joint i's axis, plus the bound.
+                let v = centers[k].sub(frames[i].t);
+                let z = frames[i].cols[2];
+                let along = v.x * z.x + v.y * z.y + v.z * z.z;
+                let lever = v.sub(z.scale(along)).length() + splat(l.bound_r) + splat(m);
+                for (lane, out) in outs.iter_mut().enumerate() {
+                    out.lever[k * n + i] = lever.as_array()[lane];
+                }
+            }
+        }
+        let mut sc = Centers { kept: spheres, done: 0 };
+        let mut clear = [splat(cap); MAX_LINKS];
+        // Lanes with no contact found yet (a contact ends a lane's work, as it ends the scalar call).
+        let mut free = live;
+        for k in 0..nl {
+            let l = &r.links[k];
+            if l.joint.is_none() && !l.attached {
+                continue;
+            }
+            let (br, bm) = (splat(l.bound_r), splat(m));
+            for o in &self.env.obstacles {
+                if free == 0 {
+                    break;
+                }
+                let best = clear[k];
+                let reach = best + splat(o.bound) + br + bm;
+                let mut todo =
+                    free & !bits(centers[k].sub(V3::splat(o.center)).length_squared().simd_ge(reach * reach));
+                if todo == 0 {
+                    continue;
+                }
+                let d = distance(o, centers[k]) - br - bm;
+                todo &= !bits(d.simd_ge(best));
+                if todo == 0 {
+                    continue;
+                }
+                let coarse = todo & bits(d.simd_gt(splat(REFINE)));
+                clear[k] = set(coarse, d, clear[k]);
+                let mut open = todo & !coarse;
+                if open == 0 {
+                    continue;
+                }
+                sc.link(r, k, &lf[k]);
+                for si in l.first..l.first + l.count {
+                    let ds = distance(o, sc.get(si)) - splat(r.spheres[si].r) - bm;
+                    let lower = open & bits(ds.simd_lt(clear[k]));
+                    clear[k] = set(lower, ds, clear[k]);
+                    let contact = lower & bits(ds.simd_le(f32x8::ZERO));
+                    free &= !contact;
+                    open &= !contact;
+                    if open == 0 {
+                        break;
+                    }
+                }
+            }
+        }
+        for (lane, out) in outs.iter_mut().enumerate() {
+            for (c, v) in out.clear.iter_mut().zip(&clear) {
+                *c = v.as_array()[lane];
+            }
+        }
+        if self.self_collision {
+            let two_m = 2.0 * m;
+            for (pi, &(a, b)) in r.self_pairs.iter().enumerate() {
+                if free == 0 {
+                    break;
+                }
+                let (a, b) = (a as usize, b as usize);
+                let (la, lb) = (&r.links[a], &r.links[b]);
+                let (ra, rb) = (splat(la.bound_r), splat(lb.bound_r));
+                // While each link moves less than its clearance, a gap of at least their sum cannot close.
+                let far = clear[a] + clear[b];
+                let reach = far + ra + rb + splat(two_m);
+                let d2 = centers[a].sub(centers[b]).length_squared();
+                let mut todo = free & !bits(d2.simd_ge(reach * reach));
+                if todo == 0 {
+                    continue;
+                }
+                let mut best = (d2.sqrt() - ra - rb - splat(two_m)).to_array();
+                let (fars, mut lanes) = (far.to_array(), todo);
+                while lanes != 0 {
+                    let lane = lanes.trailing_zeros() as usize;
+                    lanes &= lanes - 1;
+                    if let Some(t) = r.pair_tables.lower_bound(pi, &by_lane[lane][..n], r.opening) {
+                        best[lane] = best[lane].max(t - two_m);
+                        if best[lane] >= fars[lane] {
+                            todo &= !(1 << lane);
+                        }
+                    }
+                }
+                if todo == 0 {
+                    continue;
+                }
+                let mut best = f32x8::from_array(best);
+                let close = todo & bits(best.simd_le(splat(2.0 * REFINE)));
+                if close != 0 {
+                    // Each link's spheres against the other's bound.
+                    sc.link(r, a, &lf[a]);
+                    sc.link(r, b, &lf[b]);
+                    let to_bound = |k: usize, c: V3, pad: f32| {
+                        let l = &r.links[k];
+                        let mut gap = splat(f32::INFINITY);
+                        for i in l.first..l.first + l.count {
+                            gap = gap.fast_min(sc.get(i).sub(c).length() - splat(r.spheres[i].r) - splat(pad));
+                        }
+                        gap
+                    };
+                    let (ga, gb) =
+                        (to_bound(a, centers[b], lb.bound_r + two_m), to_bound(b, centers[a], la.bound_r + two_m));
+                    best = set(close, best.fast_max(ga.fast_max(gb)), best);
+                    let tight = close & bits(best.simd_le(splat(REFINE)));
+                    if tight != 0 {
+                        // Every sphere pair, squared before any square root.
+                        let mut b2 = set(tight, far, best);
+                        for ia in la.first..la.first + la.count {
+                            let (p, sra) = (sc.get(ia), splat(r.spheres[ia].r));
+                            for ib in lb.first..lb.first + lb.count {
+                                let (o, srb) = (sc.get(ib), splat(r.spheres[ib].r));
+                                let reach = b2 + sra + srb + splat(two_m);
+                                let d2 = p.sub(o).length_squared();
+                                let skip = reach.simd_gt(f32x8::ZERO) & d2.simd_ge(reach * reach);
+                                let update = tight & !bits(skip);
+                                if update != 0 {
+                                    b2 = set(update, b2.fast_min(d2.sqrt() - sra - srb - splat(two_m)), b2);
+                                }
+                            }
+                        }
+                        best = set(tight, b2, best);
+                    }
+                    let contact = close & bits(best.simd_le(f32x8::ZERO));
+                    free &= !contact;
+                    todo &= !contact;
+                }
+                let mut push = todo & bits(best.simd_lt(far));
+                while push != 0 {
+                    let lane = push.trailing_zeros() as usize;
+                    push &= push - 1;
+                    let gap = best.as_array()[lane];
+                    outs[lane].pairs.push(ClosePair { index: pi as u16, a: a as u16, b: b as u16, gap });
+                }
+            }
+        }
+        for (lane, out) in outs.iter_mut().enumerate() {
+            out.free = free >> lane & 1 == 1;
+        }
+        *self.lanes.borrow_mut() = scratch;
+        free
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+    use crate::collision::batch::tests::cluttered;
+    use crate::collision::lanes::LANES;
+    use crate::motion::JointSpace;
+
+    fn same(a: &Clearances, b: &Clearances) -> bool {
+        let f = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let v3 = |v: &[crate::collision::Vec3A]| v.iter().map(|x| x.to_array().map(f32::to_bits)).collect::<Vec<_>>();
+        let pairs = |c: &Clearances| c.pairs.iter().map(|p| (p.index, p.a, p.b, p.gap.to_bits())).collect::<Vec<_>>();
+        let axes = |c: &Clearances| {
+            c.axes
+                .iter()
+                .map(|(z, o)| (z.to_array().map(f32::to_bits), o.to_array().map(f32::to_bits)))
+                .collect::<Vec<_>>()
+        };
+        a.free == b.free
+            && a.links == b.links
+            && a.dof == b.dof
+            && f(&a.clear) == f(&b.clear)
+            && f(&a.lever) == f(&b.lever)
+            && a.moved_by == b.moved_by
+            && pairs(a) == pairs(b)
+            && v3(&a.centers) == v3(&b.centers)
+            && f(&a.radii) == f(&b.radii)
+            && axes(a) == axes(b)
+    }
+
+    /// Every lane's clearances are the scalar call's bit for bit (free lanes and lanes with a contact, close
+    /// pairs included), over random cluttered scenes and rakes of configurations along random edges.
+    #[test]
+    fn batched_clearances_are_the_scalar_ones_bit_for_bit() {
+        let (mut free, mut blocked, mut with_pairs) = (0, 0, 0);
+        for seed in 0..8 {
+            let mut c = cluttered(seed);
+            c.self_collision = seed % 4 != 3;
+            let space = JointSpace::new(&c.robot.limits);
+            let dof = c.robot.dof();
+            let mut rng = ChaCha8Rng::seed_from_u64(200 + seed);
+            let (mut a, mut b) = (vec![0.0; dof], vec![0.0; dof]);
+            let mut outs = vec![Clearances::default(); LANES];
+            let mut scalar = Clearances::default();
+            for round in 0..150 {
+                let count = 1 + round % LANES;
+                space.sample(&mut rng, &mut a);
+                space.sample(&mut rng, &mut b);
+                let len = rng.random_range(0.05..1.5) / JointSpace::distance(&a, &b).max(1e-9);
+                let mut qs = vec![0.0; count * dof];
+                for (i, q) in qs.chunks_mut(dof).enumerate() {
+                    JointSpace::interpolate(&a, &b, len.min(1.0) * i as f64 / LANES as f64, q);
+                }
+                let cap = if round % 3 == 0 { 0.2 } else { 0.1 };
+                let mask = c.link_clearances_batch(dof, &qs, cap, &mut outs);
+                for (i, q) in qs.chunks(dof).enumerate() {
+                    let f = c.link_clearances(q, cap, &mut scalar);
+                    assert_eq!(mask >> i & 1 == 1, f, "seed {seed}, round {round}, lane {i}");
+                    assert!(
+                        same(&outs[i], &scalar),
+                        "seed {seed}, round {round}, lane {i}:\n{:?}\n{:?}",
+                        outs[i],
+                        scalar
+                    );
+                    if f {
+                        free += 1
+                    } else {
+                        blocked += 1
+                    }
+                    with_pairs += !scalar.pairs.is_empty() as usize;
+                }
+                assert_eq!(mask >> count, 0);
+            }
+        }
+        assert!(
+            free > 1000 && blocked > 300 && with_pairs > 300,
+            "{free} free, {blocked} blocked, {with_pairs} with close pairs"
+        );
+    }
+}
