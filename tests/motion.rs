@@ -149,6 +149,32 @@ fn cartesian_line_stops_at_its_first_colliding_waypoint() {
     assert!(steps_seen.len() >= 4, "the obstacles should stop the move at different steps: {steps_seen:?}");
 }
 
+/// An arm with more joints than the collision checker handles is refused when its collision model is built,
+/// with a message that says how many it has and how many are handled.
+#[test]
+fn an_arm_with_too_many_joints_is_refused_with_a_message() {
+    let urdf = std::fs::read_to_string(root().join("assets/franka_panda/panda.urdf")).unwrap();
+    // Ten more revolute joints between link7 and the flange: 17 in all.
+    let mut extra = String::new();
+    for k in 1..=10 {
+        let parent = if k == 1 { "panda_link7".to_string() } else { format!("extra_{}", k - 1) };
+        extra += &format!(
+            r#"<link name="extra_{k}"/><joint name="extra_joint_{k}" type="revolute"><origin xyz="0 0 0.01"/>
+            <parent link="{parent}"/><child link="extra_{k}"/><axis xyz="0 0 1"/>
+            <limit lower="-1" upper="1" effort="10" velocity="1"/></joint>"#
+        );
+    }
+    let long = urdf.replacen(r#"<parent link="panda_link7"/>"#, r#"<parent link="extra_10"/>"#, 1).replacen(
+        "</robot>",
+        &format!("{extra}</robot>"),
+        1,
+    );
+    let m = RobotModel::from_str(&long, "long.urdf".into()).unwrap();
+    assert_eq!(m.dof(), 17);
+    let e = RobotGeometry::new(&m, 0.04, None).unwrap_err().to_string();
+    assert!(e.contains("17 joints") && e.contains("at most 16"), "{e}");
+}
+
 #[test]
 fn cartesian_line_moves_the_tcp_straight_and_continuously() {
     let m = panda();
