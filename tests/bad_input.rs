@@ -235,6 +235,13 @@ fn bad_urdf_is_a_clear_error() {
         ("nan-origin", urdf.replacen("<origin xyz=\"0 0 0.333\"", "<origin xyz=\"nan 0 0.333\"", 1), vec!["finite"]),
         ("empty", String::new(), vec![]),
         ("loop", urdf.replacen("<child link=\"panda_link3\"/>", "<child link=\"panda_link1\"/>", 1), vec![]),
+        // A joint the motion planners' collision model cannot describe: refused before the run, not at its
+        // first motion.
+        (
+            "x-axis-joint",
+            urdf.replacen("<axis xyz=\"0 0 1\"/>", "<axis xyz=\"1 0 0\"/>", 1),
+            vec!["robot.urdf", "panda_joint1", "revolute joints about z only"],
+        ),
     ];
     for (label, text, fragments) in &cases {
         assert!(*label == "truncated" || *label == "empty" || *text != urdf, "{label}: the edit applies");

@@ -131,6 +131,29 @@ fn bound(spheres: &[Sphere]) -> (Vec3A, f32) {
 }
 
 impl RobotGeometry {
+    /// Whether the checker can model `robot`'s arm: at most [`MAX_DOF`] joints, each revolute about its z
+    /// axis, and no mesh collision geometry (cheap: for refusing a robot before a run starts).
+    pub fn supports(robot: &RobotModel) -> Result<(), ModelError> {
+        let chain = &robot.chain;
+        if chain.joints.len() > MAX_DOF {
+            return Err(ModelError::TooManyJoints(chain.joints.len()));
+        }
+        if let Some(j) = chain
+            .joints
+            .iter()
+            .find(|j| j.kind != JointKind::Revolute || j.axis.x.abs() > 1e-9 || j.axis.y.abs() > 1e-9)
+        {
+            return Err(ModelError::UnsupportedJoint(j.name.clone()));
+        }
+        for cl in &chain.links {
+            let link = robot.urdf.links.iter().find(|l| l.name == cl.name);
+            if link.is_some_and(|l| l.collision.iter().any(|c| matches!(c.geometry, urdf_rs::Geometry::Mesh { .. }))) {
+                return Err(ModelError::Mesh(cl.name.clone()));
+            }
+        }
+        Ok(())
+    }
+
     /// Builds the model of the arm in `robot` (its root frame is the planning frame), with the fingers at
     /// `opening`, optionally with the base chassis (a box pose and half extents in the arm's root frame).
     pub fn new(
@@ -138,17 +161,9 @@ impl RobotGeometry {
         opening: f64,
         chassis: Option<(Iso, [f64; 3])>,
     ) -> Result<RobotGeometry, ModelError> {
+        Self::supports(robot)?;
         let chain: &Chain = &robot.chain;
-        if chain.joints.len() > MAX_DOF {
-            return Err(ModelError::TooManyJoints(chain.joints.len()));
-        }
-        let mut origins = Vec::new();
-        for j in &chain.joints {
-            if j.kind != JointKind::Revolute || (j.axis.x.abs() > 1e-9 || j.axis.y.abs() > 1e-9) {
-                return Err(ModelError::UnsupportedJoint(j.name.clone()));
-            }
-            origins.push((Xf::from_iso(&j.origin), j.axis.z.signum() as f32));
-        }
+        let origins = chain.joints.iter().map(|j| (Xf::from_iso(&j.origin), j.axis.z.signum() as f32)).collect();
         let mut links = Vec::new();
         let mut spheres = Vec::new();
         let mut primitives = Vec::new();

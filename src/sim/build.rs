@@ -104,6 +104,10 @@ pub(super) fn build(scene: &Scene) -> Result<Sim, SimError> {
     // Robot.
     let urdf_path = scene.resolve(&spec.robot.urdf);
     let model = RobotModel::load(&urdf_path).map_err(SimError::Robot)?;
+    // The motion planners' collision model must be able to describe the arm, or the run would stop at its
+    // first motion.
+    crate::collision::RobotGeometry::supports(&model)
+        .map_err(|e| SimError::Scene { field: "robot.urdf".into(), reason: format!("{}: {e}", urdf_path.display()) })?;
     model
         .check_configuration(&spec.robot.home)
         .map_err(|e| SimError::Scene { field: "robot.home".into(), reason: e })?;
