@@ -11,8 +11,8 @@ use wide::f32x8;
 
 use super::checker::{CollisionChecker, MAX_DOF, MAX_LINKS};
 use super::geometry::{Obstacle, Shape, Xf};
-use super::lanes::{LANES, V3, X8, sin_cos};
-use super::robot::RobotGeometry;
+use super::lanes::{LANES, V3, X8, each_lane, le, not_gt, sin_cos};
+use super::robot::{LinkSpheres, RobotGeometry};
 
 /// What a batch computes, kept in the checker between batches (sized to the robot once).
 #[derive(Clone, Debug, Default)]
@@ -21,51 +21,6 @@ pub struct LaneScratch {
     pub(super) links: Vec<X8>,
     pub(super) centers: Vec<V3>,
     pub(super) spheres: Vec<V3>,
-}
-
-/// The robot's sphere centres in a batch, each link's transformed once when first needed.
-pub(super) struct Centers<'s> {
-    pub(super) kept: &'s mut [V3],
-    /// Links whose spheres are in `kept`.
-    pub(super) done: u32,
-}
-
-impl Centers<'_> {
-    /// Link `k`'s spheres (frame `f`) into `kept` if not there yet.
-    #[inline(always)]
-    pub(super) fn link(&mut self, r: &RobotGeometry, k: usize, f: &X8) {
-        if self.done & (1 << k) != 0 {
-            return;
-        }
-        self.done |= 1 << k;
-        let l = &r.links[k];
-        for (slot, s) in self.kept[l.first..l.first + l.count].iter_mut().zip(&r.spheres[l.first..l.first + l.count]) {
-            *slot = f.apply_const(s.c);
-        }
-    }
-
-    /// Sphere `i`, after [`Centers::link`] for its link.
-    #[inline(always)]
-    pub(super) fn get(&self, i: usize) -> V3 {
-        self.kept[i]
-    }
-}
-
-#[inline(always)]
-fn bits(m: f32x8) -> u32 {
-    m.to_bitmask()
-}
-
-/// Lanes where `a <= b` (false for not-a-number, as the scalar `<=`).
-#[inline(always)]
-fn le(a: f32x8, b: f32x8) -> u32 {
-    bits(a.simd_le(b))
-}
-
-/// Lanes where `!(a > b)` (true for not-a-number, as the scalar check's negated `>`).
-#[inline(always)]
-fn not_gt(a: f32x8, b: f32x8) -> u32 {
-    !bits(a.simd_gt(b)) & ((1 << LANES) - 1)
 }
 
 /// [`Obstacle::overlaps_sphere`] in every lane.
@@ -125,7 +80,6 @@ impl CollisionChecker {
         s.frames.resize(joints, X8::splat(&Xf::IDENTITY));
         s.links.resize(nl, X8::splat(&Xf::IDENTITY));
         s.centers.resize(nl, V3::ZERO);
-        s.spheres.resize(r.spheres.len(), V3::ZERO);
         s
     }
 }
@@ -134,8 +88,6 @@ impl CollisionChecker {
 /// and are never reported.
 pub(super) struct Loaded {
     pub count: usize,
-    /// The lanes holding configurations.
-    pub live: u32,
     /// Joints per configuration used (at most [`MAX_DOF`]).
     pub joints: usize,
     /// Per joint, its value in every lane.
@@ -164,7 +116,12 @@ impl Loaded {
         for (j, v) in q8.iter_mut().enumerate().take(joints) {
             *v = f32x8::from_array(std::array::from_fn(|lane| by_lane[lane][j]));
         }
-        Some(Loaded { count, live: (1 << count) - 1, joints, q8, by_lane })
+        Some(Loaded { count, joints, q8, by_lane })
+    }
+
+    /// The lanes holding configurations.
+    pub fn live(&self) -> u32 {
+        (1 << self.count) - 1
     }
 }
 
@@ -173,9 +130,9 @@ impl CollisionChecker {
     /// values each; bit `i` of the result is set when configuration `i` is free, exactly when
     /// [`CollisionChecker::is_free`] says so. Configurations past the eighth are not looked at.
     pub fn free_mask(&self, dof: usize, qs: &[f64]) -> u32 {
-        let Some(Loaded { count: n, live, joints: dof, q8, by_lane }) = Loaded::new(dof, qs, LANES) else {
-            return 0;
-        };
+        let Some(loaded) = Loaded::new(dof, qs, LANES) else { return 0 };
+        let live = loaded.live();
+        let Loaded { count: n, joints: dof, q8, by_lane } = loaded;
         self.add_configurations(n as u64);
         let r = &self.robot;
         // Frames and centres live in the checker between calls: as stack arrays their 20 KB would be filled
@@ -193,7 +150,7 @@ impl CollisionChecker {
         }
         let mut hit = 0u32;
         let mut tests = 0u64;
-        let mut sc = Centers { kept: spheres, done: 0 };
+        let mut sc = LinkSpheres::new(spheres, r);
         'links: for k in (0..nl).rev() {
             let l = &r.links[k];
             if l.joint.is_none() && !l.attached {
@@ -216,7 +173,7 @@ impl CollisionChecker {
                 if mask == 0 {
                     continue;
                 }
-                sc.link(r, k, &lf[k]);
+                sc.link(r, k, |c| lf[k].apply_const(c));
                 for si in l.first..l.first + l.count {
                     let s = &r.spheres[si];
                     let c = sc.get(si);
@@ -248,10 +205,7 @@ impl CollisionChecker {
                 tests += open.count_ones() as u64;
                 let mut mask = not_gt(ca.sub(cb).length_squared(), rr * rr) & open;
                 // The pair's gap table, lane by lane (a lookup on two joints).
-                let mut lanes = mask;
-                while lanes != 0 {
-                    let lane = lanes.trailing_zeros() as usize;
-                    lanes &= lanes - 1;
+                for lane in each_lane(mask) {
                     if r.pair_tables.lower_bound(i, &by_lane[lane][..dof], r.opening).is_some_and(|g| g > 2.0 * m) {
                         mask &= !(1 << lane);
                     }
@@ -260,8 +214,8 @@ impl CollisionChecker {
                     continue;
                 }
                 let rb = f32x8::splat(lb.bound_r);
-                sc.link(r, a, &lf[a]);
-                sc.link(r, b, &lf[b]);
+                sc.link(r, a, |c| lf[a].apply_const(c));
+                sc.link(r, b, |c| lf[b].apply_const(c));
                 for ia in la.first..la.first + la.count {
                     let sa = &r.spheres[ia];
                     let pa = sc.get(ia);

@@ -8,30 +8,14 @@ use std::ops::Sub;
 
 use wide::f32x8;
 
-use super::batch::{Centers, LaneScratch, Loaded};
+use super::batch::{LaneScratch, Loaded};
 use super::checker::{Clearances, ClosePair, CollisionChecker, MAX_LINKS};
 use super::geometry::{Obstacle, Shape};
-use super::lanes::{V3, X8};
+use super::lanes::{V3, X8, bits, each_lane, set};
+use super::robot::LinkSpheres;
 
 /// Where the scalar clearance switches from a link's bound to its spheres (m); see `link_clearances`.
 const REFINE: f32 = 0.03;
-
-#[inline(always)]
-fn bits(m: f32x8) -> u32 {
-    m.to_bitmask()
-}
-
-/// The lanes of `bits` as a select mask.
-#[inline(always)]
-fn mask(bits: u32) -> f32x8 {
-    f32x8::from_array(std::array::from_fn(|i| if bits >> i & 1 == 1 { f32::from_bits(u32::MAX) } else { 0.0 }))
-}
-
-/// `value` in the lanes of `lanes`, `old` elsewhere.
-#[inline(always)]
-fn set(lanes: u32, value: f32x8, old: f32x8) -> f32x8 {
-    mask(lanes).select(value, old)
-}
 
 #[inline(always)]
 fn splat(v: f32) -> f32x8 {
@@ -67,9 +51,9 @@ impl CollisionChecker {
     /// configurations whose clearances are all positive (bit `i`). Configurations past the eighth, or past
     /// `outs`, are not looked at.
     pub fn link_clearances_batch(&self, dof: usize, qs: &[f64], cap: f32, outs: &mut [Clearances]) -> u32 {
-        let Some(Loaded { count, live, joints: n, q8, by_lane }) = Loaded::new(dof, qs, outs.len()) else {
-            return 0;
-        };
+        let Some(loaded) = Loaded::new(dof, qs, outs.len()) else { return 0 };
+        let live = loaded.live();
+        let Loaded { count, joints: n, q8, by_lane } = loaded;
         self.add_configurations(count as u64);
         let r = &self.robot;
         let m = self.margin;
@@ -108,7 +92,7 @@ impl CollisionChecker {
                 }
             }
         }
-        let mut sc = Centers { kept: spheres, done: 0 };
+        let mut sc = LinkSpheres::new(spheres, r);
         let mut clear = [splat(cap); MAX_LINKS];
         // Lanes with no contact found yet (a contact ends a lane's work, as it ends the scalar call).
         let mut free = live;
@@ -140,7 +124,7 @@ impl CollisionChecker {
                 if open == 0 {
                     continue;
                 }
-                sc.link(r, k, &lf[k]);
+                sc.link(r, k, |c| lf[k].apply_const(c));
                 for si in l.first..l.first + l.count {
                     let ds = distance(o, sc.get(si)) - splat(r.spheres[si].r) - bm;
                     let lower = open & bits(ds.simd_lt(clear[k]));
@@ -177,10 +161,8 @@ impl CollisionChecker {
                     continue;
                 }
                 let mut best = (d2.sqrt() - ra - rb - splat(two_m)).to_array();
-                let (fars, mut lanes) = (far.to_array(), todo);
-                while lanes != 0 {
-                    let lane = lanes.trailing_zeros() as usize;
-                    lanes &= lanes - 1;
+                let fars = far.to_array();
+                for lane in each_lane(todo) {
                     if let Some(t) = r.pair_tables.lower_bound(pi, &by_lane[lane][..n], r.opening) {
                         best[lane] = best[lane].max(t - two_m);
                         if best[lane] >= fars[lane] {
@@ -195,8 +177,8 @@ impl CollisionChecker {
                 let close = todo & bits(best.simd_le(splat(2.0 * REFINE)));
                 if close != 0 {
                     // Each link's spheres against the other's bound.
-                    sc.link(r, a, &lf[a]);
-                    sc.link(r, b, &lf[b]);
+                    sc.link(r, a, |c| lf[a].apply_const(c));
+                    sc.link(r, b, |c| lf[b].apply_const(c));
                     let to_bound = |k: usize, c: V3, pad: f32| {
                         let l = &r.links[k];
                         let mut gap = splat(f32::INFINITY);
@@ -231,10 +213,7 @@ impl CollisionChecker {
                     free &= !contact;
                     todo &= !contact;
                 }
-                let mut push = todo & bits(best.simd_lt(far));
-                while push != 0 {
-                    let lane = push.trailing_zeros() as usize;
-                    push &= push - 1;
+                for lane in each_lane(todo & bits(best.simd_lt(far))) {
                     let gap = best.as_array()[lane];
                     outs[lane].pairs.push(ClosePair { index: pi as u16, a: a as u16, b: b as u16, gap });
                 }

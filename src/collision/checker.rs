@@ -7,7 +7,7 @@
 use std::cell::Cell;
 
 use super::geometry::{Obstacle, Vec3A, Xf};
-use super::robot::RobotGeometry;
+use super::robot::{LinkSpheres, RobotGeometry};
 
 /// Obstacles in the robot's root frame.
 #[derive(Clone, Debug, Default)]
@@ -62,44 +62,8 @@ struct Scratch {
     frames: Vec<Xf>,
     links: Vec<Xf>,
     centers: Vec<Vec3A>,
-    /// Every sphere's centre (root frame), by link as first needed ([`Spheres`]).
+    /// Every sphere's centre (root frame), by link as first needed ([`LinkSpheres`]).
     spheres: Vec<Vec3A>,
-}
-
-/// The robot's sphere centres at one configuration, each link's transformed once, when first needed (by
-/// several obstacles or pairs).
-struct Spheres<'s> {
-    at: &'s mut [Vec3A],
-    /// Links whose centres are in `at`.
-    done: u32,
-}
-
-impl<'s> Spheres<'s> {
-    fn new(at: &'s mut Vec<Vec3A>, r: &RobotGeometry) -> Spheres<'s> {
-        at.resize(r.spheres.len(), Vec3A::ZERO);
-        Spheres { at, done: 0 }
-    }
-
-    /// Link `k`'s centres (link frame `f`).
-    #[inline]
-    fn link(&mut self, r: &RobotGeometry, k: usize, f: &Xf) -> &[Vec3A] {
-        let l = &r.links[k];
-        let at = &mut self.at[l.first..l.first + l.count];
-        if self.done & (1 << k) == 0 {
-            self.done |= 1 << k;
-            for (slot, s) in at.iter_mut().zip(&r.spheres[l.first..l.first + l.count]) {
-                *slot = f.apply(s.c);
-            }
-        }
-        at
-    }
-
-    /// Link `k`'s centres, after [`Spheres::link`].
-    #[inline]
-    fn of(&self, r: &RobotGeometry, k: usize) -> &[Vec3A] {
-        let l = &r.links[k];
-        &self.at[l.first..l.first + l.count]
-    }
 }
 
 /// The smallest gap between spheres (centres `at`, radii those of link `k`) and a ball of radius `r` at `c`.
@@ -253,7 +217,7 @@ impl CollisionChecker {
         let mut scratch = self.scalar.borrow_mut();
         let nl = r.links.len().min(MAX_LINKS);
         let Scratch { frames, links: lf, centers, spheres } = &mut *scratch;
-        let mut sp = Spheres::new(spheres, r);
+        let mut sp = LinkSpheres::new(spheres, r);
         frames.resize(q.len().min(MAX_DOF), Xf::IDENTITY);
         lf.resize(nl, Xf::IDENTITY);
         centers.resize(nl, Vec3A::ZERO);
@@ -308,8 +272,8 @@ impl CollisionChecker {
                 {
                     continue;
                 }
-                sp.link(r, a, &lf[a]);
-                sp.link(r, b, &lf[b]);
+                sp.link(r, a, |c| lf[a].apply(c));
+                sp.link(r, b, |c| lf[b].apply(c));
                 let (at_a, at_b) = (sp.of(r, a), sp.of(r, b));
                 for (sa, &pa) in r.spheres[la.first..la.first + la.count].iter().zip(at_a) {
                     // Skip spheres of `a` that cannot reach `b`'s bound.
@@ -358,7 +322,7 @@ impl CollisionChecker {
         let nl = r.links.len().min(MAX_LINKS);
         let mut scratch = self.scalar.borrow_mut();
         let Scratch { frames, links: lf, spheres, .. } = &mut *scratch;
-        let mut sp = Spheres::new(spheres, r);
+        let mut sp = LinkSpheres::new(spheres, r);
         frames.resize(n, Xf::IDENTITY);
         lf.resize(nl, Xf::IDENTITY);
         r.joint_frames(&qf[..n], frames);
@@ -405,7 +369,7 @@ impl CollisionChecker {
                     clear[k] = d;
                     continue;
                 }
-                for (s, c) in r.spheres[l.first..l.first + l.count].iter().zip(sp.link(r, k, &lf[k])) {
+                for (s, c) in r.spheres[l.first..l.first + l.count].iter().zip(sp.link(r, k, |c| lf[k].apply(c))) {
                     tests += 1;
                     let ds = o.distance(*c) - s.r - m;
                     if ds < clear[k] {
@@ -440,8 +404,8 @@ impl CollisionChecker {
                 if best <= 2.0 * refine {
                     // Each link's spheres against the other's bound: both are lower bounds on the gap, so the
                     // larger is too, at a few square roots instead of every sphere pair.
-                    sp.link(r, a, &lf[a]);
-                    sp.link(r, b, &lf[b]);
+                    sp.link(r, a, |c| lf[a].apply(c));
+                    sp.link(r, b, |c| lf[b].apply(c));
                     let (at_a, at_b) = (sp.of(r, a), sp.of(r, b));
                     let ga = spheres_to_bound(r, a, at_a, centers[b], lb.bound_r + 2.0 * m);
                     let gb = spheres_to_bound(r, b, at_b, centers[a], la.bound_r + 2.0 * m);

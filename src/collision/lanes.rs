@@ -70,6 +70,12 @@ impl V3 {
     }
 }
 
+impl Default for V3 {
+    fn default() -> V3 {
+        V3::ZERO
+    }
+}
+
 impl Add for V3 {
     type Output = V3;
     #[inline(always)]
@@ -132,6 +138,48 @@ impl X8 {
             t: self.rotate_const(o.t).add(self.t),
         }
     }
+}
+
+/// A lane mask (all ones or all zeros per lane) as bits: bit `i` for lane `i`.
+#[inline(always)]
+pub fn bits(m: f32x8) -> u32 {
+    m.to_bitmask()
+}
+
+/// The lanes of `bits` as a select mask.
+#[inline(always)]
+pub fn mask(bits: u32) -> f32x8 {
+    f32x8::from_array(std::array::from_fn(|i| if bits >> i & 1 == 1 { f32::from_bits(u32::MAX) } else { 0.0 }))
+}
+
+/// `value` in the lanes of `lanes`, `old` elsewhere.
+#[inline(always)]
+pub fn set(lanes: u32, value: f32x8, old: f32x8) -> f32x8 {
+    mask(lanes).select(value, old)
+}
+
+/// Lanes where `a <= b` (false for not-a-number, as the scalar `<=`).
+#[inline(always)]
+pub fn le(a: f32x8, b: f32x8) -> u32 {
+    bits(a.simd_le(b))
+}
+
+/// Lanes where `!(a > b)` (true for not-a-number, as a scalar check's negated `>`).
+#[inline(always)]
+pub fn not_gt(a: f32x8, b: f32x8) -> u32 {
+    !bits(a.simd_gt(b)) & ((1 << LANES) - 1)
+}
+
+/// The lanes set in `bits`, lowest first.
+#[inline(always)]
+pub fn each_lane(mut bits: u32) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (bits != 0).then(|| {
+            let lane = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            lane
+        })
+    })
 }
 
 /// What the lanes compile to in this build, and what the CPU offers (for benchmark output).

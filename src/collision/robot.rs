@@ -41,6 +41,48 @@ pub struct LinkGeometry {
     pub slide: Option<(Iso, crate::math::DVec3)>,
 }
 
+/// The robot's sphere centres at one configuration (or eight: `P` a point or a lane vector), each link's placed
+/// once, when first needed by several obstacles or pairs.
+pub(crate) struct LinkSpheres<'s, P> {
+    at: &'s mut [P],
+    /// Links whose centres are in `at` (links are fewer than 32).
+    done: u32,
+}
+
+impl<'s, P: Copy + Default> LinkSpheres<'s, P> {
+    pub fn new(at: &'s mut Vec<P>, r: &RobotGeometry) -> Self {
+        at.resize(r.spheres.len(), P::default());
+        LinkSpheres { at, done: 0 }
+    }
+
+    /// Link `k`'s centres, placed by `place` (its frame applied to a sphere's centre) if not yet.
+    #[inline(always)]
+    pub fn link(&mut self, r: &RobotGeometry, k: usize, place: impl Fn(Vec3A) -> P) -> &[P] {
+        let l = &r.links[k];
+        let at = &mut self.at[l.first..l.first + l.count];
+        if self.done & (1 << k) == 0 {
+            self.done |= 1 << k;
+            for (slot, s) in at.iter_mut().zip(&r.spheres[l.first..l.first + l.count]) {
+                *slot = place(s.c);
+            }
+        }
+        at
+    }
+
+    /// Link `k`'s centres, after [`LinkSpheres::link`].
+    #[inline(always)]
+    pub fn of(&self, r: &RobotGeometry, k: usize) -> &[P] {
+        let l = &r.links[k];
+        &self.at[l.first..l.first + l.count]
+    }
+
+    /// Sphere `i`'s centre, after [`LinkSpheres::link`] for its link.
+    #[inline(always)]
+    pub fn get(&self, i: usize) -> P {
+        self.at[i]
+    }
+}
+
 /// One primitive of the collision model (for exact reference checks).
 #[derive(Clone, Debug)]
 pub enum Primitive {
