@@ -425,3 +425,37 @@ fn the_base_motors_drive_x_y_and_yaw_and_its_frames_follow() {
     let mount = chassis.transform_point(DVec3::new(m[0], m[1], m[2]));
     assert!((sim.arm_root_pose().translation - mount).length() < 1e-4, "{:?} vs {mount:?}", sim.arm_root_pose());
 }
+
+#[test]
+fn joint_limits_switched_on_only_near_them_give_the_same_bits_and_still_stop_the_joint() {
+    // The simulation switches a joint's limit on only where it can act (sim::limits). Driven past its limit
+    // from either side, a joint must move exactly as with every limit always on, and stop near the limit.
+    let scene = kitchen();
+    for (joint, upper) in [(3usize, true), (5, false), (0, true), (1, false)] {
+        let mut gated = Sim::new(&scene).unwrap();
+        let mut always = Sim::new(&scene).unwrap();
+        always.keep_joint_limits_on();
+        let lim = gated.model().limits().nth(joint).unwrap();
+        let (bound, beyond) = if upper { (lim.upper, lim.upper + 0.4) } else { (lim.lower, lim.lower - 0.4) };
+        let mut q = gated.arm_positions();
+        q[joint] = beyond;
+        let qd = vec![0.0; q.len()];
+        let mut worst = 0.0f64;
+        for k in 0..(3.0 / gated.dt()) as usize {
+            for sim in [&mut gated, &mut always] {
+                sim.set_arm_trajectory_point(&q, &qd);
+                sim.step();
+            }
+            let (a, b) = (gated.arm_positions(), always.arm_positions());
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "step {k}: {a:?} vs {b:?}");
+            let past = if upper { a[joint] - bound } else { bound - a[joint] };
+            worst = worst.max(past);
+        }
+        let end = gated.arm_positions()[joint];
+        // Rapier's limits are soft against a motor pulling 0.4 rad past them: the joint overshoots by up to
+        // about 0.13 rad on its way in and settles about a centimetre-radian past.
+        assert!((end - bound).abs() < 0.03, "joint {} ends at {end}, its limit is {bound}", joint + 1);
+        assert!(worst < 0.2, "joint {} went {worst} past its limit {bound}", joint + 1);
+        gated.check_stable().unwrap();
+    }
+}

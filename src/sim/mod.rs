@@ -6,6 +6,7 @@
 //! ([`Sim::attach`]) once both fingers touch it; releasing removes the weld.
 
 mod build;
+mod limits;
 pub mod profile;
 pub mod state;
 
@@ -160,6 +161,8 @@ pub struct Sim {
     arm_goal: Option<RateLimiter>,
     /// Step timings, while profiling is on.
     profile: Option<profile::StepProfile>,
+    /// The robot's joint limits, switched on only where they can act.
+    limits: limits::LimitGate,
 }
 
 /// A position goal reached through a rate limiter, as libfranka's `limitRate` does for a real Panda: the motors
@@ -216,6 +219,12 @@ impl Sim {
         }
     }
 
+    /// Keeps every robot joint limit on in every step, as rapier does by default, instead of only where it can
+    /// act (see `sim::limits`). The physics is the same bit for bit; this is slower, and there for comparison.
+    pub fn keep_joint_limits_on(&mut self) {
+        self.limits.always_on = true;
+    }
+
     /// The step profile since profiling was turned on.
     pub fn profile(&self) -> Option<&profile::StepProfile> {
         self.profile.as_ref()
@@ -255,6 +264,8 @@ impl Sim {
                 }
             }
         }
+        let dt = self.world.integration_parameters.dt;
+        self.limits.apply(&mut self.world, dt);
         self.world.step();
         for (b, _, _) in &self.external_forces {
             if let Some(rb) = self.world.bodies.get_mut(*b) {
