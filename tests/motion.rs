@@ -432,13 +432,8 @@ fn plan(
     }
 }
 
-#[test]
-fn every_planner_returns_valid_deterministic_paths() {
-    let m = panda();
-    let g = RobotGeometry::new(&m, 0.04, None).unwrap();
-    let space = JointSpace::new(&g.limits);
-    // A radial wall between two arm poses that differ by a turn of joint 1: the arm must go around it.
-    let mut env = Environment::default();
+/// A radial wall at 0.94 rad of joint 1, 0.55 m out: between the arm poses of [`wall_query`].
+fn push_radial_wall(env: &mut Environment) {
     let a = 0.94f32;
     env.push(
         "wall",
@@ -450,6 +445,21 @@ fn every_planner_returns_valid_deterministic_paths() {
             },
         ),
     );
+}
+
+/// Two arm poses a turn of joint 1 apart, on either side of [`push_radial_wall`]'s wall.
+fn wall_query() -> (Vec<f64>, Vec<f64>) {
+    (vec![0.0, 0.4, 0.0, -1.6, 0.0, 2.0, FRAC_PI_4], vec![PI * 0.6, 0.4, 0.0, -1.6, 0.0, 2.0, FRAC_PI_4])
+}
+
+#[test]
+fn every_planner_returns_valid_deterministic_paths() {
+    let m = panda();
+    let g = RobotGeometry::new(&m, 0.04, None).unwrap();
+    let space = JointSpace::new(&g.limits);
+    // A radial wall between two arm poses that differ by a turn of joint 1: the arm must go around it.
+    let mut env = Environment::default();
+    push_radial_wall(&mut env);
     env.push(
         "floor",
         Obstacle::new(
@@ -458,8 +468,7 @@ fn every_planner_returns_valid_deterministic_paths() {
         ),
     );
     let checker = CollisionChecker::new(g, env, 0.0);
-    let start = vec![0.0, 0.4, 0.0, -1.6, 0.0, 2.0, FRAC_PI_4];
-    let goal = vec![PI * 0.6, 0.4, 0.0, -1.6, 0.0, 2.0, FRAC_PI_4];
+    let (start, goal) = wall_query();
     assert!(
         checker.is_free(&start) && checker.is_free(&goal),
         "{:?} {:?}",
@@ -474,6 +483,84 @@ fn every_planner_returns_valid_deterministic_paths() {
             assert_eq!(p, plan(kind, &checker, &start, &goal, 42, simp), "{kind:?}: same seed, same path");
         }
     }
+}
+
+/// Vertex reduction is greedy: from each waypoint it keeps, the path goes straight to the farthest later
+/// waypoint that it sees, so no waypoint beyond the next kept one is visible from a kept one. On a path around a
+/// wall, planned by RRT with three more waypoints put on each edge, and on a zigzag in free space (which reduces
+/// to its two ends).
+#[test]
+fn vertex_reduction_goes_to_the_farthest_waypoint_in_sight() {
+    let m = panda();
+    let g = RobotGeometry::new(&m, 0.04, None).unwrap();
+    let space = JointSpace::new(&g.limits);
+    let mut env = Environment::default();
+    push_radial_wall(&mut env);
+    let checker = CollisionChecker::new(g.clone(), env, 0.0);
+    let (start, goal) = wall_query();
+    let planned = plan(PlannerKind::Rrt, &checker, &start, &goal, 5, false);
+    // Three more waypoints on each edge (points of valid edges): more to choose from.
+    let mut path = vec![planned[0].clone()];
+    for w in planned.windows(2) {
+        for k in 1..=4 {
+            let mut q = vec![0.0; 7];
+            JointSpace::interpolate(&w[0], &w[1], k as f64 / 4.0, &mut q);
+            path.push(if k == 4 { w[1].clone() } else { q });
+        }
+    }
+    assert!(path.len() > 12, "{} waypoints", path.len());
+    let motion = MotionValidator::new(&checker, 0.03);
+    let mut reduced = path.clone();
+    simplify::reduce_vertices(&mut reduced, &motion);
+    check_path(&checker, &space, &reduced, &start, &goal, 0.03);
+    assert!(reduced.len() < path.len() && reduced.len() >= 3, "{} of {} kept", reduced.len(), path.len());
+    // Where each kept waypoint was on the input path (a subsequence).
+    let at: Vec<usize> = reduced.iter().map(|q| path.iter().position(|p| p == q).expect("a kept waypoint")).collect();
+    assert!(at.windows(2).all(|w| w[0] < w[1]), "{at:?}");
+    for w in at.windows(2) {
+        for beyond in w[1] + 1..path.len() {
+            assert!(
+                !motion.edge_valid(&path[w[0]], &path[beyond]),
+                "waypoint {beyond} is in sight of waypoint {}, which went on to {} only",
+                w[0],
+                w[1]
+            );
+        }
+    }
+    // Sight that comes back: past a ball, the waypoint after next is hidden from the first and the one after it
+    // is not. Going on from the first waypoint while each next-but-one is in sight would stop at the second.
+    let mid = vec![0.5, 0.0, 0.0, -1.0, 0.0, 1.5, FRAC_PI_4];
+    let at_mid = m.chain.named_link_pose(FLANGE_LINK, &mid, 0.04).unwrap().translation;
+    let mut env = Environment::default();
+    env.push("ball", Obstacle::new(Shape::Ball { radius: 0.06 }, Xf::from_iso(&Iso::from_translation(at_mid))));
+    let ball = CollisionChecker::new(g.clone(), env, 0.0);
+    let motion = MotionValidator::new(&ball, 0.03);
+    let off = |d0: f64, d1: f64| {
+        let mut q = mid.clone();
+        q[0] += d0;
+        q[1] += d1;
+        q
+    };
+    let (a, b, c, d) = (off(-0.5, 0.0), off(0.0, -0.8), off(0.5, 0.0), off(0.15, -0.8));
+    let mut wiggle = vec![a.clone(), b.clone(), c.clone(), d.clone()];
+    assert!(wiggle.iter().all(|q| ball.is_free(q)), "waypoints free");
+    assert!(wiggle.windows(2).all(|w| motion.edge_valid(&w[0], &w[1])), "edges free");
+    assert!(!motion.edge_valid(&a, &c) && motion.edge_valid(&a, &d), "the construction");
+    simplify::reduce_vertices(&mut wiggle, &motion);
+    assert_eq!(wiggle, vec![a, d]);
+    // A zigzag in free space goes straight from end to end.
+    let free = CollisionChecker::new(g, Environment::default(), 0.0);
+    let motion = MotionValidator::new(&free, 0.03);
+    let mut zigzag: Vec<Vec<f64>> = (0..10)
+        .map(|i| {
+            let t = i as f64 / 9.0;
+            let side = if i % 2 == 0 { 0.15 } else { -0.15 };
+            vec![0.8 * t, 0.3 + side, 0.0, -1.8 + 0.3 * t, side, 1.9, FRAC_PI_4]
+        })
+        .collect();
+    let ends = (zigzag[0].clone(), zigzag[9].clone());
+    simplify::reduce_vertices(&mut zigzag, &motion);
+    assert_eq!(zigzag, vec![ends.0, ends.1]);
 }
 
 /// The motion validator's verdicts do not depend on batching: every edge gets the same answer from a checker

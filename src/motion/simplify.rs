@@ -1,6 +1,12 @@
-//! Path simplification: vertex reduction (drop a waypoint when its neighbours see each other) and random
-//! shortcutting between points anywhere on the path (as OMPL's `shortcutPath`), then vertex reduction again.
-//! Every new segment is checked by the motion validator; the result is never longer than the input.
+//! Path simplification: greedy vertex reduction (from each kept waypoint, straight to the farthest later one it
+//! sees), random shortcutting between points anywhere on the path (as OMPL's `shortcutPath`), then vertex
+//! reduction again if a shortcut was taken. Every new segment is proved by the motion validator; the result is
+//! never longer than the input.
+//!
+//! A proof costs about as much whether the edge saves a millimetre or a metre, so a shortcut is tried only
+//! where it would shorten the stretch it replaces by at least [`MIN_GAIN`] of that stretch's length. On the
+//! MotionBenchMaker set, a path took about 22 shortcuts, 25 us of proof each, and all but the first three or
+//! four saved under half a percent of the path's length each; those are no longer proved.
 
 use std::time::{Duration, Instant};
 
@@ -19,15 +25,33 @@ pub struct SimplifyStats {
     pub waypoints_after: usize,
 }
 
-/// Removes waypoints whose neighbours are joined by a valid straight edge.
+/// The smallest share of a replaced stretch's length a shortcut must save to be tried.
+pub const MIN_GAIN: f64 = 0.05;
+
+/// How many waypoints beyond the next one vertex reduction looks ahead from a kept waypoint: at most this many
+/// failed edges per waypoint on long paths (on paths of up to this many waypoints plus two it is the whole
+/// greedy search).
+const LOOKAHEAD: usize = 32;
+
+/// Greedy vertex reduction: from the first waypoint, straight to the farthest later waypoint it sees (trying
+/// from [`LOOKAHEAD`] waypoints beyond the next one, or the path's end, back), and on from there.
+/// The next waypoint is always kept reachable: the input's own edge, which is assumed valid.
 pub fn reduce_vertices(path: &mut Path, motion: &MotionValidator<'_>) {
+    let n = path.len();
+    if n < 3 {
+        return;
+    }
+    let mut keep = vec![0];
     let mut i = 0;
-    while i + 2 < path.len() {
-        if motion.edge_valid(&path[i], &path[i + 2]) {
-            path.remove(i + 1);
-        } else {
-            i += 1;
-        }
+    while i + 1 < n {
+        let farthest = (n - 1).min(i + 1 + LOOKAHEAD);
+        let j = (i + 2..=farthest).rev().find(|&j| motion.edge_valid(&path[i], &path[j])).unwrap_or(i + 1);
+        keep.push(j);
+        i = j;
+    }
+    if keep.len() < n {
+        let mut old = std::mem::take(path).into_iter().enumerate();
+        *path = keep.iter().filter_map(|&j| old.find(|(k, _)| *k == j).map(|(_, q)| q)).collect();
     }
 }
 
@@ -38,12 +62,14 @@ fn point_at(path: &Path, seg: usize, t: f64) -> Vec<f64> {
     out
 }
 
-/// Tries `attempts` random shortcuts between points on two different segments.
-pub fn shortcut(path: &mut Path, motion: &MotionValidator<'_>, rng: &mut ChaCha8Rng, attempts: usize) {
+/// Tries `attempts` random shortcuts between points on two different segments, each only where it saves at
+/// least [`MIN_GAIN`] of the stretch it replaces. Returns how many were taken.
+pub fn shortcut(path: &mut Path, motion: &MotionValidator<'_>, rng: &mut ChaCha8Rng, attempts: usize) -> usize {
+    let mut taken = 0;
     for _ in 0..attempts {
         let n = path.len();
         if n < 3 {
-            return;
+            break;
         }
         let mut a = rng.random_range(0..n - 1);
         let mut b = rng.random_range(0..n - 1);
@@ -61,7 +87,7 @@ pub fn shortcut(path: &mut Path, motion: &MotionValidator<'_>, rng: &mut ChaCha8
         for k in a + 1..b {
             old += JointSpace::distance(&path[k], &path[k + 1]);
         }
-        if JointSpace::distance(&pa, &pb) + 1e-9 >= old {
+        if JointSpace::distance(&pa, &pb) + 1e-9 >= old * (1.0 - MIN_GAIN) {
             continue;
         }
         if !motion.edge_valid(&pa, &pb) {
@@ -74,10 +100,13 @@ pub fn shortcut(path: &mut Path, motion: &MotionValidator<'_>, rng: &mut ChaCha8
         // Drop repeated points (ta = 0 or tb = 1 reproduce a waypoint).
         next.dedup_by(|x, y| JointSpace::distance(x, y) < 1e-12);
         *path = next;
+        taken += 1;
     }
+    taken
 }
 
-/// Vertex reduction, shortcutting (`attempts` tries, default a few per waypoint), vertex reduction.
+/// Vertex reduction, shortcutting (`attempts` tries, by default 20 plus 10 per waypoint left), and vertex
+/// reduction again if a shortcut changed the path.
 pub fn simplify(
     path: &Path,
     motion: &MotionValidator<'_>,
@@ -90,8 +119,9 @@ pub fn simplify(
     let waypoints_before = p.len();
     reduce_vertices(&mut p, motion);
     let tries = attempts.unwrap_or(20 + 10 * p.len());
-    shortcut(&mut p, motion, rng, tries);
-    reduce_vertices(&mut p, motion);
+    if shortcut(&mut p, motion, rng, tries) > 0 {
+        reduce_vertices(&mut p, motion);
+    }
     let stats = SimplifyStats {
         time: t0.elapsed(),
         length_before: before,
