@@ -783,14 +783,18 @@ fn motionbenchmaker_problems_are_checked_with_the_robot_they_were_made_for() {
 }
 
 /// `bench motion --repeat` plans each problem again from scratch and must get the same path every time (the
-/// seed drives every choice); its time is the fastest run, never slower than the first.
+/// seed drives every choice); its time is the fastest run, never slower than the first. The whole call (set-up,
+/// planning and simplification timed as one) takes at least as long as the fastest planning.
 #[test]
 fn bench_motion_repeats_give_the_same_paths() {
-    let Some(rows) = bench_motion_rows("repeat", &["--repeat", "3"]) else { return };
+    let Some(rows) = bench_motion_rows("repeat", &["--repeat", "3", "--simplify"]) else { return };
     for r in &rows {
         assert_eq!(r["solved"], true, "{r}");
         assert_eq!(r["repeatable"], true, "{r}");
-        assert!(r["plan_us"].as_f64().unwrap() <= r["plan_us_first"].as_f64().unwrap(), "{r}");
+        let (plan, first, whole) =
+            (r["plan_us"].as_f64().unwrap(), r["plan_us_first"].as_f64().unwrap(), r["whole_us"].as_f64().unwrap());
+        assert!(plan <= first, "{r}");
+        assert!(whole.is_finite() && whole >= plan, "{r}");
     }
 }
 

@@ -62,6 +62,9 @@ struct Row {
     /// Whether every repeated run returned the first run's path.
     repeatable: bool,
     simplify_us: f64,
+    /// The whole call: the validator's and planner's set-up, planning and (with --simplify) simplification, timed
+    /// as one; the fastest of the runs.
+    whole_us: f64,
     length: f64,
     length_simplified: f64,
     waypoints: usize,
@@ -99,11 +102,13 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             continue;
         }
         row.valid = true;
+        let setup = Instant::now();
         let motion = MotionValidator::new(checker, a.resolution);
         let mut rng = a.problems.rng(index);
         let goals = vec![p.goal.clone()];
         let query = Query { start: &p.start, goals: &goals, budget: budget.clone(), record_tree: false, cancel: None };
         let mut planner = a.planner.build(&space);
+        let setup_us = setup.elapsed().as_secs_f64() * 1e6;
         checker.reset_counts();
         let t0 = Instant::now();
         let result = planner.solve(&space, &motion, &query, &mut rng);
@@ -115,13 +120,21 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         // simplification below). A problem the first run did not solve has no plan to time again.
         row.repeatable = true;
         let runs = if result.is_ok() { a.repeat } else { 1 };
+        let mut repeat_whole_us = f64::INFINITY;
         for _ in 1..runs {
+            let whole = Instant::now();
             let again = MotionValidator::new(checker, a.resolution);
             let mut rng = a.problems.rng(index);
             let mut planner = a.planner.build(&space);
             let t0 = Instant::now();
             let r = planner.solve(&space, &again, &query, &mut rng);
             row.plan_us = row.plan_us.min(t0.elapsed().as_secs_f64() * 1e6);
+            if a.simplify
+                && let Ok((path, _)) = &r
+            {
+                std::hint::black_box(simplify::simplify(path, &again, &mut rng, None));
+            }
+            repeat_whole_us = repeat_whole_us.min(whole.elapsed().as_secs_f64() * 1e6);
             row.repeatable &= r.ok().map(|(p, _)| p).as_ref() == result.as_ref().ok().map(|(p, _)| p);
         }
         let Ok((path, stats)) = result else {
@@ -140,6 +153,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             row.length_simplified = row.length;
             path
         };
+        row.whole_us = (setup_us + row.plan_us_first + row.simplify_us).min(repeat_whole_us);
         row.waypoints = path.len();
         // Sampled, not advanced: independent of the validator the planner used.
         let sampled = SampledOnly(&strict);
@@ -201,8 +215,12 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
     // Reference figures from the MBM README.
     let readme = a.problems.files.first().and_then(|f| f.parent()).map(|d| d.join("README.md"));
     let refs = readme.and_then(|p| std::fs::read_to_string(p).ok()).unwrap_or_default();
+    // One space between words: the README's lines wrap anywhere.
+    let refs = refs.split_whitespace().collect::<Vec<_>>().join(" ");
     let vamp_median_us = refs.find("median 63 us").map(|_| 63.0);
     let ompl_median_us = refs.find("median about 4 ms").map(|_| 4000.0);
+    let vamp_simplify_us = refs.find("135 us simplification").map(|_| 135.0);
+    let vamp_whole_ms = refs.find("the median is 0.55 to 0.83 ms").map(|_| (0.55, 0.83));
     let scenes = groups(rows.iter().map(|r| r.scene.as_str()));
     if a.json {
         print_json_lines(&rows)?;
@@ -238,6 +256,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         outln!("{:>129}", "(edges)");
     }
     let (mut overall_median, mut overall_first) = (f64::NAN, f64::NAN);
+    let (mut overall_simplify, mut overall_whole) = (f64::NAN, f64::NAN);
     for sc in &scenes {
         let sel: Vec<&Row> =
             rows.iter().filter(|r| if sc == "overall" { r.scene != "kitchen" } else { &r.scene == sc }).collect();
@@ -253,9 +272,12 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         let c: Vec<f64> = solved.iter().map(|r| r.configuration_checks as f64).collect();
         let e: Vec<f64> = solved.iter().map(|r| r.edges as f64).collect();
         let first = percentile(solved.iter().map(|r| r.plan_us_first), 0.5);
+        let whole = percentile(solved.iter().map(|r| r.whole_us), 0.5);
         if sc == "overall" {
             overall_median = med;
             overall_first = first;
+            overall_simplify = percentile(st.iter().copied(), 0.5);
+            overall_whole = whole;
         }
         let cost = percentile(check_cost_ns.iter().copied(), 0.5);
         let batch_cost = percentile(batch_cost_ns.iter().copied(), 0.5);
@@ -263,7 +285,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             outln!(
                 "{}",
                 serde_json::json!({"scene": sc, "valid": valid, "solved": solved.len(), "paths_checked": checked,
-                "median_plan_us": med, "median_first_run_plan_us": first, "p95_plan_us": p95, "median_simplify_us": percentile(st.iter().copied(), 0.5),
+                "median_plan_us": med, "median_first_run_plan_us": first, "median_whole_call_us": whole, "p95_plan_us": p95, "median_simplify_us": percentile(st.iter().copied(), 0.5),
                 "median_length": percentile(l.iter().copied(), 0.5), "median_simplified_length": percentile(ls.iter().copied(), 0.5),
                 "median_checks": percentile(c.iter().copied(), 0.5), "median_edges": percentile(e.iter().copied(), 0.5), "configuration_check_ns": cost, "batched_check_ns": batch_cost})
             );
@@ -316,12 +338,30 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
                 "\nreference (../shared/bench/mbm/README.md, one core, machine like ours): VAMP RRT-Connect median {v} us planning; OMPL RRT-Connect median about 4 ms"
             );
             outln!(
-                "ours / VAMP: {:.2}x   ours / OMPL: {:.3}x   (median whole-call planning time)",
+                "ours / VAMP: {:.2}x   ours / OMPL: {:.3}x   (median planning time: the planner's solve call)",
                 overall_median / v,
                 overall_median / ompl_median_us.unwrap_or(f64::NAN)
             );
             if a.repeat > 1 {
                 outln!("first runs alone: median {overall_first:.1} us ({:.2}x VAMP)", overall_first / v);
+            }
+            if a.simplify
+                && let Some(vs) = vamp_simplify_us
+            {
+                outln!(
+                    "simplification: median {overall_simplify:.1} us ({:.2}x VAMP's {vs} us)",
+                    overall_simplify / vs
+                );
+            }
+            let what = if a.simplify { "set-up, planning, simplification" } else { "set-up and planning" };
+            match vamp_whole_ms.filter(|_| a.simplify) {
+                Some((lo, hi)) => outln!(
+                    "whole call ({what}, timed as one): median {overall_whole:.1} us; VAMP timed around its whole call: \
+                     {lo} to {hi} ms ({:.2}x to {:.2}x)",
+                    overall_whole / (hi * 1e3),
+                    overall_whole / (lo * 1e3)
+                ),
+                None => outln!("whole call ({what}, timed as one): median {overall_whole:.1} us"),
             }
         }
     }
