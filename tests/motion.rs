@@ -487,8 +487,8 @@ fn every_planner_returns_valid_deterministic_paths() {
 
 /// Vertex reduction is greedy: from each waypoint it keeps, the path goes straight to the farthest later
 /// waypoint that it sees, so no waypoint beyond the next kept one is visible from a kept one. On a path around a
-/// wall, planned by RRT with three more waypoints put on each edge, and on a zigzag in free space (which reduces
-/// to its two ends).
+/// wall, planned by RRT with three more waypoints put on each edge; on a path past a ball whose sight comes back
+/// (hidden two waypoints on, visible three on); and on a zigzag in free space (which reduces to its two ends).
 #[test]
 fn vertex_reduction_goes_to_the_farthest_waypoint_in_sight() {
     let m = panda();

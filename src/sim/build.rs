@@ -136,7 +136,7 @@ pub(super) fn build(scene: &Scene) -> Result<Sim, SimError> {
         limits: Default::default(),
     };
     let gated = sim.robot.arm.iter().chain(&sim.robot.fingers).chain(&sim.robot.base).map(|m| (m.handle, m.axis));
-    sim.limits = super::limits::LimitGate::new(&sim.world, gated.collect::<Vec<_>>());
+    sim.limits = super::limits::LimitGate::new(&sim.world, gated);
     // Initial configuration: base start pose, arm home, gripper, drawer openings.
     let [bx, by, byaw] = spec.robot.base.start;
     sim.teleport_robot_joints(&[bx, by, byaw], &spec.robot.home, spec.robot.gripper);

@@ -14,12 +14,11 @@
 
 use rapier3d::prelude::*;
 
-/// One limited axis of a multibody joint.
+/// One limited axis of a multibody joint (its limits stay in the joint's `limits`).
 #[derive(Clone, Debug)]
 struct Gated {
     handle: MultibodyJointHandle,
     axis: JointAxis,
-    limits: [f32; 2],
 }
 
 /// The robot's limited joint axes and the rule that switches their limits on and off.
@@ -40,8 +39,8 @@ impl LimitGate {
         for (handle, axis) in axes {
             let Some((mb, id)) = world.multibody_joints.get(handle) else { continue };
             let Some(link) = mb.link(id) else { continue };
-            if let Some(l) = link.joint().data.limits(axis) {
-                gated.push(Gated { handle, axis, limits: [l.min, l.max] });
+            if link.joint().data.limits(axis).is_some() {
+                gated.push(Gated { handle, axis });
             }
         }
         LimitGate { axes: gated, always_on: false }
@@ -63,8 +62,9 @@ impl LimitGate {
             let pos = link.joint.coords()[g.axis as usize];
             let data = &mut link.joint.data;
             let vel = data.motor(g.axis).map_or(0.0, |m| m.target_vel);
+            let l = &data.limits[g.axis as usize];
             let bit = JointAxesMask::from(g.axis);
-            if self.always_on || Self::needed(g.limits, pos, vel, dt) {
+            if self.always_on || Self::needed([l.min, l.max], pos, vel, dt) {
                 data.limit_axes |= bit;
             } else {
                 data.limit_axes &= !bit;
