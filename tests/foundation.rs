@@ -353,6 +353,30 @@ fn the_step_profile_counts_every_step_and_its_stages_add_up_without_changing_the
     assert!(profiled.profile().is_none());
 }
 
+/// `bench sim`'s floor: with contacts off, nothing touches (the boxes resting on their supports no longer do),
+/// the boxes stay where they were instead of falling, and the motors still drive the arm.
+#[test]
+fn the_floor_switches_off_every_contact_keeps_the_boxes_put_and_the_motors_on() {
+    let scene = kitchen();
+    let mut sim = Sim::new(&scene).unwrap();
+    assert_eq!(sim.robot_multibody_size(), (10, 12), "base (x, y and yaw on one link), 7 arm joints, 2 fingers");
+    sim.step_n(10);
+    assert!(!sim.contacts().is_empty(), "the boxes rest on their supports");
+    sim.switch_off_contacts();
+    let boxes: Vec<_> = sim.object_names().iter().map(|n| (n.clone(), sim.body_pose(n).unwrap())).collect();
+    let mut q = sim.arm_positions();
+    q[0] += 0.3;
+    sim.set_arm_targets(&q);
+    sim.step_n(480);
+    assert!(sim.contacts().is_empty(), "{:?}", sim.contacts());
+    for (n, before) in &boxes {
+        let after = sim.body_pose(n).unwrap();
+        assert!((after.translation - before.translation).length() < 1e-9, "{n} moved");
+    }
+    assert!((sim.arm_positions()[0] - q[0]).abs() < 0.01, "joint 1 at {} for {}", sim.arm_positions()[0], q[0]);
+    sim.check_stable().unwrap();
+}
+
 /// The program headers' types of a 64-bit little-endian ELF file (`None` for anything else).
 fn elf_segment_types(path: &Path) -> Option<Vec<u32>> {
     let b = std::fs::read(path).ok()?;

@@ -1,6 +1,7 @@
 //! `kitchen-sim bench sim`: steps per second of the full kitchen scene with every arm motor tracking a changing
 //! target (a slow sinusoid, as in the reference measurements), without and with recording; median of N fresh
-//! runs, printed beside PyBullet's and MuJoCo's figures read from ../shared/bench/physics/README.md.
+//! runs, printed beside PyBullet's and MuJoCo's figures read from ../shared/bench/physics/README.md; then where a
+//! step's time goes, and the floor under it (the same steps with every contact off: rapier's multibodies alone).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -75,9 +76,19 @@ struct Run {
 }
 
 /// One run of `steps` steps recording to `which`.
-fn one_run(scene: &Scene, steps: usize, which: Sinks, dir: &std::path::Path, profile: bool) -> anyhow::Result<Run> {
+fn one_run(
+    scene: &Scene,
+    steps: usize,
+    which: Sinks,
+    dir: &std::path::Path,
+    profile: bool,
+    floor: bool,
+) -> anyhow::Result<Run> {
     let mut sim = Sim::new(scene)?;
     sim.set_profiling(profile);
+    if floor {
+        sim.switch_off_contacts();
+    }
     let (rrd, mcap) = (dir.join("bench.rrd"), dir.join("bench.mcap"));
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
     if matches!(which, Sinks::Rerun | Sinks::Both) {
@@ -145,23 +156,28 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
     let mut running: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
     let mut finish: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
     let mut sizes: Vec<Vec<u64>> = vec![Vec::new(); configs.len()];
+    // The floor: the same steps with every contact off and the objects fixed (rapier's multibodies and motors).
+    let mut floor = Vec::new();
     // Interleaved, so that a noisy neighbour hits every configuration alike; overheads are the median of each
     // round's ratio to the same round's run without recording.
     for _ in 0..runs {
         for (k, c) in configs.iter().enumerate() {
-            let r = one_run(&scene, a.steps, *c, &dir, false)?;
+            let r = one_run(&scene, a.steps, *c, &dir, false, false)?;
             rates[k].push(r.rate);
             running[k].push(r.running);
             finish[k].push(r.finish);
             sizes[k] = r.sizes;
         }
+        floor.push(one_run(&scene, a.steps, Sinks::None, &dir, false, true)?.rate);
     }
     // One more run without recording, profiled (the clocks cost a little, so it is not one of the timed runs).
-    let profile = one_run(&scene, a.steps, Sinks::None, &dir, true)?.profile.unwrap_or_default();
+    let profile = one_run(&scene, a.steps, Sinks::None, &dir, true, false)?.profile.unwrap_or_default();
     let paired =
         |v: &[Vec<f64>], k: usize| median(v[0].iter().zip(&v[k]).map(|(b, x)| b / x - 1.0).collect::<Vec<f64>>());
     let _ = std::fs::remove_dir_all(&dir);
-    let dt = Sim::new(&scene)?.dt();
+    let probe = Sim::new(&scene)?;
+    let (dt, (links, dofs)) = (probe.dt(), probe.robot_multibody_size());
+    let floor_rate = median(floor.clone());
     let medians: Vec<f64> = rates.iter().map(|r| median(r.clone())).collect();
     let mp = medians[0];
     let minutes = a.steps as f64 * dt / 60.0;
@@ -178,9 +194,12 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
                 "bytes_per_sim_minute": sizes[k].iter().map(|b| *b as f64 / minutes).collect::<Vec<_>>(),
             })).collect::<Vec<_>>(),
             "step_breakdown_us": profile.per_step_us().into_iter().map(|(k, v)| serde_json::json!({"stage": k, "us_per_step": v})).collect::<Vec<_>>(),
+            "floor": {"what": "every contact off, the objects fixed: rapier's multibodies and motors alone",
+                "robot_links": links, "robot_dofs": dofs,
+                "steps_per_s": {"median": floor_rate, "all": floor}, "us_per_step": 1e6 / floor_rate},
             "contact_pairs_per_step": profile.contact_pairs as f64 / profile.steps.max(1) as f64,
             "constraints_per_step": profile.constraints as f64 / profile.steps.max(1) as f64,
-            "references": refs.iter().map(|(e, s, d, r)| serde_json::json!({"engine": e, "scene": s, "dt": d, "steps_per_s": r, "ratio": mp / r})).collect::<Vec<_>>(),
+            "references": refs.iter().map(|(e, s, d, r)| serde_json::json!({"engine": e, "scene": s, "dt": d, "steps_per_s": r, "ratio": mp / r, "floor_ratio": floor_rate / r})).collect::<Vec<_>>(),
         });
         outln!("{}", serde_json::to_string_pretty(&j)?);
         return Ok(ExitCode::SUCCESS);
@@ -244,13 +263,28 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
     for (k, v) in &stages {
         outln!("  {:<30} {:>8.2} us {:>6.1} %", k, v, v / profiled_total.max(1e-12) * 100.0);
     }
+    outln!(
+        "\nfloor: the same steps with every contact off and the objects fixed, so only rapier's multibodies and \
+         their motors (the robot's {links} links and {dofs} dofs, the drawers'): {:.0} steps/s, {:.1} us/step, \
+         {:.0} % of the step",
+        floor_rate,
+        1e6 / floor_rate,
+        mp / floor_rate * 100.0
+    );
     if refs.is_empty() {
         outln!("(no reference figures found at {})", a.reference.display());
     } else {
         outln!("\nreference (from {}):", a.reference.display());
-        outln!("{:<44} {:>12} {:>10} {:>14}", "engine / scene", "steps/s", "dt", "ours / theirs");
+        outln!(
+            "{:<44} {:>12} {:>10} {:>14} {:>15}",
+            "engine / scene",
+            "steps/s",
+            "dt",
+            "ours / theirs",
+            "floor / theirs"
+        );
         for (e, s, d, r) in &refs {
-            outln!("{:<44} {:>12.0} {:>10} {:>13.2}x", format!("{e}: {s}"), r, d, mp / r);
+            outln!("{:<44} {:>12.0} {:>10} {:>13.2}x {:>14.2}x", format!("{e}: {s}"), r, d, mp / r, floor_rate / r);
         }
     }
     Ok(ExitCode::SUCCESS)

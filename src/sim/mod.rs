@@ -225,6 +225,28 @@ impl Sim {
         self.limits.always_on = true;
     }
 
+    /// Switches every contact off and fixes the free objects where they are, so that a step is only rapier's
+    /// multibodies (the robot's and the drawers') and their motors: what `bench sim` reports as the floor under
+    /// the step, which no contact or collision setting can go below. Not for a run; for measuring.
+    pub fn switch_off_contacts(&mut self) {
+        let handles: Vec<ColliderHandle> = self.world.colliders.iter().map(|(h, _)| h).collect();
+        for h in handles {
+            self.world.colliders[h].set_collision_groups(InteractionGroups::none());
+        }
+        for o in &self.objects {
+            self.world.bodies[o.body].set_body_type(RigidBodyType::Fixed, false);
+        }
+    }
+
+    /// The robot's rapier multibody: (links with a joint, degrees of freedom).
+    pub fn robot_multibody_size(&self) -> (usize, usize) {
+        let mbs = &self.world.multibody_joints;
+        mbs.rigid_body_link(self.robot.hand.0)
+            .and_then(|l| mbs.get_multibody(l.multibody))
+            .map(|m| (m.num_links() - 1, m.ndofs()))
+            .unwrap_or((0, 0))
+    }
+
     /// The step profile since profiling was turned on.
     pub fn profile(&self) -> Option<&profile::StepProfile> {
         self.profile.as_ref()
