@@ -388,6 +388,43 @@ fn edges_proved_free_by_advancement_are_free_when_sampled_finely() {
     assert!(rejected_by_sampling * 10 >= rejected * 8, "{rejected_by_sampling} of {rejected} rejections confirmed");
 }
 
+/// An edge in open space is proved by checking a few samples with the robot inflated by half of what any
+/// point moves between two of them (the validator's inflated samples, 8 cm at most). A 3 mm ball where the
+/// hand passes between two such samples is not hit by the robot at any of them, yet the edge is rejected: the
+/// inflation covers the motion in between. Without it (or with too little), the edge would be accepted.
+#[test]
+fn inflated_samples_do_not_miss_a_small_ball_between_them() {
+    let m = panda();
+    let g = RobotGeometry::new(&m, 0.04, None).unwrap();
+    let levers = g.lever_arms.clone();
+    let a = vec![0.0, 0.3, 0.0, -1.2, 0.0, 1.6, FRAC_PI_4];
+    let mut b = a.clone();
+    b[0] = 1.2;
+    let open = CollisionChecker::new(g.clone(), Environment::default(), 0.0);
+    assert!(MotionValidator::new(&open, 0.03).edge_valid(&a, &b), "free in open space");
+    // The samples the validator takes: n intervals, each point moving at most 2 x 8 cm in one.
+    let travel: f64 = a.iter().zip(&b).zip(&levers).map(|((x, y), l)| (x - y).abs() * l).sum();
+    let n = (travel / 0.16).ceil() as usize;
+    assert!(n >= 4, "{n} intervals");
+    let at = |t: f64| -> Vec<f64> { a.iter().zip(&b).map(|(x, y)| x + t * (y - x)).collect() };
+    // The sphere that moves farthest, halfway between the first two samples.
+    let (s0, s1) = (open.spheres_at(&a), open.spheres_at(&b));
+    let far =
+        (0..s0.len()).max_by(|&i, &j| (s0[i].1 - s1[i].1).length().total_cmp(&(s0[j].1 - s1[j].1).length())).unwrap();
+    let ball = open.spheres_at(&at(0.5 / n as f64))[far].1;
+    let mut env = Environment::default();
+    env.push(
+        "ball",
+        Obstacle::new(Shape::Ball { radius: 0.003 }, Xf { r: rapier3d::math::glamx::Mat3A::IDENTITY, t: ball }),
+    );
+    let checker = CollisionChecker::new(g, env, 0.0);
+    for i in 0..=n {
+        assert!(checker.is_free(&at(i as f64 / n as f64)), "sample {i} of {n} touches the ball");
+    }
+    assert!(!checker.is_free(&at(0.5 / n as f64)), "the hand passes through the ball");
+    assert!(!MotionValidator::new(&checker, 0.03).edge_valid(&a, &b), "the edge through the ball is rejected");
+}
+
 // ---- planners -------------------------------------------------------------------------------------------
 
 fn check_path(
@@ -565,7 +602,9 @@ fn vertex_reduction_goes_to_the_farthest_waypoint_in_sight() {
 
 /// The motion validator's verdicts do not depend on batching: every edge gets the same answer from a checker
 /// that checks eight configurations (and their clearances) at once and from the same checker one configuration
-/// at a time, in both of the validator's modes (proved by clearances, and sampled).
+/// at a time, in both of the validator's modes (proved by clearances, and sampled). The one-by-one checker
+/// cannot inflate the robot, so its validator proves every edge by advancement: where the batched one proves
+/// an edge by inflated samples instead, the two must still agree.
 #[test]
 fn edges_get_the_same_verdict_batched_or_one_by_one() {
     use kitchen_sim::collision::checker::Clearances;

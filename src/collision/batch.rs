@@ -130,6 +130,14 @@ impl CollisionChecker {
     /// values each; bit `i` of the result is set when configuration `i` is free, exactly when
     /// [`CollisionChecker::is_free`] says so. Configurations past the eighth are not looked at.
     pub fn free_mask(&self, dof: usize, qs: &[f64]) -> u32 {
+        self.free_mask_inflated(dof, qs, 0.0, None)
+    }
+
+    /// [`CollisionChecker::free_mask`] with the robot's spheres `inflate` metres larger against obstacles (on
+    /// top of the checker's margin), and with self-collision pair `i` (in `robot.self_pairs`' order) needing
+    /// `pair_gaps[i]` metres more gap than twice the margin (by default twice `inflate`). With `inflate` 0 and
+    /// no pair gaps, exactly `free_mask`.
+    pub fn free_mask_inflated(&self, dof: usize, qs: &[f64], inflate: f32, pair_gaps: Option<&[f32]>) -> u32 {
         let Some(loaded) = Loaded::new(dof, qs, LANES) else { return 0 };
         let live = loaded.live();
         let Loaded { count: n, joints: dof, q8, by_lane } = loaded;
@@ -141,7 +149,7 @@ impl CollisionChecker {
         let mut scratch = self.lane_scratch(dof);
         let LaneScratch { frames, links: lf, centers, spheres } = &mut scratch;
         r.joint_frames_x8(&q8[..dof], frames);
-        let m = self.margin;
+        let m = self.margin + inflate;
         let m8 = f32x8::splat(m);
         // Each link's bounding-sphere centre, once for the obstacles and every pair it is in.
         for k in 0..nl {
@@ -192,12 +200,16 @@ impl CollisionChecker {
             }
         }
         if self.self_collision {
-            let two_m = f32x8::splat(2.0 * m);
             for (i, &(a, b)) in r.self_pairs.iter().enumerate() {
                 let open = live & !hit;
                 if open == 0 {
                     break;
                 }
+                let gap = match pair_gaps {
+                    Some(g) => 2.0 * self.margin + g.get(i).copied().unwrap_or(f32::INFINITY),
+                    None => 2.0 * m,
+                };
+                let two_m = f32x8::splat(gap);
                 let (a, b) = (a as usize, b as usize);
                 let (la, lb) = (&r.links[a], &r.links[b]);
                 let (ca, cb) = (centers[a], centers[b]);
@@ -206,7 +218,7 @@ impl CollisionChecker {
                 let mut mask = not_gt(ca.sub(cb).length_squared(), rr * rr) & open;
                 // The pair's gap table, lane by lane (a lookup on two joints).
                 for lane in each_lane(mask) {
-                    if r.pair_tables.lower_bound(i, &by_lane[lane][..dof], r.opening).is_some_and(|g| g > 2.0 * m) {
+                    if r.pair_tables.lower_bound(i, &by_lane[lane][..dof], r.opening).is_some_and(|g| g > gap) {
                         mask &= !(1 << lane);
                     }
                 }

@@ -108,6 +108,11 @@ impl Clearances {
         links.chain(self.pairs.iter().map(|p| p.gap)).fold(f32::INFINITY, f32::min) as f64
     }
 
+    /// The smallest clearance of a moving link from the obstacles (m).
+    pub fn links_clearance(&self) -> f64 {
+        (0..self.links).filter(|&k| self.moved_by[k] > 0).map(|k| self.clear[k]).fold(f32::INFINITY, f32::min) as f64
+    }
+
     /// Sized for `links` links and `dof` joints (once per robot; refilled in place), every clearance `cap`,
     /// no close pairs, the lever arms 0.
     pub(crate) fn reset(&mut self, links: usize, dof: usize, cap: f32) {

@@ -43,6 +43,12 @@ pub trait ValidityChecker {
     fn valid_mask(&self, dof: usize, qs: &[f64]) -> u32 {
         valid_one_by_one(self, dof, qs)
     }
+    /// [`ValidityChecker::valid_mask`] with the robot `inflate` metres larger against obstacles and each
+    /// self-collision pair (in [`ValidityChecker::self_pairs`]' order) needing `pair_gaps[i]` metres more gap,
+    /// if this checker can inflate the robot; the answers of a stricter checker, never of a laxer one.
+    fn valid_mask_inflated(&self, _dof: usize, _qs: &[f64], _inflate: f32, _pair_gaps: &[f32]) -> Option<u32> {
+        None
+    }
     /// For each joint, a bound on the distance from the joint's origin to any point of the robot it moves, so
     /// also on how far such a point moves per radian of that joint (m/rad): lets the motion validator bound
     /// the Cartesian gap between checked samples, and the acceleration of points along an edge.
@@ -106,6 +112,10 @@ impl ValidityChecker for CollisionChecker {
 
     fn valid_mask(&self, dof: usize, qs: &[f64]) -> u32 {
         self.free_mask(dof, qs)
+    }
+
+    fn valid_mask_inflated(&self, dof: usize, qs: &[f64], inflate: f32, pair_gaps: &[f32]) -> Option<u32> {
+        Some(self.free_mask_inflated(dof, qs, inflate, self.self_collision.then_some(pair_gaps)))
     }
 
     fn lever_arms(&self) -> Option<&[f64]> {

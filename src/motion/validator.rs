@@ -1,5 +1,6 @@
-//! The motion (edge) validator: whether a straight joint-space edge is collision-free, proved by two-sided
-//! conservative advancement where the checker gives clearances, sampled at fixed spacing where it does not.
+//! The motion (edge) validator: whether a straight joint-space edge is collision-free, proved where the checker
+//! gives clearances (by batched checks of an inflated robot at a few samples in open space, else by two-sided
+//! conservative advancement), sampled at fixed spacing where it does not.
 
 use std::cell::{Cell, RefCell};
 use std::hash::Hasher;
@@ -28,6 +29,7 @@ pub struct MotionValidator<'a> {
     reaches: Cell<Vec<Reach>>,
     pending: Cell<Vec<(f64, usize)>>,
     batch: Cell<Vec<Clearances>>,
+    pair_gaps: Cell<Vec<f32>>,
 }
 
 /// Clearances of the edge ends a validator has seen, by a hash of the configuration's bits (with the
@@ -53,6 +55,16 @@ const MIN_BATCH: usize = 4;
 /// Edge ends whose clearances a validator keeps.
 const END_CACHE: usize = 8192;
 
+/// Most inflation (m) of the robot for an edge proved by inflated samples
+/// ([`MotionValidator::inflated_samples_valid`]), and the obstacle clearance its midpoint must have for them to
+/// be tried. On the MotionBenchMaker set, 2, 3, 5 and 8 cm were tried: the larger, the fewer samples, and 8 cm
+/// still proves nine edges in ten of those it is tried on (the rest go to the advancement).
+const INFLATE: f64 = 0.08;
+/// Fewer samples than this (ends included) prove an edge by inflated samples; longer edges advance.
+const INFLATED_SAMPLES: usize = 64;
+/// Added to the inflation for the checker's single-precision forward kinematics (m).
+const INFLATE_SLACK: f32 = 1e-5;
+
 /// Closest approach (m) allowed inside an edge: a sample closer than this to an obstacle or itself is taken
 /// for a contact. Only an edge's own ends may be closer (a contact goal): from those, this much motion is
 /// allowed unproved.
@@ -72,6 +84,7 @@ impl<'a> MotionValidator<'a> {
             reaches: Cell::new(Vec::new()),
             pending: Cell::new(Vec::new()),
             batch: Cell::new(Vec::new()),
+            pair_gaps: Cell::new(Vec::new()),
         }
     }
 
@@ -102,7 +115,8 @@ impl<'a> MotionValidator<'a> {
     /// distance to the joint axes, and a second-order one, the point's speed now plus a bound on its
     /// acceleration); an interval between two samples is proved when, for every link and pair, their reaches
     /// meet, and otherwise gets a sample in between. Edge ends keep their clearances (tree nodes start many
-    /// edges). Where a clearance is under [`MIN_ADVANCE`] (touching a contact), that much motion is allowed.
+    /// edges). Before advancing, an edge whose midpoint is at least `INFLATE` (8 cm) from every obstacle is
+    /// tried with inflated samples (`inflated_samples_valid`), which prove it with fewer checks. Where a clearance is under [`MIN_ADVANCE`] (touching a contact), that much motion is allowed.
     /// Without clearances, samples at the validator's spacing are checked in bisection order.
     pub fn edge_valid(&self, a: &[f64], b: &[f64]) -> bool {
         self.edges.set(self.edges.get() + 1);
@@ -167,6 +181,10 @@ impl<'a> MotionValidator<'a> {
         if !self.samples_valid(a, b, n, bisection_order(n).skip(1)) {
             self.mid.replace(mid);
             return false;
+        }
+        if mid.links_clearance() >= INFLATE && self.inflated_samples_valid(a, b, &mid.moved_by) {
+            self.mid.replace(mid);
+            return true;
         }
         let (mut step, mut dq) = ([0.0; MAX_DOF], [0.0; MAX_DOF]);
         for i in 0..dof {
@@ -261,6 +279,66 @@ impl<'a> MotionValidator<'a> {
         self.reaches.replace(reach);
         self.pending.replace(pending);
         self.batch.replace(batch);
+        valid
+    }
+
+    /// Whether the edge is proved free by boolean checks of an inflated robot at evenly spaced samples, ends
+    /// included. With `n` intervals, no point of the robot moves more than `D / n` between two samples, `D`
+    /// the edge's bound on any point's travel (each joint's change times its lever arm, summed); a point's
+    /// distance to an obstacle is 1-Lipschitz in the point, so inside an interval it is at least its value at
+    /// the nearer end less `D / 2n`. A self-collision pair's gap changes only through the joints between its
+    /// two links (moving both rigidly keeps it), so by at most `D_ab / 2n` from the nearer end, `D_ab` that
+    /// bound over those joints alone. Samples free with the robot `D / 2n` larger against obstacles and each
+    /// pair `D_ab / 2n` farther apart therefore prove the whole edge free. `n` is the fewest intervals that
+    /// need at most [`INFLATE`]; an edge needing more than [`INFLATED_SAMPLES`] samples, or a sample not free
+    /// at that inflation, is left to the advancement (false here proves nothing either way). `moved_by`: per
+    /// link, the joints `0..moved_by[k]` that move it (from a clearance query).
+    fn inflated_samples_valid(&self, a: &[f64], b: &[f64], moved_by: &[u8]) -> bool {
+        let Some(levers) = self.validity.lever_arms() else { return false };
+        let dof = a.len();
+        let mut travel = [0.0; MAX_DOF + 1];
+        for i in 0..dof {
+            travel[i + 1] = travel[i] + (a[i] - b[i]).abs() * levers[i];
+        }
+        let n = (travel[dof] / (2.0 * INFLATE)).ceil().max(1.0);
+        if n.is_nan() || n >= INFLATED_SAMPLES as f64 {
+            return false;
+        }
+        let n = n as usize;
+        // Rounded up, and a little more for the checker's f32 arithmetic.
+        let widen = |d: f64| (d / (2.0 * n as f64)) as f32 * (1.0 + 1e-6) + INFLATE_SLACK;
+        let inflate = widen(travel[dof]);
+        let pairs = self.validity.self_pairs();
+        let mut gaps = self.pair_gaps.take();
+        gaps.clear();
+        gaps.extend(pairs.iter().map(|&(x, y)| {
+            let (jx, jy) = (moved_by.get(x as usize), moved_by.get(y as usize));
+            match (jx, jy) {
+                (Some(&jx), Some(&jy)) => {
+                    let (lo, hi) = (jx.min(jy) as usize, (jx.max(jy) as usize).min(dof));
+                    widen(travel[hi] - travel[lo.min(hi)])
+                }
+                _ => f32::INFINITY,
+            }
+        }));
+        let mut buf = [0.0; MAX_DOF * BATCH];
+        let mut k = 0;
+        let mut valid = true;
+        for i in bisection_order(n).chain([0, n]) {
+            JointSpace::interpolate(a, b, i as f64 / n as f64, &mut buf[k * dof..(k + 1) * dof]);
+            k += 1;
+            if k == BATCH || i == n {
+                self.checks.set(self.checks.get() + k as u64);
+                match self.validity.valid_mask_inflated(dof, &buf[..k * dof], inflate, &gaps) {
+                    Some(mask) if mask == (1 << k) - 1 => k = 0,
+                    _ => {
+                        valid = false;
+                        break;
+                    }
+                }
+            }
+        }
+        self.pair_gaps.replace(gaps);
         valid
     }
 
