@@ -58,7 +58,7 @@ const END_CACHE: usize = 8192;
 /// Most inflation (m) of the robot for an edge proved by inflated samples
 /// ([`MotionValidator::inflated_samples_valid`]), and the obstacle clearance its midpoint must have for them to
 /// be tried. On the MotionBenchMaker set, 2, 3, 5 and 8 cm were tried: the larger, the fewer samples, and 8 cm
-/// still proves nine edges in ten of those it is tried on (the rest go to the advancement).
+/// still proves 87 % of the edges it is tried on (the rest go to the advancement).
 const INFLATE: f64 = 0.08;
 /// Fewer samples than this (ends included) prove an edge by inflated samples; longer edges advance.
 const INFLATED_SAMPLES: usize = 64;
@@ -116,8 +116,9 @@ impl<'a> MotionValidator<'a> {
     /// acceleration); an interval between two samples is proved when, for every link and pair, their reaches
     /// meet, and otherwise gets a sample in between. Edge ends keep their clearances (tree nodes start many
     /// edges). Before advancing, an edge whose midpoint is at least `INFLATE` (8 cm) from every obstacle is
-    /// tried with inflated samples (`inflated_samples_valid`), which prove it with fewer checks. Where a clearance is under [`MIN_ADVANCE`] (touching a contact), that much motion is allowed.
-    /// Without clearances, samples at the validator's spacing are checked in bisection order.
+    /// tried with inflated samples (`inflated_samples_valid`), which prove it with fewer checks. Where a
+    /// clearance is under [`MIN_ADVANCE`] (touching a contact), that much motion is allowed. Without
+    /// clearances, samples at the validator's spacing are checked in bisection order.
     pub fn edge_valid(&self, a: &[f64], b: &[f64]) -> bool {
         self.edges.set(self.edges.get() + 1);
         if a.len() <= MAX_DOF && self.validity.has_clearance() {
