@@ -377,6 +377,26 @@ fn the_floor_switches_off_every_contact_keeps_the_boxes_put_and_the_motors_on() 
     sim.check_stable().unwrap();
 }
 
+/// `bench sim --json` carries the floor and the bare chains beside the runs: the robot multibody's size, and a
+/// time for each of the three chains (no time is compared with anything here).
+#[test]
+fn bench_sim_reports_the_floor_and_the_bare_chains() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_kitchen-sim"))
+        .args(["bench", "sim", "--steps", "40", "--runs", "1", "--json"])
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["floor"]["robot_links"], 10);
+    assert_eq!(j["floor"]["robot_dofs"], 12);
+    assert!(j["floor"]["us_per_step"].as_f64().unwrap() > 0.0);
+    let chains = j["bare_chains"].as_array().unwrap();
+    let links: Vec<u64> = chains.iter().map(|c| c["links"].as_u64().unwrap()).collect();
+    assert_eq!(links, [7, 9, 9]);
+    assert!(chains.iter().all(|c| c["us_per_step"].as_f64().unwrap() > 0.0), "{chains:?}");
+}
+
 /// The program headers' types of a 64-bit little-endian ELF file (`None` for anything else).
 fn elf_segment_types(path: &Path) -> Option<Vec<u32>> {
     let b = std::fs::read(path).ok()?;

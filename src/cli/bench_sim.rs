@@ -131,6 +131,80 @@ fn one_run(
     })
 }
 
+/// A bare rapier multibody chain, as `bench sim` measures it beside the floor: `links` revolute links in a line
+/// (1 kg capsules, axes alternating between z and y, a force-based position motor on every joint tracking a
+/// slow sinusoid), on the world or on a planar base (x, y and yaw on one link, as the robot's), with every
+/// contact off. What rapier's multibody costs per step for chains of these sizes, whatever their masses.
+struct Chain {
+    label: &'static str,
+    links: usize,
+    base: bool,
+}
+
+/// The chains measured: a fixed-base arm, a fixed-base Panda with its fingers (MuJoCo's model in the
+/// reference rows), and a mobile base under the same nine links (the robot's size).
+const CHAINS: [Chain; 3] = [
+    Chain { label: "7 links, 7 dofs: a fixed-base arm", links: 7, base: false },
+    Chain { label: "9 links, 9 dofs: a fixed-base Panda with fingers", links: 9, base: false },
+    Chain { label: "base + 9 links, 12 dofs: the robot's size", links: 9, base: true },
+];
+
+/// Microseconds per step of `c` over `steps` steps.
+fn chain_us(c: &Chain, steps: usize, dt: f64) -> f64 {
+    use rapier3d::prelude::*;
+    let mut w = PhysicsWorld::default();
+    w.integration_parameters.dt = dt as f32;
+    w.integration_parameters.num_solver_iterations = 1;
+    let mut parent = w.bodies.insert(RigidBodyBuilder::fixed());
+    let none = InteractionGroups::none();
+    if c.base {
+        let b = w.bodies.insert(RigidBodyBuilder::dynamic().gravity_scale(0.0).can_sleep(false));
+        w.colliders.insert_with_parent(
+            ColliderBuilder::cuboid(0.25, 0.22, 0.25).mass(30.0).collision_groups(none),
+            b,
+            &mut w.bodies,
+        );
+        let j = GenericJointBuilder::new(JointAxesMask::LIN_Z | JointAxesMask::ANG_X | JointAxesMask::ANG_Y)
+            .contacts_enabled(false)
+            .build();
+        w.multibody_joints.insert(parent, b, j, true);
+        parent = b;
+    }
+    let mut joints = Vec::new();
+    for i in 0..c.links {
+        let at = Vector::new(0.0, 0.0, 0.1 * (i + 1) as f32);
+        let b = w.bodies.insert(RigidBodyBuilder::dynamic().gravity_scale(0.0).can_sleep(false).translation(at));
+        w.colliders.insert_with_parent(
+            ColliderBuilder::capsule_z(0.04, 0.05).mass(1.0).collision_groups(none),
+            b,
+            &mut w.bodies,
+        );
+        let axis = if i % 2 == 0 { Vector::Z } else { Vector::Y };
+        let j = RevoluteJointBuilder::new(axis)
+            .local_anchor1(Vector::new(0.0, 0.0, 0.1))
+            .motor_model(MotorModel::ForceBased)
+            .motor_position(0.0, 200.0, 20.0)
+            .contacts_enabled(false)
+            .build();
+        joints.extend(w.multibody_joints.insert(parent, b, j, true));
+        parent = b;
+    }
+    let start = Instant::now();
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        for (i, h) in joints.iter().enumerate() {
+            if let Some((mb, link)) = w.multibody_joints.get_mut(*h)
+                && let Some(l) = mb.link_mut(link)
+            {
+                let target = 0.2 * (std::f64::consts::TAU * 0.25 * t + i as f64).sin();
+                l.joint.data.set_motor_position(JointAxis::AngX, target as f32, 200.0, 20.0);
+            }
+        }
+        w.step();
+    }
+    start.elapsed().as_secs_f64() * 1e6 / steps as f64
+}
+
 /// Reference rows: (engine, scene, steps/s).
 fn references(path: &std::path::Path) -> Vec<(String, String, String, f64)> {
     let Ok(text) = std::fs::read_to_string(path) else { return Vec::new() };
@@ -158,6 +232,7 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
     let mut sizes: Vec<Vec<u64>> = vec![Vec::new(); configs.len()];
     // The floor: the same steps with every contact off and the objects fixed (rapier's multibodies and motors).
     let mut floor = Vec::new();
+    let mut chains: Vec<Vec<f64>> = vec![Vec::new(); CHAINS.len()];
     // Interleaved, so that a noisy neighbour hits every configuration alike; overheads are the median of each
     // round's ratio to the same round's run without recording.
     for _ in 0..runs {
@@ -169,6 +244,9 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
             sizes[k] = r.sizes;
         }
         floor.push(one_run(&scene, a.steps, Sinks::None, &dir, false, true)?.rate);
+        for (c, v) in CHAINS.iter().zip(chains.iter_mut()) {
+            v.push(chain_us(c, a.steps, scene.spec.sim.dt));
+        }
     }
     // One more run without recording, profiled (the clocks cost a little, so it is not one of the timed runs).
     let profile = one_run(&scene, a.steps, Sinks::None, &dir, true, false)?.profile.unwrap_or_default();
@@ -197,6 +275,9 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
             "floor": {"what": "every contact off, the objects fixed: rapier's multibodies and motors alone",
                 "robot_links": links, "robot_dofs": dofs,
                 "steps_per_s": {"median": floor_rate, "all": floor}, "us_per_step": 1e6 / floor_rate},
+            "bare_chains": CHAINS.iter().zip(&chains).map(|(c, v)| serde_json::json!({
+                "chain": c.label, "links": c.links, "planar_base": c.base, "us_per_step": median(v.clone()),
+            })).collect::<Vec<_>>(),
             "contact_pairs_per_step": profile.contact_pairs as f64 / profile.steps.max(1) as f64,
             "constraints_per_step": profile.constraints as f64 / profile.steps.max(1) as f64,
             "references": refs.iter().map(|(e, s, d, r)| serde_json::json!({"engine": e, "scene": s, "dt": d, "steps_per_s": r, "ratio": mp / r, "floor_ratio": floor_rate / r})).collect::<Vec<_>>(),
@@ -271,6 +352,22 @@ pub fn run(a: &BenchSimArgs) -> anyhow::Result<ExitCode> {
         1e6 / floor_rate,
         mp / floor_rate * 100.0
     );
+    let fastest = refs.iter().map(|r| r.3).fold(0.0, f64::max);
+    outln!(
+        "bare rapier multibody chains (1 kg links, a motor on every joint, no contacts; median of {runs}), against \
+         the fastest reference's whole step ({:.1} us):",
+        1e6 / fastest.max(1e-9)
+    );
+    for (c, v) in CHAINS.iter().zip(&chains) {
+        let us = median(v.clone());
+        outln!(
+            "  {:<52} {:>6.1} us/step {:>9.0} steps/s {:>7.2}x",
+            c.label,
+            us,
+            1e6 / us,
+            1e6 / us / fastest.max(1e-9)
+        );
+    }
     if refs.is_empty() {
         outln!("(no reference figures found at {})", a.reference.display());
     } else {
