@@ -200,14 +200,15 @@ impl CollisionChecker {
             }
         }
         if self.self_collision {
+            let (two_margins, default_gap) = (2.0 * self.margin, 2.0 * m);
             for (i, &(a, b)) in r.self_pairs.iter().enumerate() {
                 let open = live & !hit;
                 if open == 0 {
                     break;
                 }
                 let gap = match pair_gaps {
-                    Some(g) => 2.0 * self.margin + g.get(i).copied().unwrap_or(f32::INFINITY),
-                    None => 2.0 * m,
+                    Some(g) => two_margins + g.get(i).copied().unwrap_or(f32::INFINITY),
+                    None => default_gap,
                 };
                 let two_m = f32x8::splat(gap);
                 let (a, b) = (a as usize, b as usize);

@@ -104,8 +104,7 @@ pub struct Clearances {
 impl Clearances {
     /// The smallest clearance of a moving link and the smallest close pair's gap (m).
     pub fn closest(&self) -> f64 {
-        let links = (0..self.links).filter(|&k| self.moved_by[k] > 0).map(|k| self.clear[k]);
-        links.chain(self.pairs.iter().map(|p| p.gap)).fold(f32::INFINITY, f32::min) as f64
+        self.pairs.iter().map(|p| p.gap as f64).fold(self.links_clearance(), f64::min)
     }
 
     /// The smallest clearance of a moving link from the obstacles (m).

@@ -229,9 +229,8 @@ impl Sim {
     /// multibodies (the robot's and the drawers') and their motors: what `bench sim` reports as the floor under
     /// the step, which no contact or collision setting can go below. Not for a run; for measuring.
     pub fn switch_off_contacts(&mut self) {
-        let handles: Vec<ColliderHandle> = self.world.colliders.iter().map(|(h, _)| h).collect();
-        for h in handles {
-            self.world.colliders[h].set_collision_groups(InteractionGroups::none());
+        for (_, c) in self.world.colliders.iter_mut() {
+            c.set_collision_groups(InteractionGroups::none());
         }
         for o in &self.objects {
             self.world.bodies[o.body].set_body_type(RigidBodyType::Fixed, false);
