@@ -56,14 +56,14 @@ fn the_default_scenario_set_passes() {
 #[test]
 fn a_changed_expectation_fails_with_a_readable_diff_and_keeps_the_recording() {
     let path = scenario_copy("changed", "kitchen.toml", |t| {
-        t.replace("position = [0.2845, 1.207, 0.8215]", "position = [0.3345, 1.207, 0.8215]")
+        t.replace("position = [0.2946, 1.2098, 0.8215]", "position = [0.3446, 1.2098, 0.8215]")
             .replace("tracking_error_max = 0.042", "tracking_error_max = 0.001")
     });
     let out = tmp("regress", "changed-out");
     let (code, stdout, stderr) = run(&["regress", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_eq!(code, Some(1), "a failing scenario exits 1:\n{stdout}\n{stderr}");
     assert!(
-        stdout.contains("expect.bodies.spam_box.position: expected (0.3345, 1.2070, 0.8215) +- 20.0 mm")
+        stdout.contains("expect.bodies.spam_box.position: expected (0.3446, 1.2098, 0.8215) +- 20.0 mm")
             && stdout.contains("off by 50.0 mm (dx -50.0"),
         "{stdout}"
     );

@@ -1,7 +1,7 @@
 //! `pick`: take a box off its support. The hand opens, comes straight in to the grasp chosen when the arm
 //! was brought to the pre-grasp (a top or side grasp whose pre-grasp and approach are collision-free and
 //! that lets the box be put where the plan takes it next), the fingers close by motor until both touch the
-//! box, the box is welded to the hand, and the hand lifts it straight up.
+//! box and stop moving, the box is welded to the hand, and the hand lifts it straight up.
 
 use crate::math::{DVec3, Iso};
 use crate::record::Level;
@@ -15,6 +15,8 @@ use super::{APPROACH_SPEED, Failure, Pending, Prepared, Probe, Skill, SkillResul
 
 /// Lift after a pick (m).
 const LIFT: f64 = 0.08;
+/// Most a finger may move in one step for the grip to count as settled (m).
+const FINGERS_STILL: f64 = 5e-5;
 
 pub(super) struct Pick;
 
@@ -93,13 +95,19 @@ impl Skill for Pick {
         // Close by motor until both fingertips touch the box.
         let target = (grasp.width / 2.0 - 0.006).max(0.0);
         ex.sim.set_gripper_target(target);
+        // Settled: both fingers touch and neither moved more than FINGERS_STILL in each of 12 steps. Positions,
+        // not joint velocities: pinching fingers' velocities stay near 0.1 m/s while they do not move (the
+        // contacts' position correction undoes them), so a velocity test never passed, every close ran its
+        // full 1.5 s, and a pinched can kept turning between the fingers until it was welded tipped.
         let mut settled = 0;
+        let mut last = ex.sim.finger_positions();
         for _ in 0..((1.5 / ex.sim.dt()) as usize) {
             ex.step()?;
             let touching = ex.sim.fingers_touching(&item);
-            let v = ex.sim.finger_velocities();
-            settled =
-                if touching[0] && touching[1] && v[0].abs() < 5e-4 && v[1].abs() < 5e-4 { settled + 1 } else { 0 };
+            let now = ex.sim.finger_positions();
+            let still = (now[0] - last[0]).abs() < FINGERS_STILL && (now[1] - last[1]).abs() < FINGERS_STILL;
+            last = now;
+            settled = if touching[0] && touching[1] && still { settled + 1 } else { 0 };
             if settled > 12 {
                 break;
             }
