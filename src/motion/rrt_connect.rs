@@ -177,3 +177,45 @@ impl Planner for RrtConnect {
         Err(PlanError::NotFound { iterations: q.budget.max_iterations })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::motion::ValidityChecker;
+
+    /// Free where the first joint is below 0.5.
+    struct HalfPlane;
+
+    impl ValidityChecker for HalfPlane {
+        fn is_valid(&self, q: &[f64]) -> bool {
+            q[0] < 0.5
+        }
+    }
+
+    /// A node's domain: unbounded until an extension from it fails, then `radius`, shrinking with each further
+    /// failure and growing with each success; a sample beyond it is skipped without checking an edge.
+    #[test]
+    fn the_dynamic_domain_skips_samples_beyond_a_failing_node_without_checking_them() {
+        let motion = MotionValidator::new(&HalfPlane, 0.05);
+        let d = DynamicDomain { radius: 4.0, min_radius: 1.0, alpha: 0.5 };
+        let mut tree = Tree { nodes: Nodes::new(2), radius: Vec::new() };
+        tree.push(&[0.0, 0.0], u32::MAX);
+        let mut scratch = [0.0; 2];
+        let edges = |m: &MotionValidator<'_>| m.counts().0;
+        assert!(matches!(extend(&mut tree, &[2.0, 0.0], 1.0, Some(d), &motion, &mut scratch), Extend::Trapped));
+        assert_eq!(tree.radius[0], 4.0, "the first failure bounds the domain");
+        let before = edges(&motion);
+        assert!(matches!(extend(&mut tree, &[5.0, 0.0], 1.0, Some(d), &motion, &mut scratch), Extend::Skipped));
+        assert_eq!(edges(&motion), before, "a skipped sample costs no edge check");
+        assert!(matches!(extend(&mut tree, &[3.0, 0.0], 1.0, Some(d), &motion, &mut scratch), Extend::Trapped));
+        assert_eq!(tree.radius[0], 2.0, "each further failure shrinks it");
+        assert!(matches!(extend(&mut tree, &[3.0, 0.0], 1.0, Some(d), &motion, &mut scratch), Extend::Skipped));
+        assert!(matches!(extend(&mut tree, &[1.5, 0.0], 1.0, Some(d), &motion, &mut scratch), Extend::Trapped));
+        assert_eq!(tree.radius[0], 1.0, "down to the smallest radius");
+        assert!(matches!(extend(&mut tree, &[-0.5, 0.0], 1.0, Some(d), &motion, &mut scratch), Extend::Reached(1)));
+        assert_eq!(tree.radius[0], 1.5, "a success grows it");
+        assert_eq!(tree.radius[1], f64::INFINITY, "a new node's domain is unbounded");
+        // Without a domain nothing is skipped.
+        assert!(matches!(extend(&mut tree, &[9.0, 0.0], 1.0, None, &motion, &mut scratch), Extend::Trapped));
+    }
+}
