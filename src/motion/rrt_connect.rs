@@ -49,6 +49,10 @@ struct Tree {
 }
 
 impl Tree {
+    fn new(dof: usize) -> Self {
+        Tree { nodes: Nodes::new(dof), radius: Vec::new() }
+    }
+
     fn push(&mut self, q: &[f64], parent: u32) -> usize {
         self.radius.push(f64::INFINITY);
         self.nodes.push(q, parent)
@@ -111,8 +115,8 @@ impl Planner for RrtConnect {
         let t0 = Instant::now();
         let goals = check_endpoints(space, motion, q)?;
         let dof = space.dof();
-        let mut a = Tree { nodes: Nodes::new(dof), radius: Vec::new() };
-        let mut b = Tree { nodes: Nodes::new(dof), radius: Vec::new() };
+        let mut a = Tree::new(dof);
+        let mut b = Tree::new(dof);
         a.push(q.start, u32::MAX);
         for g in goals {
             b.push(g, u32::MAX);
@@ -198,7 +202,7 @@ mod tests {
     fn the_dynamic_domain_skips_samples_beyond_a_failing_node_without_checking_them() {
         let motion = MotionValidator::new(&HalfPlane, 0.05);
         let d = DynamicDomain { radius: 4.0, min_radius: 1.0, alpha: 0.5 };
-        let mut tree = Tree { nodes: Nodes::new(2), radius: Vec::new() };
+        let mut tree = Tree::new(2);
         tree.push(&[0.0, 0.0], u32::MAX);
         let mut scratch = [0.0; 2];
         let edges = |m: &MotionValidator<'_>| m.counts().0;
