@@ -13,7 +13,9 @@
 // Numeric kernels (trajectory limits, SCP, collision tables, search) index several arrays in step with one
 // loop variable; zipping iterators would hide which rows line up, so this lint is off crate-wide.
 #![allow(clippy::needless_range_loop)]
-#![forbid(unsafe_code)]
+// The one exception: the AVX lanes of the batched collision checks (`collision::avx` and the two functions
+// that enter them after detecting AVX), which say why each use is sound.
+#![deny(unsafe_code)]
 
 pub mod collision;
 pub mod exec;

@@ -14,7 +14,7 @@ use clap::Args;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use kitchen_sim::collision::CollisionChecker;
+use kitchen_sim::collision::{CollisionChecker, Simd};
 use kitchen_sim::motion::{Budget, JointSpace, MotionValidator, PlannerKind, Query, SampledOnly, simplify};
 
 #[derive(Args, Debug)]
@@ -78,12 +78,15 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
     let mut rows: Vec<Row> = Vec::new();
     let mut check_cost_ns: Vec<f64> = Vec::new();
     let mut batch_cost_ns: Vec<f64> = Vec::new();
+    let mut batch_build_ns: Vec<f64> = Vec::new();
+    let mut rows_simd: Option<Simd> = None;
     let mut rake_cost_ns: Vec<f64> = Vec::new();
     let mut batch_disagrees: Vec<String> = Vec::new();
     let budget =
         Budget { max_iterations: a.max_iterations as u64, time_limit: Some(Duration::from_secs_f64(a.time_limit)) };
     for (index, p) in problems.iter().enumerate() {
         let checker = &p.checker;
+        rows_simd = Some(checker.simd());
         let space = JointSpace::new(&checker.robot.limits);
         let strict = CollisionChecker::new(checker.robot.clone(), checker.env.clone(), 0.0);
         let mut row = Row { scene: p.scene.clone(), id: p.id.clone(), ..Default::default() };
@@ -200,14 +203,27 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             rake_free += checker.is_free(s) as usize;
         }
         rake_cost_ns.push(t3.elapsed().as_secs_f64() * 1e9 / n as f64);
-        let t4 = Instant::now();
-        let mut batch_free = 0usize;
-        for chunk in rakes.chunks(8 * space.dof()) {
-            batch_free += checker.free_mask(space.dof(), chunk).count_ones() as usize;
-        }
-        batch_cost_ns.push(t4.elapsed().as_secs_f64() * 1e9 / n as f64);
+        // Eight to a batch: the time per configuration and the free ones.
+        let batched = |c: &CollisionChecker| {
+            let t = Instant::now();
+            let free: usize =
+                rakes.chunks(8 * space.dof()).map(|chunk| c.free_mask(space.dof(), chunk).count_ones() as usize).sum();
+            (t.elapsed().as_secs_f64() * 1e9 / n as f64, free)
+        };
+        let (ns, batch_free) = batched(checker);
+        batch_cost_ns.push(ns);
         if batch_free != rake_free {
             batch_disagrees.push(format!("{} #{}", row.scene, row.id));
+        }
+        // The same batches on the build's own lanes, where the checker chose others at run time.
+        if checker.simd() != Simd::Build {
+            let mut build = checker.clone();
+            build.set_simd(Simd::Build);
+            let (ns, build_free) = batched(&build);
+            batch_build_ns.push(ns);
+            if build_free != rake_free {
+                batch_disagrees.push(format!("{} #{} (the build's lanes)", row.scene, row.id));
+            }
         }
         std::hint::black_box(free);
         rows.push(row);
@@ -332,7 +348,12 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             med(&check_cost_ns),
             rake / batch
         );
-        outln!("batched on {}", kitchen_sim::collision::lanes::describe_simd());
+        let simd = rows_simd.unwrap_or(Simd::Build);
+        outln!("batched on {}", kitchen_sim::collision::lanes::describe_simd(simd));
+        if !batch_build_ns.is_empty() {
+            let b = med(&batch_build_ns);
+            outln!("the same batches on the build's own lanes: {b:.0} ns a configuration ({:.2}x slower)", b / batch);
+        }
         if let Some(v) = vamp_median_us {
             outln!(
                 "\nreference (../shared/bench/mbm/README.md, one core, machine like ours): VAMP RRT-Connect median {v} us planning; OMPL RRT-Connect median about 4 ms"

@@ -4,43 +4,72 @@
 //! no lane still needs it. Each lane repeats the scalar check's arithmetic ([`CollisionChecker::is_free`]), so
 //! its answer is the scalar answer bit for bit (tested), and the batch is only faster. Hand-written (not a
 //! general SIMD collision library) because that identity is what lets the planners mix the two freely.
+//!
+//! The kernels are generic over the lane type ([`Lane`]) and compiled twice: on `wide::f32x8` as the build
+//! targets it, and, on x86-64, inside a function compiled with AVX enabled, on 256-bit AVX lanes
+//! (`collision::avx`); the checker calls the one [`Simd::detect`] chose. Both give the same bits (tested).
 
+use std::cell::RefCell;
 use std::ops::{Add, Sub};
 
 use wide::f32x8;
 
-use super::checker::{CollisionChecker, MAX_DOF, MAX_LINKS};
+use super::checker::{CollisionChecker, MAX_DOF, MAX_LINKS, Simd};
 use super::geometry::{Obstacle, Shape, Xf};
-use super::lanes::{LANES, V3, X8, each_lane, le, not_gt, sin_cos};
+use super::lanes::{LANES, Lane, V3, X8, each_lane, le, not_gt};
 use super::robot::{LinkSpheres, RobotGeometry};
 
 /// What a batch computes, kept in the checker between batches (sized to the robot once).
-#[derive(Clone, Debug, Default)]
-pub struct LaneScratch {
-    pub(super) frames: Vec<X8>,
-    pub(super) links: Vec<X8>,
-    pub(super) centers: Vec<V3>,
-    pub(super) spheres: Vec<V3>,
+#[derive(Clone, Debug)]
+pub struct LaneScratch<F = f32x8> {
+    pub(super) frames: Vec<X8<F>>,
+    pub(super) links: Vec<X8<F>>,
+    pub(super) centers: Vec<V3<F>>,
+    pub(super) spheres: Vec<V3<F>>,
+}
+
+impl<F> Default for LaneScratch<F> {
+    fn default() -> Self {
+        LaneScratch { frames: Vec::new(), links: Vec::new(), centers: Vec::new(), spheres: Vec::new() }
+    }
+}
+
+/// A lane type whose batch scratch the checker keeps.
+pub(super) trait Scratched: Lane {
+    fn cell(c: &CollisionChecker) -> &RefCell<LaneScratch<Self>>;
+}
+
+impl Scratched for f32x8 {
+    fn cell(c: &CollisionChecker) -> &RefCell<LaneScratch<f32x8>> {
+        &c.lanes
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Scratched for super::avx::Avx {
+    fn cell(c: &CollisionChecker) -> &RefCell<LaneScratch<super::avx::Avx>> {
+        &c.lanes_avx
+    }
 }
 
 /// [`Obstacle::overlaps_sphere`] in every lane.
 #[inline(always)]
-fn overlaps(o: &Obstacle, c: V3, r: f32x8) -> u32 {
+fn overlaps<F: Lane>(o: &Obstacle, c: V3<F>, r: F) -> u32 {
     match o.shape {
         Shape::Ball { radius } => {
-            let rr = r + f32x8::splat(radius);
+            let rr = r + F::splat(radius);
             le(c.sub(V3::splat(o.center)).length_squared(), rr * rr)
         }
         Shape::Box { half } => {
             let p = X8::splat(&o.inv).apply(c);
-            let d = p.abs().sub(V3::splat(half)).max(V3::ZERO);
+            let d = p.abs().sub(V3::splat(half)).max(V3::zero());
             le(d.length_squared(), r * r)
         }
         Shape::Cylinder { radius, half_length } => {
             let p = X8::splat(&o.inv).apply(c);
             let rho = (p.x * p.x + p.y * p.y).sqrt();
-            let dr = (rho - f32x8::splat(radius)).max(f32x8::ZERO);
-            let dz = (p.z.abs() - f32x8::splat(half_length)).max(f32x8::ZERO);
+            let dr = (rho - F::splat(radius)).fast_max(F::zero());
+            let dz = (p.z.abs() - F::splat(half_length)).fast_max(F::zero());
             le(dr * dr + dz * dz, r * r)
         }
     }
@@ -49,11 +78,11 @@ fn overlaps(o: &Obstacle, c: V3, r: f32x8) -> u32 {
 impl RobotGeometry {
     /// [`RobotGeometry::joint_frames`] for eight configurations (`q[i]`: joint `i` in every lane).
     #[inline(always)]
-    pub fn joint_frames_x8(&self, q: &[f32x8], frames: &mut [X8]) {
+    pub fn joint_frames_x8<F: Lane>(&self, q: &[F], frames: &mut [X8<F>]) {
         let mut cur = X8::splat(&Xf::IDENTITY);
         for (i, (o, sign)) in self.origins.iter().enumerate() {
             let m = cur.mul_const(o);
-            let (s, c) = sin_cos(f32x8::splat(*sign) * q[i]);
+            let (s, c) = (F::splat(*sign) * q[i]).sin_cos();
             let (x, y) = (m.cols[0], m.cols[1]);
             cur = X8 { cols: [x.scale(c).add(y.scale(s)), y.scale(c).sub(x.scale(s)), m.cols[2]], t: m.t };
             frames[i] = cur;
@@ -62,9 +91,10 @@ impl RobotGeometry {
 
     /// [`RobotGeometry::link_frame`] in every lane.
     #[inline(always)]
-    pub fn link_frame_x8(&self, k: usize, frames: &[X8]) -> X8 {
+    pub fn link_frame_x8<F: Lane>(&self, k: usize, frames: &[X8<F>]) -> X8<F> {
         let l = &self.links[k];
         match l.joint {
+            Some(j) if l.offset == Xf::IDENTITY => frames[j],
             Some(j) => frames[j].mul_const(&l.offset),
             None => X8::splat(&l.offset),
         }
@@ -72,51 +102,55 @@ impl RobotGeometry {
 }
 
 impl CollisionChecker {
-    /// The checker's batch scratch, taken out of it (put back when done) and sized for `joints` joints.
-    pub(super) fn lane_scratch(&self, joints: usize) -> LaneScratch {
+    /// The checker's batch scratch, taken out of it (put back by [`CollisionChecker::put_scratch`]) and sized
+    /// for `joints` joints.
+    #[inline(always)]
+    pub(super) fn lane_scratch<F: Scratched>(&self, joints: usize) -> LaneScratch<F> {
         let r = &self.robot;
         let nl = r.links.len().min(MAX_LINKS);
-        let mut s = std::mem::take(&mut *self.lanes.borrow_mut());
-        s.frames.resize(joints, X8::splat(&Xf::IDENTITY));
-        s.links.resize(nl, X8::splat(&Xf::IDENTITY));
-        s.centers.resize(nl, V3::ZERO);
+        let mut s = std::mem::take(&mut *F::cell(self).borrow_mut());
+        if s.frames.len() != joints || s.links.len() != nl || s.centers.len() != nl {
+            let one = X8::splat(&Xf::IDENTITY);
+            s.frames.resize(joints, one);
+            s.links.resize(nl, one);
+            s.centers.resize(nl, V3::zero());
+        }
         s
+    }
+
+    #[inline(always)]
+    pub(super) fn put_scratch<F: Scratched>(&self, s: LaneScratch<F>) {
+        *F::cell(self).borrow_mut() = s;
     }
 }
 
-/// Up to eight configurations on lanes: lane `i` holds configuration `i`; the spare lanes repeat the first
+/// Up to eight configurations on lanes: lane `i` holds configuration `i`; the spare lanes repeat the last
 /// and are never reported.
-pub(super) struct Loaded {
+pub(super) struct Loaded<F> {
     pub count: usize,
     /// Joints per configuration used (at most [`MAX_DOF`]).
     pub joints: usize,
     /// Per joint, its value in every lane.
-    pub q8: [f32x8; MAX_DOF],
-    /// The same values lane by lane (for the self-collision pairs' gap tables).
-    pub by_lane: [[f32; MAX_DOF]; LANES],
+    pub q8: [F; MAX_DOF],
 }
 
-impl Loaded {
+impl<F: Lane> Loaded<F> {
     /// The first `limit` (at most eight) configurations of `qs` (`dof` values each), or `None` if there are
     /// none.
-    pub fn new(dof: usize, qs: &[f64], limit: usize) -> Option<Loaded> {
+    #[inline(always)]
+    pub fn new(dof: usize, qs: &[f64], limit: usize) -> Option<Loaded<F>> {
         let count = qs.len().checked_div(dof).unwrap_or(0).min(LANES).min(limit);
         if count == 0 {
             return None;
         }
         let joints = dof.min(MAX_DOF);
-        let mut by_lane = [[0f32; MAX_DOF]; LANES];
-        for (lane, q) in by_lane.iter_mut().enumerate() {
-            let i = lane.min(count - 1);
-            for (v, x) in q.iter_mut().zip(&qs[i * dof..i * dof + joints]) {
-                *v = *x as f32;
-            }
-        }
-        let mut q8 = [f32x8::ZERO; MAX_DOF];
+        // Where each lane's configuration starts (the spare lanes repeat the last).
+        let start: [usize; LANES] = std::array::from_fn(|lane| lane.min(count - 1) * dof);
+        let mut q8 = [F::zero(); MAX_DOF];
         for (j, v) in q8.iter_mut().enumerate().take(joints) {
-            *v = f32x8::from_array(std::array::from_fn(|lane| by_lane[lane][j]));
+            *v = F::from_array(start.map(|s| qs[s + j] as f32));
         }
-        Some(Loaded { count, joints, q8, by_lane })
+        Some(Loaded { count, joints, q8 })
     }
 
     /// The lanes holding configurations.
@@ -138,19 +172,42 @@ impl CollisionChecker {
     /// `pair_gaps[i]` metres more gap than twice the margin (by default twice `inflate`). With `inflate` 0 and
     /// no pair gaps, exactly `free_mask`.
     pub fn free_mask_inflated(&self, dof: usize, qs: &[f64], inflate: f32, pair_gaps: Option<&[f32]>) -> u32 {
-        let Some(loaded) = Loaded::new(dof, qs, LANES) else { return 0 };
+        match self.simd {
+            // SAFETY: `Simd::Avx` is only chosen where the CPU has AVX.
+            #[cfg(target_arch = "x86_64")]
+            #[allow(unsafe_code)]
+            Simd::Avx => unsafe { self.free_mask_avx(dof, qs, inflate, pair_gaps) },
+            _ => self.free_mask_lanes::<f32x8>(dof, qs, inflate, pair_gaps),
+        }
+    }
+
+    /// [`CollisionChecker::free_mask_lanes`] on 256-bit AVX lanes.
+    ///
+    /// # Safety
+    /// The CPU must have AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[allow(unsafe_code)]
+    unsafe fn free_mask_avx(&self, dof: usize, qs: &[f64], inflate: f32, pair_gaps: Option<&[f32]>) -> u32 {
+        self.free_mask_lanes::<super::avx::Avx>(dof, qs, inflate, pair_gaps)
+    }
+
+    /// [`CollisionChecker::free_mask_inflated`] on lanes of type `F`.
+    #[inline(always)]
+    fn free_mask_lanes<F: Scratched>(&self, dof: usize, qs: &[f64], inflate: f32, pair_gaps: Option<&[f32]>) -> u32 {
+        let Some(loaded) = Loaded::<F>::new(dof, qs, LANES) else { return 0 };
         let live = loaded.live();
-        let Loaded { count: n, joints: dof, q8, by_lane } = loaded;
+        let Loaded { count: n, joints: dof, q8 } = loaded;
         self.add_configurations(n as u64);
         let r = &self.robot;
         // Frames and centres live in the checker between calls: as stack arrays their 20 KB would be filled
         // on every call.
         let nl = r.links.len().min(MAX_LINKS);
-        let mut scratch = self.lane_scratch(dof);
+        let mut scratch = self.lane_scratch::<F>(dof);
         let LaneScratch { frames, links: lf, centers, spheres } = &mut scratch;
         r.joint_frames_x8(&q8[..dof], frames);
         let m = self.margin + inflate;
-        let m8 = f32x8::splat(m);
+        let m8 = F::splat(m);
         // Each link's bounding-sphere centre, once for the obstacles and every pair it is in.
         for k in 0..nl {
             lf[k] = r.link_frame_x8(k, frames);
@@ -165,14 +222,14 @@ impl CollisionChecker {
                 continue;
             }
             let bc = centers[k];
-            let br = f32x8::splat(l.bound_r + m);
+            let br = F::splat(l.bound_r + m);
             for o in &self.env.obstacles {
                 let open = live & !hit;
                 if open == 0 {
                     break 'links;
                 }
                 tests += open.count_ones() as u64;
-                let reach = br + f32x8::splat(o.bound);
+                let reach = br + F::splat(o.bound);
                 let near = not_gt(bc.sub(V3::splat(o.center)).length_squared(), reach * reach) & open;
                 if near == 0 {
                     continue;
@@ -185,8 +242,8 @@ impl CollisionChecker {
                 for si in l.first..l.first + l.count {
                     let s = &r.spheres[si];
                     let c = sc.get(si);
-                    let sr = f32x8::splat(s.r) + m8;
-                    let reach = sr + f32x8::splat(o.bound);
+                    let sr = F::splat(s.r) + m8;
+                    let reach = sr + F::splat(o.bound);
                     let todo = mask & !hit;
                     tests += todo.count_ones() as u64;
                     let h = le(c.sub(V3::splat(o.center)).length_squared(), reach * reach) & todo;
@@ -210,34 +267,38 @@ impl CollisionChecker {
                     Some(g) => two_margins + g.get(i).copied().unwrap_or(f32::INFINITY),
                     None => default_gap,
                 };
-                let two_m = f32x8::splat(gap);
+                let two_m = F::splat(gap);
                 let (a, b) = (a as usize, b as usize);
                 let (la, lb) = (&r.links[a], &r.links[b]);
                 let (ca, cb) = (centers[a], centers[b]);
-                let rr = f32x8::splat(la.bound_r) + f32x8::splat(lb.bound_r) + two_m;
+                let rr = F::splat(la.bound_r) + F::splat(lb.bound_r) + two_m;
                 tests += open.count_ones() as u64;
                 let mut mask = not_gt(ca.sub(cb).length_squared(), rr * rr) & open;
-                // The pair's gap table, lane by lane (a lookup on two joints).
-                for lane in each_lane(mask) {
-                    if r.pair_tables.lower_bound(i, &by_lane[lane][..dof], r.opening).is_some_and(|g| g > gap) {
-                        mask &= !(1 << lane);
+                // The pair's gap table (a lookup on two joints).
+                if mask != 0
+                    && let Some((bounds, have)) = r.pair_tables.lower_bounds(i, &q8[..dof], r.opening, mask)
+                {
+                    for lane in each_lane(have) {
+                        if bounds[lane] > gap {
+                            mask &= !(1 << lane);
+                        }
                     }
                 }
                 if mask == 0 {
                     continue;
                 }
-                let rb = f32x8::splat(lb.bound_r);
+                let rb = F::splat(lb.bound_r);
                 sc.link(r, a, |c| lf[a].apply_const(c));
                 sc.link(r, b, |c| lf[b].apply_const(c));
                 for ia in la.first..la.first + la.count {
                     let sa = &r.spheres[ia];
                     let pa = sc.get(ia);
-                    let ra = f32x8::splat(sa.r) + rb + two_m;
+                    let ra = F::splat(sa.r) + rb + two_m;
                     let ma = not_gt(pa.sub(cb).length_squared(), ra * ra) & mask & !hit;
                     if ma == 0 {
                         continue;
                     }
-                    let sra = f32x8::splat(sa.r);
+                    let sra = F::splat(sa.r);
                     for ib in lb.first..lb.first + lb.count {
                         let sb = &r.spheres[ib];
                         let todo = ma & !hit;
@@ -246,14 +307,14 @@ impl CollisionChecker {
                         }
                         tests += todo.count_ones() as u64;
                         let pb = sc.get(ib);
-                        let rs = sra + f32x8::splat(sb.r) + two_m;
+                        let rs = sra + F::splat(sb.r) + two_m;
                         hit |= le(pa.sub(pb).length_squared(), rs * rs) & todo;
                     }
                 }
             }
         }
         self.add_tests(tests);
-        *self.lanes.borrow_mut() = scratch;
+        self.put_scratch(scratch);
         live & !hit
     }
 }
@@ -302,14 +363,38 @@ pub(super) mod tests {
         CollisionChecker::new(g, env, 0.01)
     }
 
-    /// Every lane's answer is the scalar check's, over random cluttered scenes, random configurations (free
-    /// ones and colliding ones, with and without self-collision) and batches of every size, and the sphere
-    /// centres the lanes compute are the scalar ones bit for bit.
+    /// The lane types this CPU runs (the build's own, and AVX where the CPU has it).
+    pub(in crate::collision) fn lane_types() -> Vec<Simd> {
+        [Simd::Build, Simd::Avx].into_iter().filter(|s| s.available()).collect()
+    }
+
+    /// The checker runs its batches on AVX where the CPU has it and the build does not already use it.
+    #[test]
+    fn avx_lanes_are_chosen_where_the_cpu_has_them() {
+        let c = cluttered(0);
+        #[cfg(target_arch = "x86_64")]
+        let expected = if !cfg!(target_feature = "avx") && std::arch::is_x86_feature_detected!("avx") {
+            Simd::Avx
+        } else {
+            Simd::Build
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let expected = Simd::Build;
+        assert_eq!(c.simd(), expected);
+        let mut c = c;
+        assert!(c.set_simd(Simd::Build));
+        assert_eq!(c.simd(), Simd::Build);
+    }
+
+    /// Every lane's answer is the scalar check's, on each lane type, over random cluttered scenes, random
+    /// configurations (free ones and colliding ones, with and without self-collision) and batches of every
+    /// size, and the sphere centres the lanes compute are the scalar ones bit for bit.
     #[test]
     fn batches_answer_as_the_scalar_check_bit_for_bit() {
         let (mut free, mut blocked) = (0, 0);
-        for seed in 0..12 {
+        for (seed, simd) in (0..12).flat_map(|s| lane_types().into_iter().map(move |l| (s, l))) {
             let mut c = cluttered(seed);
+            assert!(c.set_simd(simd));
             c.self_collision = seed % 4 != 3;
             let space = JointSpace::new(&c.robot.limits);
             let dof = c.robot.dof();
@@ -323,7 +408,7 @@ pub(super) mod tests {
                 let mask = c.free_mask(dof, &qs);
                 for (i, q) in qs.chunks(dof).enumerate() {
                     let scalar = c.is_free(q);
-                    assert_eq!(mask >> i & 1 == 1, scalar, "seed {seed}, round {round}, lane {i}");
+                    assert_eq!(mask >> i & 1 == 1, scalar, "{simd:?}, seed {seed}, round {round}, lane {i}");
                     if scalar { free += 1 } else { blocked += 1 }
                 }
                 assert_eq!(mask >> n, 0, "a lane past the batch is reported");

@@ -8,41 +8,53 @@ use std::ops::Sub;
 
 use wide::f32x8;
 
-use super::batch::{LaneScratch, Loaded};
-use super::checker::{Clearances, ClosePair, CollisionChecker, MAX_LINKS};
+use super::batch::{LaneScratch, Loaded, Scratched};
+use super::checker::{Clearances, ClosePair, CollisionChecker, MAX_LINKS, Simd};
 use super::geometry::{Obstacle, Shape};
-use super::lanes::{V3, X8, bits, each_lane, set};
-use super::robot::LinkSpheres;
+use super::lanes::{Lane, V3, X8, bits, each_lane, set};
+use super::robot::{LinkSpheres, RobotGeometry};
 
 /// Where the scalar clearance switches from a link's bound to its spheres (m); see `link_clearances`.
 const REFINE: f32 = 0.03;
 
 #[inline(always)]
-fn splat(v: f32) -> f32x8 {
-    f32x8::splat(v)
+fn splat<F: Lane>(v: f32) -> F {
+    F::splat(v)
 }
 
 /// [`Obstacle::distance`] in every lane.
 #[inline(always)]
-fn distance(o: &Obstacle, c: V3) -> f32x8 {
+fn distance<F: Lane>(o: &Obstacle, c: V3<F>) -> F {
     match o.shape {
         Shape::Ball { radius } => c.sub(V3::splat(o.center)).length() - splat(radius),
         Shape::Box { half } => {
             let q = X8::splat(&o.inv).apply(c).abs().sub(V3::splat(half));
-            let out = q.max(V3::ZERO).length();
+            let out = q.max(V3::zero()).length();
             // The largest component (exact: a maximum of numbers does not round).
             let inside = q.x.fast_max(q.y).fast_max(q.z);
-            out.simd_gt(f32x8::ZERO).select(out, inside)
+            out.simd_gt(F::zero()).select(out, inside)
         }
         Shape::Cylinder { radius, half_length } => {
             let p = X8::splat(&o.inv).apply(c);
             let dr = (p.x * p.x + p.y * p.y).sqrt() - splat(radius);
             let dz = p.z.abs() - splat(half_length);
-            let (er, ez) = (dr.fast_max(f32x8::ZERO), dz.fast_max(f32x8::ZERO));
-            let outside = dr.simd_gt(f32x8::ZERO) | dz.simd_gt(f32x8::ZERO);
+            let (er, ez) = (dr.fast_max(F::zero()), dz.fast_max(F::zero()));
+            let outside = dr.simd_gt(F::zero()) | dz.simd_gt(F::zero());
             outside.select((er * er + ez * ez).sqrt(), dr.fast_max(dz))
         }
     }
+}
+
+/// The smallest gap between link `k`'s spheres (placed in `sc`) and a ball of radius `pad` at `c`, in every lane
+/// (a function, not a closure, so that it is compiled with the lanes' target features where it is inlined).
+#[inline(always)]
+fn spheres_to_bound<F: Lane>(r: &RobotGeometry, sc: &LinkSpheres<'_, V3<F>>, k: usize, c: V3<F>, pad: f32) -> F {
+    let l = &r.links[k];
+    let mut gap = splat::<F>(f32::INFINITY);
+    for i in l.first..l.first + l.count {
+        gap = gap.fast_min(sc.get(i).sub(c).length() - splat(r.spheres[i].r) - splat(pad));
+    }
+    gap
 }
 
 impl CollisionChecker {
@@ -51,14 +63,37 @@ impl CollisionChecker {
     /// configurations whose clearances are all positive (bit `i`). Configurations past the eighth, or past
     /// `outs`, are not looked at.
     pub fn link_clearances_batch(&self, dof: usize, qs: &[f64], cap: f32, outs: &mut [Clearances]) -> u32 {
-        let Some(loaded) = Loaded::new(dof, qs, outs.len()) else { return 0 };
+        match self.simd {
+            // SAFETY: `Simd::Avx` is only chosen where the CPU has AVX.
+            #[cfg(target_arch = "x86_64")]
+            #[allow(unsafe_code)]
+            Simd::Avx => unsafe { self.link_clearances_avx(dof, qs, cap, outs) },
+            _ => self.link_clearances_lanes::<f32x8>(dof, qs, cap, outs),
+        }
+    }
+
+    /// [`CollisionChecker::link_clearances_lanes`] on 256-bit AVX lanes.
+    ///
+    /// # Safety
+    /// The CPU must have AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[allow(unsafe_code)]
+    unsafe fn link_clearances_avx(&self, dof: usize, qs: &[f64], cap: f32, outs: &mut [Clearances]) -> u32 {
+        self.link_clearances_lanes::<super::avx::Avx>(dof, qs, cap, outs)
+    }
+
+    /// [`CollisionChecker::link_clearances_batch`] on lanes of type `F`.
+    #[inline(always)]
+    fn link_clearances_lanes<F: Scratched>(&self, dof: usize, qs: &[f64], cap: f32, outs: &mut [Clearances]) -> u32 {
+        let Some(loaded) = Loaded::<F>::new(dof, qs, outs.len()) else { return 0 };
         let live = loaded.live();
-        let Loaded { count, joints: n, q8, by_lane } = loaded;
+        let Loaded { count, joints: n, q8 } = loaded;
         self.add_configurations(count as u64);
         let r = &self.robot;
         let m = self.margin;
         let nl = r.links.len().min(MAX_LINKS);
-        let mut scratch = self.lane_scratch(n);
+        let mut scratch = self.lane_scratch::<F>(n);
         let LaneScratch { frames, links: lf, centers, spheres } = &mut scratch;
         r.joint_frames_x8(&q8[..n], frames);
         let outs = &mut outs[..count];
@@ -66,7 +101,7 @@ impl CollisionChecker {
             out.reset(nl, n, cap);
         }
         for i in 0..n {
-            let (z, t) = (frames[i].cols[2].scale(splat(r.origins[i].1)), frames[i].t);
+            let (z, t) = (frames[i].cols[2].scale(splat::<F>(r.origins[i].1)), frames[i].t);
             for (lane, out) in outs.iter_mut().enumerate() {
                 out.axes[i] = (z.lane(lane), t.lane(lane));
             }
@@ -86,14 +121,14 @@ impl CollisionChecker {
                 let v = centers[k].sub(frames[i].t);
                 let z = frames[i].cols[2];
                 let along = v.x * z.x + v.y * z.y + v.z * z.z;
-                let lever = v.sub(z.scale(along)).length() + splat(l.bound_r) + splat(m);
+                let lever = (v.sub(z.scale(along)).length() + splat(l.bound_r) + splat(m)).to_array();
                 for (lane, out) in outs.iter_mut().enumerate() {
-                    out.lever[k * n + i] = lever.as_array()[lane];
+                    out.lever[k * n + i] = lever[lane];
                 }
             }
         }
         let mut sc = LinkSpheres::new(spheres, r);
-        let mut clear = [splat(cap); MAX_LINKS];
+        let mut clear = [splat::<F>(cap); MAX_LINKS];
         // Lanes with no contact found yet (a contact ends a lane's work, as it ends the scalar call).
         let mut free = live;
         for k in 0..nl {
@@ -101,7 +136,7 @@ impl CollisionChecker {
             if l.joint.is_none() && !l.attached {
                 continue;
             }
-            let (br, bm) = (splat(l.bound_r), splat(m));
+            let (br, bm) = (splat::<F>(l.bound_r), splat::<F>(m));
             for o in &self.env.obstacles {
                 if free == 0 {
                     break;
@@ -129,7 +164,7 @@ impl CollisionChecker {
                     let ds = distance(o, sc.get(si)) - splat(r.spheres[si].r) - bm;
                     let lower = open & bits(ds.simd_lt(clear[k]));
                     clear[k] = set(lower, ds, clear[k]);
-                    let contact = lower & bits(ds.simd_le(f32x8::ZERO));
+                    let contact = lower & bits(ds.simd_le(F::zero()));
                     free &= !contact;
                     open &= !contact;
                     if open == 0 {
@@ -138,9 +173,10 @@ impl CollisionChecker {
                 }
             }
         }
+        let clear_by_lane: [[f32; 8]; MAX_LINKS] = std::array::from_fn(|k| clear[k].to_array());
         for (lane, out) in outs.iter_mut().enumerate() {
-            for (c, v) in out.clear.iter_mut().zip(&clear) {
-                *c = v.as_array()[lane];
+            for (c, v) in out.clear.iter_mut().zip(&clear_by_lane) {
+                *c = v[lane];
             }
         }
         if self.self_collision {
@@ -151,7 +187,7 @@ impl CollisionChecker {
                 }
                 let (a, b) = (a as usize, b as usize);
                 let (la, lb) = (&r.links[a], &r.links[b]);
-                let (ra, rb) = (splat(la.bound_r), splat(lb.bound_r));
+                let (ra, rb) = (splat::<F>(la.bound_r), splat::<F>(lb.bound_r));
                 // While each link moves less than its clearance, a gap of at least their sum cannot close.
                 let far = clear[a] + clear[b];
                 let reach = far + ra + rb + splat(two_m);
@@ -162,9 +198,9 @@ impl CollisionChecker {
                 }
                 let mut best = (d2.sqrt() - ra - rb - splat(two_m)).to_array();
                 let fars = far.to_array();
-                for lane in each_lane(todo) {
-                    if let Some(t) = r.pair_tables.lower_bound(pi, &by_lane[lane][..n], r.opening) {
-                        best[lane] = best[lane].max(t - two_m);
+                if let Some((bounds, have)) = r.pair_tables.lower_bounds(pi, &q8[..n], r.opening, todo) {
+                    for lane in each_lane(have) {
+                        best[lane] = best[lane].max(bounds[lane] - two_m);
                         if best[lane] >= fars[lane] {
                             todo &= !(1 << lane);
                         }
@@ -173,35 +209,29 @@ impl CollisionChecker {
                 if todo == 0 {
                     continue;
                 }
-                let mut best = f32x8::from_array(best);
+                let mut best = F::from_array(best);
                 let close = todo & bits(best.simd_le(splat(2.0 * REFINE)));
                 if close != 0 {
                     // Each link's spheres against the other's bound.
                     sc.link(r, a, |c| lf[a].apply_const(c));
                     sc.link(r, b, |c| lf[b].apply_const(c));
-                    let to_bound = |k: usize, c: V3, pad: f32| {
-                        let l = &r.links[k];
-                        let mut gap = splat(f32::INFINITY);
-                        for i in l.first..l.first + l.count {
-                            gap = gap.fast_min(sc.get(i).sub(c).length() - splat(r.spheres[i].r) - splat(pad));
-                        }
-                        gap
-                    };
-                    let (ga, gb) =
-                        (to_bound(a, centers[b], lb.bound_r + two_m), to_bound(b, centers[a], la.bound_r + two_m));
+                    let (ga, gb) = (
+                        spheres_to_bound(r, &sc, a, centers[b], lb.bound_r + two_m),
+                        spheres_to_bound(r, &sc, b, centers[a], la.bound_r + two_m),
+                    );
                     best = set(close, best.fast_max(ga.fast_max(gb)), best);
                     let tight = close & bits(best.simd_le(splat(REFINE)));
                     if tight != 0 {
                         // Every sphere pair, squared before any square root.
                         let mut b2 = set(tight, far, best);
                         for ia in la.first..la.first + la.count {
-                            let (p, sra) = (sc.get(ia), splat(r.spheres[ia].r));
+                            let (p, sra) = (sc.get(ia), splat::<F>(r.spheres[ia].r));
                             for ib in lb.first..lb.first + lb.count {
-                                let (o, srb) = (sc.get(ib), splat(r.spheres[ib].r));
+                                let (o, srb) = (sc.get(ib), splat::<F>(r.spheres[ib].r));
                                 let reach = b2 + sra + srb + splat(two_m);
                                 let d2 = p.sub(o).length_squared();
-                                let skip = reach.simd_gt(f32x8::ZERO) & d2.simd_ge(reach * reach);
-                                let update = tight & !bits(skip);
+                                let skip = bits(reach.simd_gt(F::zero())) & bits(d2.simd_ge(reach * reach));
+                                let update = tight & !skip;
                                 if update != 0 {
                                     b2 = set(update, b2.fast_min(d2.sqrt() - sra - srb - splat(two_m)), b2);
                                 }
@@ -209,12 +239,13 @@ impl CollisionChecker {
                         }
                         best = set(tight, b2, best);
                     }
-                    let contact = close & bits(best.simd_le(f32x8::ZERO));
+                    let contact = close & bits(best.simd_le(F::zero()));
                     free &= !contact;
                     todo &= !contact;
                 }
+                let gaps = best.to_array();
                 for lane in each_lane(todo & bits(best.simd_lt(far))) {
-                    let gap = best.as_array()[lane];
+                    let gap = gaps[lane];
                     outs[lane].pairs.push(ClosePair { index: pi as u16, a: a as u16, b: b as u16, gap });
                 }
             }
@@ -222,7 +253,7 @@ impl CollisionChecker {
         for (lane, out) in outs.iter_mut().enumerate() {
             out.free = free >> lane & 1 == 1;
         }
-        *self.lanes.borrow_mut() = scratch;
+        self.put_scratch(scratch);
         free
     }
 }
@@ -233,7 +264,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     use super::*;
-    use crate::collision::batch::tests::cluttered;
+    use crate::collision::batch::tests::{cluttered, lane_types};
     use crate::collision::lanes::LANES;
     use crate::motion::JointSpace;
 
@@ -264,8 +295,9 @@ mod tests {
     #[test]
     fn batched_clearances_are_the_scalar_ones_bit_for_bit() {
         let (mut free, mut blocked, mut with_pairs) = (0, 0, 0);
-        for seed in 0..8 {
+        for (seed, simd) in (0..8).flat_map(|s| lane_types().into_iter().map(move |l| (s, l))) {
             let mut c = cluttered(seed);
+            assert!(c.set_simd(simd));
             c.self_collision = seed % 4 != 3;
             let space = JointSpace::new(&c.robot.limits);
             let dof = c.robot.dof();
@@ -286,10 +318,10 @@ mod tests {
                 let mask = c.link_clearances_batch(dof, &qs, cap, &mut outs);
                 for (i, q) in qs.chunks(dof).enumerate() {
                     let f = c.link_clearances(q, cap, &mut scalar);
-                    assert_eq!(mask >> i & 1 == 1, f, "seed {seed}, round {round}, lane {i}");
+                    assert_eq!(mask >> i & 1 == 1, f, "{simd:?}, seed {seed}, round {round}, lane {i}");
                     assert!(
                         same(&outs[i], &scalar),
-                        "seed {seed}, round {round}, lane {i}:\n{:?}\n{:?}",
+                        "{simd:?}, seed {seed}, round {round}, lane {i}:\n{:?}\n{:?}",
                         outs[i],
                         scalar
                     );

@@ -51,9 +51,44 @@ pub struct CollisionChecker {
     pub self_collision: bool,
     configurations: Cell<u64>,
     tests: Cell<u64>,
-    /// The batched check's frames and centres, reused across calls.
+    /// The lane type the batched checks run on.
+    pub(crate) simd: Simd,
+    /// The batched check's frames and centres, reused across calls (one per lane type).
     pub(crate) lanes: std::cell::RefCell<super::batch::LaneScratch>,
+    #[cfg(target_arch = "x86_64")]
+    pub(crate) lanes_avx: std::cell::RefCell<super::batch::LaneScratch<super::avx::Avx>>,
     scalar: std::cell::RefCell<Scratch>,
+}
+
+/// The instructions the batched checks run on. Both give the same bits; only the speed differs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Simd {
+    /// `wide::f32x8` as the build's target features compile it (two SSE halves on baseline x86-64).
+    Build,
+    /// 256-bit AVX, compiled in besides and chosen at run time (x86-64 only).
+    Avx,
+}
+
+impl Simd {
+    /// AVX where the CPU has it and the build does not already use it; otherwise what the build has.
+    pub fn detect() -> Simd {
+        #[cfg(target_arch = "x86_64")]
+        if !cfg!(target_feature = "avx") && std::arch::is_x86_feature_detected!("avx") {
+            return Simd::Avx;
+        }
+        Simd::Build
+    }
+
+    /// Whether this CPU can run `self`.
+    pub fn available(self) -> bool {
+        match self {
+            Simd::Build => true,
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx => std::arch::is_x86_feature_detected!("avx"),
+            #[cfg(not(target_arch = "x86_64"))]
+            Simd::Avx => false,
+        }
+    }
 }
 
 /// The scalar check's frames and centres, kept between calls.
@@ -176,7 +211,10 @@ impl CollisionChecker {
             self_collision: true,
             configurations: Cell::new(0),
             tests: Cell::new(0),
+            simd: Simd::detect(),
             lanes: Default::default(),
+            #[cfg(target_arch = "x86_64")]
+            lanes_avx: Default::default(),
             scalar: Default::default(),
         }
     }
@@ -191,6 +229,21 @@ impl CollisionChecker {
 
     pub(crate) fn add_tests(&self, n: u64) {
         self.tests.set(self.tests.get() + n);
+    }
+
+    /// The lane type the batched checks run on.
+    pub fn simd(&self) -> Simd {
+        self.simd
+    }
+
+    /// Runs the batched checks on `simd` (for comparisons: the answers are the same). Returns `false`, and
+    /// keeps the current choice, where this CPU cannot run it.
+    pub fn set_simd(&mut self, simd: Simd) -> bool {
+        if !simd.available() {
+            return false;
+        }
+        self.simd = simd;
+        true
     }
 
     pub fn reset_counts(&self) {
@@ -230,16 +283,15 @@ impl CollisionChecker {
         let mut tests = 0u64;
         // Link frames (visited distal links first: they move most, so they hit first), and bounding-sphere
         // centres once per link, for the obstacles and every pair the link is in.
-        for k in 0..nl {
-            lf[k] = r.link_frame(k, frames);
-            centers[k] = lf[k].apply(r.links[k].bound_c);
+        let (lf, centers, links) = (&mut lf[..nl], &mut centers[..nl], &r.links[..nl]);
+        for (k, ((f, c), l)) in lf.iter_mut().zip(centers.iter_mut()).zip(links).enumerate() {
+            *f = r.link_frame(k, frames);
+            *c = f.apply(l.bound_c);
         }
-        for k in (0..nl).rev() {
-            let l = &r.links[k];
+        for ((l, f), &bc) in links.iter().zip(lf.iter()).zip(centers.iter()).rev() {
             if l.joint.is_none() && !l.attached {
                 continue; // root-fixed links (link0, chassis) never move relative to the environment
             }
-            let bc = centers[k];
             let br = l.bound_r + m;
             for (oi, o) in self.env.obstacles.iter().enumerate() {
                 tests += 1;
@@ -251,7 +303,7 @@ impl CollisionChecker {
                 for s in &r.spheres[l.first..l.first + l.count] {
                     tests += 1;
                     // Transformed here, not cached: the first hit ends the check.
-                    let (c, sr) = (lf[k].apply(s.c), s.r + m);
+                    let (c, sr) = (f.apply(s.c), s.r + m);
                     let reach = sr + o.bound;
                     if (c - o.center).length_squared() <= reach * reach && o.overlaps_sphere(c, sr) {
                         self.tests.set(self.tests.get() + tests);
@@ -335,49 +387,50 @@ impl CollisionChecker {
         for (i, axis) in out.axes.iter_mut().enumerate() {
             *axis = (r.joint_axis(i, frames), frames[i].t);
         }
-        let (clear, lever, centers) = (&mut out.clear, &mut out.lever, &mut out.centers);
-        for k in 0..nl {
-            lf[k] = r.link_frame(k, frames);
-            centers[k] = lf[k].apply(r.links[k].bound_c);
-            let moved_by = r.links[k].joint.map_or(0, |j| j + 1).min(n);
+        let (clear, lever, centers) = (&mut out.clear[..nl], &mut out.lever[..nl * n], &mut out.centers[..nl]);
+        let (lf, frames) = (&mut lf[..nl], &frames[..n]);
+        for (k, ((l, f), c)) in r.links.iter().zip(lf.iter_mut()).zip(centers.iter_mut()).enumerate() {
+            *f = r.link_frame(k, frames);
+            *c = f.apply(l.bound_c);
+            let moved_by = l.joint.map_or(0, |j| j + 1).min(n);
             out.moved_by[k] = moved_by as u8;
-            for i in 0..moved_by {
+            for (arm, fi) in lever[k * n..k * n + moved_by].iter_mut().zip(frames) {
                 // Distance from the bound's centre to joint i's axis (z of its frame), plus the bound.
-                let v = centers[k] - frames[i].t;
-                let z = frames[i].r.z_axis;
-                lever[k * n + i] = (v - z * v.dot(z)).length() + r.links[k].bound_r + m;
+                let v = *c - fi.t;
+                let z = fi.r.z_axis;
+                *arm = (v - z * v.dot(z)).length() + l.bound_r + m;
             }
-            out.radii[k] = r.links[k].bound_r + m;
+            out.radii[k] = l.bound_r + m;
         }
         let mut tests = 0u64;
         let refine: f32 = 0.03;
         let mut free = true;
-        'links: for k in 0..nl {
-            let l = &r.links[k];
+        'links: for (k, ((l, &center), clear_k)) in r.links.iter().zip(centers.iter()).zip(clear.iter_mut()).enumerate()
+        {
             if l.joint.is_none() && !l.attached {
                 continue;
             }
             for o in &self.env.obstacles {
                 tests += 1;
-                let best = clear[k];
+                let best = *clear_k;
                 // Bounding spheres at least `best` apart (squared, no root): nothing closer here.
                 let reach = best + o.bound + l.bound_r + m;
-                if (centers[k] - o.center).length_squared() >= reach * reach {
+                if (center - o.center).length_squared() >= reach * reach {
                     continue;
                 }
-                let d = o.distance(centers[k]) - l.bound_r - m;
+                let d = o.distance(center) - l.bound_r - m;
                 if d >= best {
                     continue;
                 }
                 if d > refine {
-                    clear[k] = d;
+                    *clear_k = d;
                     continue;
                 }
                 for (s, c) in r.spheres[l.first..l.first + l.count].iter().zip(sp.link(r, k, |c| lf[k].apply(c))) {
                     tests += 1;
                     let ds = o.distance(*c) - s.r - m;
-                    if ds < clear[k] {
-                        clear[k] = ds;
+                    if ds < *clear_k {
+                        *clear_k = ds;
                         if ds <= 0.0 {
                             free = false;
                             break 'links;
@@ -386,6 +439,7 @@ impl CollisionChecker {
                 }
             }
         }
+        let (clear, centers) = (&out.clear, &out.centers);
         if free && self.self_collision {
             'pairs: for (pi, &(a, b)) in r.self_pairs.iter().enumerate() {
                 let (a, b) = (a as usize, b as usize);

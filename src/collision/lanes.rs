@@ -1,8 +1,9 @@
-//! Eight f32 lanes of 3-vectors and rigid transforms (structure of arrays over `wide::f32x8`), for checking
-//! eight configurations at once. Every operation repeats, lane by lane, the arithmetic of the scalar types in
-//! [`super::geometry`] (glam's `Vec3A`, `Mat3A` and [`Xf`]) in the same order, with no fused multiply-add, so a
-//! lane holds the scalar result bit for bit. `wide` compiles to AVX where the build enables it, to two SSE
-//! halves on baseline x86-64, and to portable code elsewhere; the bits are the same in each.
+//! Eight f32 lanes of 3-vectors and rigid transforms (structure of arrays over a [`Lane`] type: `wide::f32x8`
+//! or, chosen at run time, `collision::avx::Avx`), for checking eight configurations at once. Every operation
+//! repeats, lane by lane, the arithmetic of the scalar types in [`super::geometry`] (glam's `Vec3A`, `Mat3A`
+//! and [`Xf`]) in the same order, with no fused multiply-add, so a lane holds the scalar result bit for bit.
+//! `wide` compiles to AVX where the build enables it, to two SSE halves on baseline x86-64, and to portable
+//! code elsewhere; the bits are the same in each, and in the run-time AVX lanes.
 //!
 //! Sines and cosines come from `wide`'s lane-wise polynomial ([`sin_cos`]); the scalar forward kinematics
 //! calls the same function (eight joints to a call), so both paths see the same angles' bits. A build that
@@ -10,7 +11,7 @@
 //! than the default build's, so other runs (the regression scenarios' state hashes record them), but still
 //! the same in the scalar and batched checks.
 
-use std::ops::{Add, Sub};
+use std::ops::{Add, BitOr, Div, Mul, Sub};
 
 use wide::f32x8;
 
@@ -19,120 +20,224 @@ use super::geometry::{Vec3A, Xf};
 /// Lanes per batch.
 pub const LANES: usize = 8;
 
-/// Eight 3-vectors.
-#[derive(Clone, Copy, Debug)]
-pub struct V3 {
-    pub x: f32x8,
-    pub y: f32x8,
-    pub z: f32x8,
-}
-
-impl V3 {
-    pub const ZERO: V3 = V3 { x: f32x8::ZERO, y: f32x8::ZERO, z: f32x8::ZERO };
+/// Eight f32 lanes: the operations the batched checks use, each one instruction (or two SSE halves) on x86-64.
+/// Implemented by `wide::f32x8` (what the build's target features give) and by `collision::avx::Avx` (256-bit
+/// AVX, chosen at run time where the CPU has it). Both round every operation as IEEE 754 does, with no fused
+/// multiply-add, so they give the same bits.
+pub trait Lane:
+    Copy
+    + std::fmt::Debug
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + BitOr<Output = Self>
+{
+    fn splat(v: f32) -> Self;
+    fn from_array(a: [f32; LANES]) -> Self;
+    fn to_array(self) -> [f32; LANES];
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    /// SSE's `maxps`: `o` where either is not a number.
+    fn fast_max(self, o: Self) -> Self;
+    /// SSE's `minps`: `o` where either is not a number.
+    fn fast_min(self, o: Self) -> Self;
+    /// Ordered comparisons (false where either is not a number), as all-ones or all-zeros lanes.
+    fn simd_le(self, o: Self) -> Self;
+    fn simd_lt(self, o: Self) -> Self;
+    fn simd_ge(self, o: Self) -> Self;
+    fn simd_gt(self, o: Self) -> Self;
+    /// `t` in the lanes where this mask is set, `f` elsewhere.
+    fn select(self, t: Self, f: Self) -> Self;
+    /// Bit `i` set where lane `i`'s sign bit is (a mask's set lanes).
+    fn to_bitmask(self) -> u32;
 
     #[inline(always)]
-    pub fn splat(v: Vec3A) -> V3 {
-        V3 { x: f32x8::splat(v.x), y: f32x8::splat(v.y), z: f32x8::splat(v.z) }
+    fn zero() -> Self {
+        Self::splat(0.0)
+    }
+
+    /// Sine and cosine lane by lane: always `wide`'s polynomial ([`sin_cos`]), so both lane types and the
+    /// scalar forward kinematics see the same angles' bits.
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        let (s, c) = sin_cos(f32x8::from_array(self.to_array()));
+        (Self::from_array(s.to_array()), Self::from_array(c.to_array()))
+    }
+}
+
+impl Lane for f32x8 {
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        f32x8::splat(v)
+    }
+    #[inline(always)]
+    fn from_array(a: [f32; LANES]) -> Self {
+        f32x8::from_array(a)
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f32; LANES] {
+        f32x8::to_array(self)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f32x8::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f32x8::abs(self)
+    }
+    #[inline(always)]
+    fn fast_max(self, o: Self) -> Self {
+        f32x8::fast_max(self, o)
+    }
+    #[inline(always)]
+    fn fast_min(self, o: Self) -> Self {
+        f32x8::fast_min(self, o)
+    }
+    #[inline(always)]
+    fn simd_le(self, o: Self) -> Self {
+        f32x8::simd_le(self, o)
+    }
+    #[inline(always)]
+    fn simd_lt(self, o: Self) -> Self {
+        f32x8::simd_lt(self, o)
+    }
+    #[inline(always)]
+    fn simd_ge(self, o: Self) -> Self {
+        f32x8::simd_ge(self, o)
+    }
+    #[inline(always)]
+    fn simd_gt(self, o: Self) -> Self {
+        f32x8::simd_gt(self, o)
+    }
+    #[inline(always)]
+    fn select(self, t: Self, f: Self) -> Self {
+        f32x8::select(self, t, f)
+    }
+    #[inline(always)]
+    fn to_bitmask(self) -> u32 {
+        f32x8::to_bitmask(self)
+    }
+}
+
+/// Eight 3-vectors.
+#[derive(Clone, Copy, Debug)]
+pub struct V3<F = f32x8> {
+    pub x: F,
+    pub y: F,
+    pub z: F,
+}
+
+impl<F: Lane> V3<F> {
+    #[inline(always)]
+    pub fn zero() -> V3<F> {
+        V3 { x: F::zero(), y: F::zero(), z: F::zero() }
+    }
+
+    #[inline(always)]
+    pub fn splat(v: Vec3A) -> V3<F> {
+        V3 { x: F::splat(v.x), y: F::splat(v.y), z: F::splat(v.z) }
     }
 
     /// Lane `i` as a scalar vector.
     pub fn lane(&self, i: usize) -> Vec3A {
-        Vec3A::new(self.x.as_array()[i], self.y.as_array()[i], self.z.as_array()[i])
+        Vec3A::new(self.x.to_array()[i], self.y.to_array()[i], self.z.to_array()[i])
     }
 
     #[inline(always)]
-    pub fn scale(self, s: f32x8) -> V3 {
+    pub fn scale(self, s: F) -> V3<F> {
         V3 { x: self.x * s, y: self.y * s, z: self.z * s }
     }
 
     /// `Vec3A::length_squared`: (x x + y y) + z z.
     #[inline(always)]
-    pub fn length_squared(self) -> f32x8 {
+    pub fn length_squared(self) -> F {
         self.x * self.x + self.y * self.y + self.z * self.z
     }
 
     /// `Vec3A::length`.
     #[inline(always)]
-    pub fn length(self) -> f32x8 {
+    pub fn length(self) -> F {
         self.length_squared().sqrt()
     }
 
     /// `Vec3A::abs`.
     #[inline(always)]
-    pub fn abs(self) -> V3 {
+    pub fn abs(self) -> V3<F> {
         V3 { x: self.x.abs(), y: self.y.abs(), z: self.z.abs() }
     }
 
     /// `Vec3A::max` (SSE's `maxps`: the second operand where either is not a number).
     #[inline(always)]
-    pub fn max(self, o: V3) -> V3 {
+    pub fn max(self, o: V3<F>) -> V3<F> {
         V3 { x: self.x.fast_max(o.x), y: self.y.fast_max(o.y), z: self.z.fast_max(o.z) }
     }
 }
 
-impl Default for V3 {
-    fn default() -> V3 {
-        V3::ZERO
+impl<F: Lane> Default for V3<F> {
+    fn default() -> V3<F> {
+        V3::zero()
     }
 }
 
-impl Add for V3 {
-    type Output = V3;
+impl<F: Lane> Add for V3<F> {
+    type Output = V3<F>;
     #[inline(always)]
-    fn add(self, o: V3) -> V3 {
+    fn add(self, o: V3<F>) -> V3<F> {
         V3 { x: self.x + o.x, y: self.y + o.y, z: self.z + o.z }
     }
 }
 
-impl Sub for V3 {
-    type Output = V3;
+impl<F: Lane> Sub for V3<F> {
+    type Output = V3<F>;
     #[inline(always)]
-    fn sub(self, o: V3) -> V3 {
+    fn sub(self, o: V3<F>) -> V3<F> {
         V3 { x: self.x - o.x, y: self.y - o.y, z: self.z - o.z }
     }
 }
 
 /// Eight rigid transforms: rotation columns and translation.
 #[derive(Clone, Copy, Debug)]
-pub struct X8 {
-    pub cols: [V3; 3],
-    pub t: V3,
+pub struct X8<F = f32x8> {
+    pub cols: [V3<F>; 3],
+    pub t: V3<F>,
 }
 
-impl X8 {
+impl<F: Lane> X8<F> {
     #[inline(always)]
-    pub fn splat(x: &Xf) -> X8 {
+    pub fn splat(x: &Xf) -> X8<F> {
         X8 { cols: [V3::splat(x.r.x_axis), V3::splat(x.r.y_axis), V3::splat(x.r.z_axis)], t: V3::splat(x.t) }
     }
 
     /// `Mat3A * Vec3A`: (x_axis v.x + y_axis v.y) + z_axis v.z.
     #[inline(always)]
-    pub fn rotate(&self, v: V3) -> V3 {
+    pub fn rotate(&self, v: V3<F>) -> V3<F> {
         self.cols[0].scale(v.x).add(self.cols[1].scale(v.y)).add(self.cols[2].scale(v.z))
     }
 
     /// The rotation applied to a vector that is the same in every lane.
     #[inline(always)]
-    pub fn rotate_const(&self, v: Vec3A) -> V3 {
-        let s = |c: f32| f32x8::splat(c);
+    pub fn rotate_const(&self, v: Vec3A) -> V3<F> {
+        let s = |c: f32| F::splat(c);
         self.cols[0].scale(s(v.x)).add(self.cols[1].scale(s(v.y))).add(self.cols[2].scale(s(v.z)))
     }
 
     /// [`Xf::apply`] to a point that is the same in every lane.
     #[inline(always)]
-    pub fn apply_const(&self, p: Vec3A) -> V3 {
+    pub fn apply_const(&self, p: Vec3A) -> V3<F> {
         self.rotate_const(p).add(self.t)
     }
 
     /// [`Xf::apply`].
     #[inline(always)]
-    pub fn apply(&self, p: V3) -> V3 {
+    pub fn apply(&self, p: V3<F>) -> V3<F> {
         self.rotate(p).add(self.t)
     }
 
     /// [`Xf::mul`] by a transform that is the same in every lane.
     #[inline(always)]
-    pub fn mul_const(&self, o: &Xf) -> X8 {
+    pub fn mul_const(&self, o: &Xf) -> X8<F> {
         X8 {
             cols: [self.rotate_const(o.r.x_axis), self.rotate_const(o.r.y_axis), self.rotate_const(o.r.z_axis)],
             t: self.rotate_const(o.t).add(self.t),
@@ -142,31 +247,31 @@ impl X8 {
 
 /// A lane mask (all ones or all zeros per lane) as bits: bit `i` for lane `i`.
 #[inline(always)]
-pub fn bits(m: f32x8) -> u32 {
+pub fn bits<F: Lane>(m: F) -> u32 {
     m.to_bitmask()
 }
 
 /// The lanes of `bits` as a select mask.
 #[inline(always)]
-pub fn mask(bits: u32) -> f32x8 {
-    f32x8::from_array(std::array::from_fn(|i| if bits >> i & 1 == 1 { f32::from_bits(u32::MAX) } else { 0.0 }))
+pub fn mask<F: Lane>(bits: u32) -> F {
+    F::from_array(std::array::from_fn(|i| if bits >> i & 1 == 1 { f32::from_bits(u32::MAX) } else { 0.0 }))
 }
 
 /// `value` in the lanes of `lanes`, `old` elsewhere.
 #[inline(always)]
-pub fn set(lanes: u32, value: f32x8, old: f32x8) -> f32x8 {
-    mask(lanes).select(value, old)
+pub fn set<F: Lane>(lanes: u32, value: F, old: F) -> F {
+    mask::<F>(lanes).select(value, old)
 }
 
 /// Lanes where `a <= b` (false for not-a-number, as the scalar `<=`).
 #[inline(always)]
-pub fn le(a: f32x8, b: f32x8) -> u32 {
+pub fn le<F: Lane>(a: F, b: F) -> u32 {
     bits(a.simd_le(b))
 }
 
 /// Lanes where `!(a > b)` (true for not-a-number, as a scalar check's negated `>`).
 #[inline(always)]
-pub fn not_gt(a: f32x8, b: f32x8) -> u32 {
+pub fn not_gt<F: Lane>(a: F, b: F) -> u32 {
     !bits(a.simd_gt(b)) & ((1 << LANES) - 1)
 }
 
@@ -182,8 +287,8 @@ pub fn each_lane(mut bits: u32) -> impl Iterator<Item = usize> {
     })
 }
 
-/// What the lanes compile to in this build, and what the CPU offers (for benchmark output).
-pub fn describe_simd() -> String {
+/// What the batched checks run on with `simd`, and what else the CPU offers (for benchmark output).
+pub fn describe_simd(simd: super::checker::Simd) -> String {
     let build = if cfg!(target_feature = "avx") {
         "f32x8 on AVX (256-bit)"
     } else if cfg!(target_feature = "sse2") {
@@ -192,6 +297,10 @@ pub fn describe_simd() -> String {
         "f32x8 as two NEON halves (128-bit)"
     } else {
         "f32x8 in portable scalar code"
+    };
+    let lanes = match simd {
+        super::checker::Simd::Build => build.to_string(),
+        super::checker::Simd::Avx => format!("AVX (256-bit), chosen at run time (the build's own lanes: {build})"),
     };
     let fma = if cfg!(target_feature = "fma") { "fused multiply-add in sin and cos" } else { "no fused multiply-add" };
     #[cfg(target_arch = "x86_64")]
@@ -206,11 +315,11 @@ pub fn describe_simd() -> String {
         if !cfg!(target_feature = "avx512f") && std::arch::is_x86_feature_detected!("avx512f") {
             f.push("avx512f");
         }
-        if f.is_empty() { String::new() } else { format!("; this CPU also has {}, unused by this build", f.join(", ")) }
+        if f.is_empty() { String::new() } else { format!("; this CPU also has {}, unused", f.join(", ")) }
     };
     #[cfg(not(target_arch = "x86_64"))]
     let cpu = String::new();
-    format!("{build}, {fma}{cpu}")
+    format!("{lanes}, {fma}{cpu}")
 }
 
 /// Sine and cosine of eight angles (lane-wise; the one trigonometry of the checker's forward kinematics).

@@ -12,47 +12,67 @@
 //! `h (D_x + h L_y) + h L_y`.
 
 use super::geometry::{Vec3A, Xf};
+use super::lanes::{LANES, Lane, each_lane};
 use super::robot::RobotGeometry;
 
 /// Grid spacing over each joint (rad).
 const CELL: f32 = 0.03;
 
-/// The table of one pair.
+/// The tables of the pairs that depend on the same two joints, interleaved: a cell's bounds for every pair of
+/// the group lie together, so the pairs one check looks up after another share a cache line.
 #[derive(Clone, Debug)]
-pub struct PairTable {
-    /// The two joints (indices) the pair's relative pose depends on.
+struct Group {
+    /// The two joints (indices) the pairs' relative poses depend on.
     joints: [usize; 2],
     lo: [f32; 2],
     dims: [usize; 2],
-    /// Lower bounds on the gap (no margin) per cell, row-major over (first joint, second joint).
+    /// Pairs in the group (the stride of `gap`).
+    members: usize,
+    /// Lower bounds on the gap (no margin) per cell and pair: `gap[cell * members + member]`, cells row-major
+    /// over (first joint, second joint).
     gap: Vec<f32>,
-    /// Whether a finger (whose offset depends on the opening) is in the pair.
-    uses_opening: bool,
 }
 
-impl PairTable {
-    /// The proven lower bound on the pair's gap at `q`, if `q` lies on the grid.
-    #[inline]
-    fn lower_bound(&self, q: &[f32]) -> Option<f32> {
-        let x = (q.get(self.joints[0])? - self.lo[0]) / CELL;
-        let y = (q.get(self.joints[1])? - self.lo[1]) / CELL;
+impl Group {
+    /// The cell of joint values `x` and `y` (the first and second joint), if on the grid.
+    #[inline(always)]
+    fn cell(&self, x: f32, y: f32) -> Option<usize> {
+        let x = (x - self.lo[0]) / CELL;
+        let y = (y - self.lo[1]) / CELL;
         // Also false for NaN.
         if !(x >= 0.0 && y >= 0.0) {
             return None;
         }
+        self.cell_of(x, y)
+    }
+
+    /// The cell of grid coordinates `x` and `y` (not negative), if on the grid.
+    #[inline(always)]
+    fn cell_of(&self, x: f32, y: f32) -> Option<usize> {
         let (ix, iy) = (x as usize, y as usize);
         if ix >= self.dims[0] || iy >= self.dims[1] {
             return None;
         }
-        Some(self.gap[ix * self.dims[1] + iy])
+        Some(ix * self.dims[1] + iy)
     }
+}
+
+/// Where one pair's bounds are.
+#[derive(Clone, Copy, Debug)]
+struct Slot {
+    group: usize,
+    member: usize,
+    /// Whether a finger (whose offset depends on the opening) is in the pair.
+    uses_opening: bool,
 }
 
 /// Tables for the first self-collision pairs of a robot (the arm's; pairs added later, with attached objects,
 /// have none), built at one finger opening.
 #[derive(Clone, Debug, Default)]
 pub struct PairTables {
-    tables: Vec<Option<PairTable>>,
+    /// Per self-collision pair, where its table is.
+    tables: Vec<Option<Slot>>,
+    groups: Vec<Group>,
     opening: f64,
 }
 
@@ -60,9 +80,9 @@ impl PairTables {
     /// Tables for every pair of `g.self_pairs` whose relative pose depends on exactly two joints.
     pub fn build(g: &RobotGeometry) -> PairTables {
         let n = g.dof();
-        let mut tables: Vec<Option<PairTable>> = vec![None; g.self_pairs.len()];
+        let mut tables: Vec<Option<Slot>> = vec![None; g.self_pairs.len()];
         // Pairs grouped by their two joints: one forward kinematics per cell serves the group.
-        let mut groups: Vec<(usize, Vec<usize>)> = Vec::new();
+        let mut by_joints: Vec<(usize, Vec<usize>)> = Vec::new();
         for (i, &(a, b)) in g.self_pairs.iter().enumerate() {
             let (la, lb) = (&g.links[a as usize], &g.links[b as usize]);
             let (Some(ja), Some(jb)) = (la.joint, lb.joint) else { continue };
@@ -70,15 +90,16 @@ impl PairTables {
                 continue;
             }
             let x = ja.min(jb) + 1;
-            match groups.iter_mut().find(|(gx, _)| *gx == x) {
+            match by_joints.iter_mut().find(|(gx, _)| *gx == x) {
                 Some((_, v)) => v.push(i),
-                None => groups.push((x, vec![i])),
+                None => by_joints.push((x, vec![i])),
             }
         }
         let mut frames = vec![Xf::IDENTITY; n];
         let mut q = vec![0f32; n];
         let mut proximal: Vec<(Vec3A, f32)> = Vec::new();
-        for (x, pairs) in groups {
+        let mut groups = Vec::new();
+        for (x, pairs) in by_joints {
             let y = x + 1;
             let lo = [g.limits[x].0 as f32, g.limits[y].0 as f32];
             let dims = [
@@ -86,26 +107,15 @@ impl PairTables {
                 (((g.limits[y].1 - g.limits[y].0) as f32 / CELL).ceil() as usize).max(1),
             ];
             let h = CELL / 2.0;
-            let mut built: Vec<PairTable> = pairs
-                .iter()
-                .map(|&i| {
-                    let (a, b) = g.self_pairs[i];
-                    PairTable {
-                        joints: [x, y],
-                        lo,
-                        dims,
-                        gap: vec![0.0; dims[0] * dims[1]],
-                        uses_opening: g.links[a as usize].slide.is_some() || g.links[b as usize].slide.is_some(),
-                    }
-                })
-                .collect();
+            let members = pairs.len();
+            let mut gaps = vec![0.0; dims[0] * dims[1] * members];
             for ix in 0..dims[0] {
                 for iy in 0..dims[1] {
                     q[x] = lo[0] + (ix as f32 + 0.5) * CELL;
                     q[y] = lo[1] + (iy as f32 + 0.5) * CELL;
                     g.joint_frames(&q, &mut frames);
                     let (ax, ay) = ((frames[x].t, frames[x].r.z_axis), (frames[y].t, frames[y].r.z_axis));
-                    for (t, &i) in built.iter_mut().zip(&pairs) {
+                    for (member, &i) in pairs.iter().enumerate() {
                         let (a, b) = g.self_pairs[i];
                         let (a, b) = (a as usize, b as usize);
                         // `d` is the distal link (moved by both joints).
@@ -126,26 +136,60 @@ impl PairTables {
                             }
                         }
                         // (1e-5: room for f32 rounding.)
-                        t.gap[ix * dims[1] + iy] = gap - h * (dx + h * ly) - h * ly - 1e-5;
+                        gaps[(ix * dims[1] + iy) * members + member] = gap - h * (dx + h * ly) - h * ly - 1e-5;
                     }
                 }
             }
-            for (t, i) in built.into_iter().zip(pairs) {
-                tables[i] = Some(t);
+            for (member, &i) in pairs.iter().enumerate() {
+                let (a, b) = g.self_pairs[i];
+                let uses_opening = g.links[a as usize].slide.is_some() || g.links[b as usize].slide.is_some();
+                tables[i] = Some(Slot { group: groups.len(), member, uses_opening });
             }
+            groups.push(Group { joints: [x, y], lo, dims, members, gap: gaps });
         }
-        PairTables { tables, opening: g.opening }
+        PairTables { tables, groups, opening: g.opening }
+    }
+
+    /// Pair `i`'s group and slot, where it has a table at this opening.
+    #[inline(always)]
+    fn slot(&self, i: usize, opening: f64) -> Option<(&Group, Slot)> {
+        let s = (*self.tables.get(i)?)?;
+        if s.uses_opening && opening != self.opening {
+            return None;
+        }
+        Some((&self.groups[s.group], s))
     }
 
     /// A proven lower bound on the gap (no margin) of self-collision pair `i` at `q`, where a table covers it
     /// (at the opening it was built for).
     #[inline]
     pub fn lower_bound(&self, i: usize, q: &[f32], opening: f64) -> Option<f32> {
-        let t = self.tables.get(i)?.as_ref()?;
-        if t.uses_opening && opening != self.opening {
-            return None;
+        let (t, s) = self.slot(i, opening)?;
+        let cell = t.cell(*q.get(t.joints[0])?, *q.get(t.joints[1])?)?;
+        Some(t.gap[cell * t.members + s.member])
+    }
+
+    /// [`PairTables::lower_bound`] for the lanes `lanes` of eight configurations (`q8[j]`: joint `j` in every
+    /// lane): `None` where pair `i` has no table at this opening, else each lane's bound (the scalar lookup's,
+    /// bit for bit: the cell comes from the same f32 division) and the lanes that have one (on the grid).
+    #[inline(always)]
+    pub fn lower_bounds<F: Lane>(&self, i: usize, q8: &[F], opening: f64, lanes: u32) -> Option<([f32; LANES], u32)> {
+        let (t, s) = self.slot(i, opening)?;
+        let (qx, qy) = (q8.get(t.joints[0])?, q8.get(t.joints[1])?);
+        let x = (*qx - F::splat(t.lo[0])) / F::splat(CELL);
+        let y = (*qy - F::splat(t.lo[1])) / F::splat(CELL);
+        // Lanes on the grid's low sides (false for NaN, as the scalar test).
+        let inside = lanes & (x.simd_ge(F::zero()).to_bitmask() & y.simd_ge(F::zero()).to_bitmask());
+        let (x, y) = (x.to_array(), y.to_array());
+        let mut out = [f32::NEG_INFINITY; LANES];
+        let mut have = 0u32;
+        for lane in each_lane(inside) {
+            if let Some(cell) = t.cell_of(x[lane], y[lane]) {
+                out[lane] = t.gap[cell * t.members + s.member];
+                have |= 1 << lane;
+            }
         }
-        t.lower_bound(q)
+        Some((out, have))
     }
 }
 

@@ -374,6 +374,9 @@ impl RobotGeometry {
     pub fn link_frame(&self, k: usize, frames: &[Xf]) -> Xf {
         let l = &self.links[k];
         match l.joint {
+            // Most arm links sit on their joint's frame: no product (whose only other effect would be a zero's
+            // sign; the batched check takes the same branch).
+            Some(j) if l.offset == Xf::IDENTITY => frames[j],
             Some(j) => frames[j].mul(&l.offset),
             None => l.offset,
         }
