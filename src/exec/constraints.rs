@@ -1,7 +1,7 @@
 //! What geometry tells the task planner that the symbolic model cannot know, as in task-and-motion planners
 //! that feed failed or impossible geometric facts back into the symbolic search.
 //!
-//! Before the first plan, [`derive`] reads the scene: which boxes the gripper can hold at all (their
+//! Before the first plan, [`derive()`] reads the scene: which boxes the gripper can hold at all (their
 //! narrowest side against the fingers' opening, their mass against the arm's payload), which boxes fit which
 //! drawers and surface regions, and which places lie beyond the arm's vertical reach. During the run, a skill
 //! that fails for a geometric reason returns the combination it proved impossible. Each [`Constraint`] is a

@@ -4,7 +4,7 @@
 //! The [`Executor`] owns the simulation during a run. It binds the domain's actions to skills and its
 //! predicates to perception ([`binding`]), reads the start off the simulation ([`world`]) and plans from what
 //! it sees, with the combinations the scene's geometry rules out left out of the search ([`constraints`]). It
-//! parks the base ([`base`]), then runs one skill per PDDL action ([`skills`]): each is a short sequence of
+//! parks the base ([`base`]), then runs one skill per PDDL action (`skills`): each is a short sequence of
 //! motion-planning queries ([`planning`]), straight Cartesian moves and gripper commands, executed by the arm's
 //! joint motors tracking time-parameterized trajectories ([`trajectory`]); the base drives again wherever a
 //! manipulation is out of the arm's reach. After every action the monitor reads the symbolic state off the

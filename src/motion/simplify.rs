@@ -34,7 +34,7 @@ pub const MIN_GAIN: f64 = 0.05;
 const LOOKAHEAD: usize = 32;
 
 /// Greedy vertex reduction: from the first waypoint, straight to the farthest later waypoint it sees (trying
-/// from [`LOOKAHEAD`] waypoints beyond the next one, or the path's end, back), and on from there.
+/// from `LOOKAHEAD` waypoints beyond the next one, or the path's end, back), and on from there.
 /// The next waypoint is always kept reachable: the input's own edge, which is assumed valid.
 pub fn reduce_vertices(path: &mut Path, motion: &MotionValidator<'_>) {
     let n = path.len();

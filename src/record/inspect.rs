@@ -299,7 +299,7 @@ const MAX_RECORD_BYTES: usize = 256 << 20;
 
 /// Reads every record of an `.mcap` file as a stream (the mcap crate's sans-io reader: constant memory but
 /// for one chunk at a time), and compares the message counts with its summary. Record lengths are held to
-/// [`MAX_RECORD_BYTES`] and chunk checksums are checked before a chunk's records are read, so a damaged file
+/// `MAX_RECORD_BYTES` and chunk checksums are checked before a chunk's records are read, so a damaged file
 /// is reported where it goes wrong instead of being trusted.
 pub fn read_mcap(path: impl AsRef<Path>) -> Result<McapSummary, InspectError> {
     use foxglove::Decode;

@@ -7,7 +7,7 @@
 //! `plots/...`, text under `logs`, and the plan, current action, symbolic state and summary under `task/*` (one
 //! text view each in the default blueprint). Timelines: `sim_time` (duration) and `step` (sequence).
 //!
-//! Frames are buffered for [`BATCH_SECONDS`] of sim time and handed to a column-writer thread, which builds the
+//! Frames are buffered for `BATCH_SECONDS` of sim time and handed to a column-writer thread, which builds the
 //! chunks (one per moving body and per plotted family; a body that stayed still is not sent again) and sends
 //! them on; the file writer below writes each chunk through.
 

@@ -1,5 +1,5 @@
 //! Simulation regression testing: scenario files ([`scenario`]) are run ([`run_scenario`]), their outcomes
-//! ([`Observed`]) compared with the stored expectations within tolerances ([`check`]), and expectations
+//! ([`Observed`]) compared with the stored expectations within tolerances ([`check()`]), and expectations
 //! rewritten from current results on request ([`bless`]).
 //!
 //! The determinism guard compares the final state hash only for the build it was recorded with: the

@@ -2,7 +2,7 @@
 //!
 //! A scene file describes everything the simulation builds: static fixtures, drawers on prismatic joints,
 //! dynamic boxes, the robot (URDF, mobile base, home pose, motor gains) and the named places that PDDL objects
-//! are bound to. See [`format`] for the file format; every field is documented there and in the README.
+//! are bound to. See [`mod@format`] for the file format; every field is documented there and in the README.
 //!
 //! Loading never panics: TOML syntax and type errors come back with the file, line, column and key from the
 //! `toml` crate; semantic errors (a negative mass, a NaN, an unknown body name) name the file and the field path.

@@ -401,7 +401,7 @@ impl Sim {
         self.robot.arm.iter().map(|m| m.name.clone()).collect()
     }
 
-    /// Sends the arm to a position goal through the rate limiter (see [`RateLimiter`]): from the current motor
+    /// Sends the arm to a position goal through the rate limiter (see `RateLimiter`): from the current motor
     /// targets, within the joints' velocity and acceleration limits, arriving at rest.
     pub fn set_arm_targets(&mut self, q: &[f64]) {
         let (from, v) = match self.arm_goal.take() {

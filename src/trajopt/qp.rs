@@ -53,7 +53,7 @@ impl Qp {
         self.n
     }
 
-    /// Adds `v` to P[i][j] and P[j][i] (the term `v * x_i * x_j` for i != j, `v/2 * x_i^2` for i == j).
+    /// Adds `v` to `P[i][j]` and `P[j][i]` (the term `v * x_i * x_j` for i != j, `v/2 * x_i^2` for i == j).
     pub fn add_p(&mut self, i: usize, j: usize, v: f64) {
         let key = if i <= j { (i, j) } else { (j, i) };
         self.p.push((key.0, key.1, v));
