@@ -81,7 +81,7 @@ impl RobotGeometry {
     pub fn joint_frames_x8<F: Lane>(&self, q: &[F], frames: &mut [X8<F>]) {
         let mut cur = X8::splat(&Xf::IDENTITY);
         for (i, (o, sign)) in self.origins.iter().enumerate() {
-            let m = cur.mul_const(o);
+            let m = if i == 0 { X8::splat(o) } else { cur.mul_const(o) };
             let (s, c) = (F::splat(*sign) * q[i]).sin_cos();
             let (x, y) = (m.cols[0], m.cols[1]);
             cur = X8 { cols: [x.scale(c).add(y.scale(s)), y.scale(c).sub(x.scale(s)), m.cols[2]], t: m.t };

@@ -355,7 +355,9 @@ impl RobotGeometry {
         super::lanes::sin_cos_each(&angle[..n], &mut sin[..n], &mut cos[..n]);
         let mut cur = Xf::IDENTITY;
         for (i, (o, _)) in self.origins.iter().enumerate() {
-            let m = cur.mul(o);
+            // The first joint's origin is its frame (a product with the identity would change at most a zero's
+            // sign; the batched check does the same).
+            let m = if i == 0 { *o } else { cur.mul(o) };
             let (s, c) = (sin[i], cos[i]);
             let (x, y) = (m.r.x_axis, m.r.y_axis);
             cur = Xf { r: rapier3d::math::glamx::Mat3A::from_cols(x * c + y * s, y * c - x * s, m.r.z_axis), t: m.t };
