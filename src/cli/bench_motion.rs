@@ -79,14 +79,12 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
     let mut check_cost_ns: Vec<f64> = Vec::new();
     let mut batch_cost_ns: Vec<f64> = Vec::new();
     let mut batch_build_ns: Vec<f64> = Vec::new();
-    let mut rows_simd: Option<Simd> = None;
     let mut rake_cost_ns: Vec<f64> = Vec::new();
     let mut batch_disagrees: Vec<String> = Vec::new();
     let budget =
         Budget { max_iterations: a.max_iterations as u64, time_limit: Some(Duration::from_secs_f64(a.time_limit)) };
     for (index, p) in problems.iter().enumerate() {
         let checker = &p.checker;
-        rows_simd = Some(checker.simd());
         let space = JointSpace::new(&checker.robot.limits);
         let strict = CollisionChecker::new(checker.robot.clone(), checker.env.clone(), 0.0);
         let mut row = Row { scene: p.scene.clone(), id: p.id.clone(), ..Default::default() };
@@ -348,7 +346,8 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             med(&check_cost_ns),
             rake / batch
         );
-        let simd = rows_simd.unwrap_or(Simd::Build);
+        // Every problem's checker chose its lanes the same way (`Simd::detect`).
+        let simd = problems.first().map_or(Simd::Build, |p| p.checker.simd());
         outln!("batched on {}", kitchen_sim::collision::lanes::describe_simd(simd));
         if !batch_build_ns.is_empty() {
             let b = med(&batch_build_ns);

@@ -11,7 +11,7 @@ use wide::f32x8;
 use super::batch::{LaneScratch, Loaded, Scratched};
 use super::checker::{Clearances, ClosePair, CollisionChecker, MAX_LINKS, Simd};
 use super::geometry::{Obstacle, Shape};
-use super::lanes::{Lane, V3, X8, bits, each_lane, set};
+use super::lanes::{LANES, Lane, V3, X8, bits, each_lane, set};
 use super::robot::{LinkSpheres, RobotGeometry};
 
 /// Where the scalar clearance switches from a link's bound to its spheres (m); see `link_clearances`.
@@ -173,7 +173,10 @@ impl CollisionChecker {
                 }
             }
         }
-        let clear_by_lane: [[f32; 8]; MAX_LINKS] = std::array::from_fn(|k| clear[k].to_array());
+        let mut clear_by_lane = [[0f32; LANES]; MAX_LINKS];
+        for (by_lane, c) in clear_by_lane.iter_mut().zip(&clear[..nl]) {
+            *by_lane = c.to_array();
+        }
         for (lane, out) in outs.iter_mut().enumerate() {
             for (c, v) in out.clear.iter_mut().zip(&clear_by_lane) {
                 *c = v[lane];
@@ -265,7 +268,6 @@ mod tests {
 
     use super::*;
     use crate::collision::batch::tests::{cluttered, lane_types};
-    use crate::collision::lanes::LANES;
     use crate::motion::JointSpace;
 
     fn same(a: &Clearances, b: &Clearances) -> bool {
