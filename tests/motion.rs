@@ -388,10 +388,11 @@ fn edges_proved_free_by_advancement_are_free_when_sampled_finely() {
     assert!(rejected_by_sampling * 10 >= rejected * 8, "{rejected_by_sampling} of {rejected} rejections confirmed");
 }
 
-/// An edge in open space is proved by checking a few samples with the robot inflated by half of what any
-/// point moves between two of them (the validator's inflated samples, 8 cm at most). A 3 mm ball where the
-/// hand passes between two such samples is not hit by the robot at any of them, yet the edge is rejected: the
-/// inflation covers the motion in between. Without it (or with too little), the edge would be accepted.
+/// An edge in open space is proved by checking a few samples with the robot inflated by what its links can move
+/// around each (the validator's swept samples, first cut where no point moves more than 24 cm by the lever
+/// arms). A 3 mm ball where the hand passes between two samples 16 cm of such motion apart is not hit by the
+/// robot at any of those samples, yet the edge is rejected: the inflation covers the motion in between. Without
+/// it (or with too little), the edge would be accepted.
 #[test]
 fn inflated_samples_do_not_miss_a_small_ball_between_them() {
     let m = panda();
@@ -604,7 +605,7 @@ fn vertex_reduction_goes_to_the_farthest_waypoint_in_sight() {
 /// that checks eight configurations (and their clearances) at once and from the same checker one configuration
 /// at a time, in both of the validator's modes (proved by clearances, and sampled). The one-by-one checker
 /// cannot inflate the robot, so its validator proves every edge by advancement: where the batched one proves
-/// an edge by inflated samples instead, the two must still agree.
+/// an edge by swept samples instead, the two must still agree.
 #[test]
 fn edges_get_the_same_verdict_batched_or_one_by_one() {
     use kitchen_sim::collision::checker::Clearances;

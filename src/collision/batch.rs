@@ -18,6 +18,7 @@ use super::checker::{CollisionChecker, MAX_DOF, MAX_LINKS, Simd};
 use super::geometry::{Obstacle, Shape, Xf};
 use super::lanes::{LANES, Lane, V3, X8, each_lane, le, not_gt};
 use super::robot::{LinkSpheres, RobotGeometry};
+use super::sweep::{Sweep, SweepBounds};
 
 /// What a batch computes, kept in the checker between batches (sized to the robot once).
 #[derive(Clone, Debug)]
@@ -26,11 +27,23 @@ pub struct LaneScratch<F = f32x8> {
     pub(super) links: Vec<X8<F>>,
     pub(super) centers: Vec<V3<F>>,
     pub(super) spheres: Vec<V3<F>>,
+    /// A swept check's lever rates (links by joints), angular velocity and moment sums (joints).
+    pub(super) rates: Vec<F>,
+    pub(super) omega: Vec<V3<F>>,
+    pub(super) moment: Vec<V3<F>>,
 }
 
 impl<F> Default for LaneScratch<F> {
     fn default() -> Self {
-        LaneScratch { frames: Vec::new(), links: Vec::new(), centers: Vec::new(), spheres: Vec::new() }
+        LaneScratch {
+            frames: Vec::new(),
+            links: Vec::new(),
+            centers: Vec::new(),
+            spheres: Vec::new(),
+            rates: Vec::new(),
+            omega: Vec::new(),
+            moment: Vec::new(),
+        }
     }
 }
 
@@ -164,20 +177,28 @@ impl CollisionChecker {
     /// values each; bit `i` of the result is set when configuration `i` is free, exactly when
     /// [`CollisionChecker::is_free`] says so. Configurations past the eighth are not looked at.
     pub fn free_mask(&self, dof: usize, qs: &[f64]) -> u32 {
-        self.free_mask_inflated(dof, qs, 0.0, None)
+        self.free_mask_dispatch(dof, qs, None)
     }
 
-    /// [`CollisionChecker::free_mask`] with the robot's spheres `inflate` metres larger against obstacles (on
-    /// top of the checker's margin), and with self-collision pair `i` (in `robot.self_pairs`' order) needing
-    /// `pair_gaps[i]` metres more gap than twice the margin (by default twice `inflate`). With `inflate` 0 and
-    /// no pair gaps, exactly `free_mask`.
-    pub fn free_mask_inflated(&self, dof: usize, qs: &[f64], inflate: f32, pair_gaps: Option<&[f32]>) -> u32 {
+    /// Which of up to eight configurations stay collision-free while the robot moves `reach` either way
+    /// (in the edge's parameter) along an edge whose joint change is `step`: each link inflated by how far it
+    /// can move, and each self-collision pair needing as much more gap as the joints between its links can
+    /// close, by the bounds of [`super::sweep`] at each configuration. A set bit proves every configuration
+    /// within `reach` of that sample free; a clear one proves nothing.
+    pub fn free_mask_swept(&self, dof: usize, qs: &[f64], step: &[f64], reach: f64) -> u32 {
+        if step.len() < dof.min(MAX_DOF) || reach.is_nan() || reach < 0.0 || step.iter().any(|s| !s.is_finite()) {
+            return 0;
+        }
+        self.free_mask_dispatch(dof, qs, Some(Sweep { step, reach }))
+    }
+
+    fn free_mask_dispatch(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
         match self.simd {
             // SAFETY: `Simd::Avx` is only chosen where the CPU has AVX.
             #[cfg(target_arch = "x86_64")]
             #[allow(unsafe_code)]
-            Simd::Avx => unsafe { self.free_mask_avx(dof, qs, inflate, pair_gaps) },
-            _ => self.free_mask_lanes::<f32x8>(dof, qs, inflate, pair_gaps),
+            Simd::Avx => unsafe { self.free_mask_avx(dof, qs, sweep) },
+            _ => self.free_mask_lanes::<f32x8>(dof, qs, sweep),
         }
     }
 
@@ -188,13 +209,14 @@ impl CollisionChecker {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     #[allow(unsafe_code)]
-    unsafe fn free_mask_avx(&self, dof: usize, qs: &[f64], inflate: f32, pair_gaps: Option<&[f32]>) -> u32 {
-        self.free_mask_lanes::<super::avx::Avx>(dof, qs, inflate, pair_gaps)
+    unsafe fn free_mask_avx(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
+        self.free_mask_lanes::<super::avx::Avx>(dof, qs, sweep)
     }
 
-    /// [`CollisionChecker::free_mask_inflated`] on lanes of type `F`.
+    /// [`CollisionChecker::free_mask`] (or, with a sweep, [`CollisionChecker::free_mask_swept`]) on lanes of
+    /// type `F`.
     #[inline(always)]
-    fn free_mask_lanes<F: Scratched>(&self, dof: usize, qs: &[f64], inflate: f32, pair_gaps: Option<&[f32]>) -> u32 {
+    fn free_mask_lanes<F: Scratched>(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
         let Some(loaded) = Loaded::<F>::new(dof, qs, LANES) else { return 0 };
         let live = loaded.live();
         let Loaded { count: n, joints: dof, q8 } = loaded;
@@ -204,14 +226,19 @@ impl CollisionChecker {
         // on every call.
         let nl = r.links.len().min(MAX_LINKS);
         let mut scratch = self.lane_scratch::<F>(dof);
-        let LaneScratch { frames, links: lf, centers, spheres } = &mut scratch;
+        let LaneScratch { frames, links: lf, centers, spheres, rates, omega, moment } = &mut scratch;
         r.joint_frames_x8(&q8[..dof], frames);
-        let m = self.margin + inflate;
-        let m8 = F::splat(m);
         // Each link's bounding-sphere centre, once for the obstacles and every pair it is in.
         for k in 0..nl {
             lf[k] = r.link_frame_x8(k, frames);
             centers[k] = lf[k].apply_const(r.links[k].bound_c);
+        }
+        // With a sweep, each link's margin grows by how far it moves (lanes).
+        let mut margins = [F::splat(self.margin); MAX_LINKS];
+        let bounds =
+            sweep.map(|sw| SweepBounds::new(&sw, &frames[..dof], |i| r.origins[i].1, &r.lever_arms, omega, moment));
+        if let Some(sb) = &bounds {
+            sb.add_link_motions(r, self.margin, &frames[..dof], &centers[..nl], rates, &mut margins[..nl]);
         }
         let mut hit = 0u32;
         let mut tests = 0u64;
@@ -221,8 +248,9 @@ impl CollisionChecker {
             if l.joint.is_none() && !l.attached {
                 continue;
             }
+            let m8 = margins[k];
             let bc = centers[k];
-            let br = F::splat(l.bound_r + m);
+            let br = F::splat(l.bound_r) + m8;
             for o in &self.env.obstacles {
                 let open = live & !hit;
                 if open == 0 {
@@ -257,18 +285,17 @@ impl CollisionChecker {
             }
         }
         if self.self_collision {
-            let (two_margins, default_gap) = (2.0 * self.margin, 2.0 * m);
+            let two_margins = 2.0 * self.margin;
             for (i, &(a, b)) in r.self_pairs.iter().enumerate() {
                 let open = live & !hit;
                 if open == 0 {
                     break;
                 }
-                let gap = match pair_gaps {
-                    Some(g) => two_margins + g.get(i).copied().unwrap_or(f32::INFINITY),
-                    None => default_gap,
-                };
-                let two_m = F::splat(gap);
                 let (a, b) = (a as usize, b as usize);
+                let two_m = match &bounds {
+                    Some(sb) => F::splat(two_margins) + sb.pair_motion(r, self.margin, &centers[..nl], rates, a, b),
+                    None => F::splat(two_margins),
+                };
                 let (la, lb) = (&r.links[a], &r.links[b]);
                 let (ca, cb) = (centers[a], centers[b]);
                 let rr = F::splat(la.bound_r) + F::splat(lb.bound_r) + two_m;
@@ -278,8 +305,9 @@ impl CollisionChecker {
                 if mask != 0
                     && let Some((bounds, have)) = r.pair_tables.lower_bounds(i, &q8[..dof], r.opening, mask)
                 {
+                    let gap = two_m.to_array();
                     for lane in each_lane(have) {
-                        if bounds[lane] > gap {
+                        if bounds[lane] > gap[lane] {
                             mask &= !(1 << lane);
                         }
                     }

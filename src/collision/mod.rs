@@ -1,7 +1,8 @@
 //! Collision checking for motion planning: the robot as spheres covering its URDF collision primitives
 //! ([`robot`]), obstacles as exact primitives ([`geometry`]), the configuration checker ([`checker`]), and the
 //! same check and its clearances for eight configurations at once on SIMD lanes ([`batch`],
-//! [`batch_clearances`], [`lanes`]; on x86-64 CPUs with AVX, 256-bit lanes chosen at run time, `avx`).
+//! [`batch_clearances`], [`lanes`]; on x86-64 CPUs with AVX, 256-bit lanes chosen at run time, `avx`), and
+//! the bounds a swept check inflates the robot by ([`sweep`]).
 //! Everything here works in the arm's root frame (`panda_link0`) and in f32, for speed; exactness against the
 //! primitives is checked in the tests with parry3d's queries.
 
@@ -14,6 +15,7 @@ pub mod geometry;
 pub mod lanes;
 pub mod pair_table;
 pub mod robot;
+pub mod sweep;
 
 pub use checker::{CheckCounts, CollisionChecker, Contact, Environment, Simd};
 pub use geometry::{Obstacle, Shape, Vec3A, Xf};

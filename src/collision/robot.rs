@@ -506,3 +506,24 @@ impl RobotGeometry {
         pairs
     }
 }
+
+#[cfg(test)]
+impl RobotGeometry {
+    /// For tests of motion bounds: six surface points of each of link `k`'s spheres (grown by `margin`, fixed in
+    /// the link) at `q`, in the frame of link `seen_from` (None: the root).
+    pub(crate) fn surface_points(&self, margin: f32, q: &[f64], k: usize, seen_from: Option<usize>) -> Vec<Vec3A> {
+        let axes = [Vec3A::X, Vec3A::NEG_X, Vec3A::Y, Vec3A::NEG_Y, Vec3A::Z, Vec3A::NEG_Z];
+        let qf: Vec<f32> = q.iter().map(|v| *v as f32).collect();
+        let mut frames = vec![Xf::IDENTITY; qf.len()];
+        self.joint_frames(&qf, &mut frames);
+        let mut f = self.link_frame(k, &frames);
+        if let Some(o) = seen_from {
+            f = self.link_frame(o, &frames).inverse().mul(&f);
+        }
+        let l = &self.links[k];
+        self.spheres[l.first..l.first + l.count]
+            .iter()
+            .flat_map(|s| axes.iter().map(move |e| f.apply(s.c + *e * (s.r + margin))))
+            .collect()
+    }
+}

@@ -63,8 +63,8 @@ impl ValidityChecker for EndpointsRelaxed<'_> {
 
     /// Always the margin checker's answers, the stricter: an edge proved free with the margin is free with
     /// whichever checker judges each of its configurations.
-    fn valid_mask_inflated(&self, dof: usize, qs: &[f64], inflate: f32, pair_gaps: &[f32]) -> Option<u32> {
-        ValidityChecker::valid_mask_inflated(self.margin, dof, qs, inflate, pair_gaps)
+    fn valid_mask_swept(&self, dof: usize, qs: &[f64], step: &[f64], reach: f64) -> Option<u32> {
+        ValidityChecker::valid_mask_swept(self.margin, dof, qs, step, reach)
     }
 
     fn lever_arms(&self) -> Option<&[f64]> {

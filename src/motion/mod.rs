@@ -43,10 +43,12 @@ pub trait ValidityChecker {
     fn valid_mask(&self, dof: usize, qs: &[f64]) -> u32 {
         valid_one_by_one(self, dof, qs)
     }
-    /// [`ValidityChecker::valid_mask`] with the robot `inflate` metres larger against obstacles and each
-    /// self-collision pair (in [`ValidityChecker::self_pairs`]' order) needing `pair_gaps[i]` metres more gap,
-    /// if this checker can inflate the robot; the answers of a stricter checker, never of a laxer one.
-    fn valid_mask_inflated(&self, _dof: usize, _qs: &[f64], _inflate: f32, _pair_gaps: &[f32]) -> Option<u32> {
+    /// [`ValidityChecker::valid_mask`] for configurations that must stay valid while the robot moves `reach`
+    /// either way (in the edge's parameter) along an edge whose joint change is `step` (see
+    /// [`CollisionChecker::free_mask_swept`]), if this checker can tell: a set bit proves every configuration
+    /// within `reach` of that sample valid, a clear one proves nothing. The answers of a stricter checker,
+    /// never of a laxer one.
+    fn valid_mask_swept(&self, _dof: usize, _qs: &[f64], _step: &[f64], _reach: f64) -> Option<u32> {
         None
     }
     /// For each joint, a bound on the distance from the joint's origin to any point of the robot it moves, so
@@ -114,8 +116,8 @@ impl ValidityChecker for CollisionChecker {
         self.free_mask(dof, qs)
     }
 
-    fn valid_mask_inflated(&self, dof: usize, qs: &[f64], inflate: f32, pair_gaps: &[f32]) -> Option<u32> {
-        Some(self.free_mask_inflated(dof, qs, inflate, self.self_collision.then_some(pair_gaps)))
+    fn valid_mask_swept(&self, dof: usize, qs: &[f64], step: &[f64], reach: f64) -> Option<u32> {
+        Some(self.free_mask_swept(dof, qs, step, reach))
     }
 
     fn lever_arms(&self) -> Option<&[f64]> {

@@ -1,6 +1,7 @@
 //! The motion (edge) validator: whether a straight joint-space edge is collision-free, proved where the checker
-//! gives clearances (by batched checks of an inflated robot at a few samples in open space, else by two-sided
-//! conservative advancement), sampled at fixed spacing where it does not.
+//! gives clearances (by swept samples, batched checks of the robot inflated by how far each link can move
+//! around them, halving their reach where gaps are left, and by two-sided conservative advancement for what is
+//! left), sampled at fixed spacing where it does not.
 
 use std::cell::{Cell, RefCell};
 use std::hash::Hasher;
@@ -25,11 +26,31 @@ pub struct MotionValidator<'a> {
     checks: Cell<u64>,
     ends: RefCell<EndCache>,
     scratch: Cell<Clearances>,
-    mid: Cell<Clearances>,
     reaches: Cell<Vec<Reach>>,
     pending: Cell<Vec<(f64, usize)>>,
     batch: Cell<Vec<Clearances>>,
-    pair_gaps: Cell<Vec<f32>>,
+    open: Cell<Vec<(f64, f64)>>,
+    points: Cell<Vec<SweptPoint>>,
+    spans: Cell<Vec<(u32, u32)>>,
+    next_spans: Cell<Vec<(u32, u32)>>,
+    todo: Cell<Vec<u32>>,
+}
+
+/// A swept sample: its position along the edge and how far it is certified to reach either way (both in
+/// units of the last level's reach; 0: not certified).
+#[derive(Clone, Copy, Debug)]
+struct SweptPoint {
+    at: u32,
+    reach: u32,
+}
+
+/// What swept samples made of an edge.
+enum Sweep {
+    Proved,
+    /// A sample is in collision.
+    Collides,
+    /// Parts are left to advance.
+    Open,
 }
 
 /// Clearances of the edge ends a validator has seen, by a hash of the configuration's bits (with the
@@ -55,15 +76,17 @@ const MIN_BATCH: usize = 4;
 /// Edge ends whose clearances a validator keeps.
 const END_CACHE: usize = 8192;
 
-/// Most inflation (m) of the robot for an edge proved by inflated samples
-/// ([`MotionValidator::inflated_samples_valid`]), and the obstacle clearance its midpoint must have for them to
-/// be tried. On the MotionBenchMaker set, 2, 3, 5 and 8 cm were tried: the larger, the fewer samples, and 8 cm
-/// still proves 87 % of the edges it is tried on (the rest go to the advancement).
-const INFLATE: f64 = 0.08;
-/// Fewer samples than this (ends included) prove an edge by inflated samples; longer edges advance.
+/// The first level of swept samples ([`MotionValidator::swept_samples_valid`]) has the fewest intervals in which
+/// no point moves more than twice this (m) by the joints' lever arms alone (the swept check's own bounds, from
+/// each sample's axes, are smaller). On the MotionBenchMaker subset (callgrind, planning and simplification),
+/// 8, 12, 16, 20 and 24 cm were within 5 % of each other; 12 cm was the fewest instructions.
+const INFLATE: f64 = 0.12;
+/// Fewer samples than this (ends included) at the first level, or the edge is advanced.
 const INFLATED_SAMPLES: usize = 64;
-/// Added to the inflation for the checker's single-precision forward kinematics (m).
-const INFLATE_SLACK: f32 = 1e-5;
+/// How many times swept samples' reach is halved where intervals are left (3 to 6 were within 4 %).
+const SWEPT_LEVELS: u32 = 4;
+/// Swept samples an edge may take before what is left is advanced.
+const SWEPT_CHECKS: usize = 192;
 
 /// Closest approach (m) allowed inside an edge: a sample closer than this to an obstacle or itself is taken
 /// for a contact. Only an edge's own ends may be closer (a contact goal): from those, this much motion is
@@ -80,11 +103,14 @@ impl<'a> MotionValidator<'a> {
             checks: Cell::new(0),
             ends: RefCell::new(FxHashMap::default()),
             scratch: Cell::new(Clearances::default()),
-            mid: Cell::new(Clearances::default()),
             reaches: Cell::new(Vec::new()),
             pending: Cell::new(Vec::new()),
             batch: Cell::new(Vec::new()),
-            pair_gaps: Cell::new(Vec::new()),
+            open: Cell::new(Vec::new()),
+            points: Cell::new(Vec::new()),
+            spans: Cell::new(Vec::new()),
+            next_spans: Cell::new(Vec::new()),
+            todo: Cell::new(Vec::new()),
         }
     }
 
@@ -108,36 +134,48 @@ impl<'a> MotionValidator<'a> {
 
     /// Whether the straight edge a -> b is valid (the endpoints are assumed checked).
     ///
-    /// With a checker that gives clearances, the whole edge is proved free, not just its samples (conservative
-    /// advancement from both sides, after Schwarzer, Saha and Latombe 2005): a sample with clearances keeps
-    /// every link off the obstacles, and every close self-collision pair apart, for some distance along the
-    /// edge either way, its *reach* (the smaller of a first-order bound, the joint changes times each point's
-    /// distance to the joint axes, and a second-order one, the point's speed now plus a bound on its
-    /// acceleration); an interval between two samples is proved when, for every link and pair, their reaches
-    /// meet, and otherwise gets a sample in between. Edge ends keep their clearances (tree nodes start many
-    /// edges). Before advancing, an edge whose midpoint is at least `INFLATE` (8 cm) from every obstacle is
-    /// tried with inflated samples (`inflated_samples_valid`), which prove it with fewer checks. Where a
-    /// clearance is under [`MIN_ADVANCE`] (touching a contact), that much motion is allowed. Without
-    /// clearances, samples at the validator's spacing are checked in bisection order.
+    /// With a checker that gives clearances, the whole edge is proved free, not just its samples. First,
+    /// boolean checks at the midpoint and a few more points (bisection order, [`PRECHECK_SPACING`] apart)
+    /// reject most edges through obstacles. Then swept samples (`swept_samples_valid`): configurations checked
+    /// with each link inflated by how far it can move within some distance of them along the edge, level by
+    /// level, the distance halving where the last level left gaps; two neighbours whose distances meet prove
+    /// the interval between them. What is left after [`SWEPT_LEVELS`] halvings (an end touching a contact, a
+    /// link within millimetres of an obstacle) is proved by two-sided conservative advancement (`advance`,
+    /// after Schwarzer, Saha and Latombe 2005): a sample with clearances keeps every link off the obstacles,
+    /// and every close self-collision pair apart, for some distance along the edge either way, its *reach* (the
+    /// smaller of a first-order bound, the joint changes times each point's distance to the joint axes, and a
+    /// second-order one, the point's speed now plus a bound on its acceleration); an interval between two
+    /// samples is proved when, for every link and pair, their reaches meet, and otherwise gets a sample in
+    /// between. Edge ends keep their clearances (tree nodes start many edges). Where a clearance is under
+    /// [`MIN_ADVANCE`] (an end touching a contact), that much motion is allowed. Without clearances, samples at
+    /// the validator's spacing are checked in bisection order.
     pub fn edge_valid(&self, a: &[f64], b: &[f64]) -> bool {
-        self.edges.set(self.edges.get() + 1);
         if a.len() <= MAX_DOF && self.validity.has_clearance() {
+            self.edges.set(self.edges.get() + 1);
             return self.edge_valid_advancing(a, b);
         }
+        self.edges.set(self.edges.get() + 1);
         let n = self.segments(a, b);
         n <= 1 || self.samples_valid(a, b, n, bisection_order(n))
     }
 
     /// Whether the configurations `a + i / n (b - a)` are valid for every `i` of `order`, checked in that
     /// order, [`BATCH`] at a time where the validity checker batches (runs of fewer than [`MIN_BATCH`] one by
-    /// one: a batch costs about that many single checks).
+    /// one: a batch costs about that many single checks). `i = n` is `b` itself.
     fn samples_valid(&self, a: &[f64], b: &[f64], n: usize, order: impl Iterator<Item = usize>) -> bool {
         let dof = a.len();
         let mut buf = [0.0; MAX_DOF * BATCH];
+        let at = |i: usize, out: &mut [f64]| {
+            if i == n {
+                out.copy_from_slice(b);
+            } else {
+                JointSpace::interpolate(a, b, i as f64 / n as f64, out);
+            }
+        };
         if dof > MAX_DOF {
             let mut q = vec![0.0; dof];
             return order.into_iter().all(|i| {
-                JointSpace::interpolate(a, b, i as f64 / n as f64, &mut q);
+                at(i, &mut q);
                 self.is_valid(&q)
             });
         }
@@ -150,7 +188,7 @@ impl<'a> MotionValidator<'a> {
             self.validity.valid_mask(dof, &buf[..k * dof]) == (1 << k) - 1
         };
         for i in order {
-            JointSpace::interpolate(a, b, i as f64 / n as f64, &mut buf[k * dof..(k + 1) * dof]);
+            at(i, &mut buf[k * dof..(k + 1) * dof]);
             k += 1;
             if k == BATCH {
                 if !flush(k, &buf) {
@@ -163,30 +201,31 @@ impl<'a> MotionValidator<'a> {
     }
 
     fn edge_valid_advancing(&self, a: &[f64], b: &[f64]) -> bool {
+        // Boolean checks first: the midpoint, then a few more interior points (bisection order) on edges
+        // longer than PRECHECK_SPACING * 2, one more level of bisection per doubling, so that edges through
+        // obstacles are mostly rejected before anything is proved.
+        let n = ((JointSpace::distance(a, b) / PRECHECK_SPACING) as usize + 1).next_power_of_two().clamp(2, 64);
+        if !self.samples_valid(a, b, n, bisection_order(n)) {
+            return false;
+        }
+        let mut open = self.open.take();
+        open.clear();
+        let valid = match self.swept_samples_valid(a, b, &mut open) {
+            Sweep::Proved => true,
+            Sweep::Collides => false,
+            Sweep::Open => open.iter().all(|&(t0, t1)| self.advance(a, b, t0, t1)),
+        };
+        self.open.replace(open);
+        valid
+    }
+
+    /// Proves the part `t0..t1` of the edge a -> b free by two-sided conservative advancement (see
+    /// [`MotionValidator::edge_valid`]). The edge's own ends (0 and 1) are assumed valid and may touch a
+    /// contact; any other end of the part must be clear by [`MIN_ADVANCE`].
+    fn advance(&self, a: &[f64], b: &[f64], t0: f64, t1: f64) -> bool {
         let dof = a.len();
         let mut q = [0.0; MAX_DOF];
         let q = &mut q[..dof];
-        // The midpoint first, with clearances: edges through obstacles mostly fail there, and otherwise it is
-        // the first interior sample of the advancement below.
-        let mut mid = self.mid.take();
-        JointSpace::interpolate(a, b, 0.5, q);
-        self.checks.set(self.checks.get() + 1);
-        if !self.validity.link_clearances(q, CLEARANCE_CAP, &mut mid) || mid.closest() < MIN_ADVANCE {
-            self.mid.replace(mid);
-            return false;
-        }
-        // Then boolean checks at a few more interior points (bisection order) on edges longer than
-        // PRECHECK_SPACING * 2, one more level of bisection per doubling, so that long shortcuts through
-        // obstacles are rejected before advancing along them.
-        let n = ((JointSpace::distance(a, b) / PRECHECK_SPACING) as usize + 1).next_power_of_two().clamp(2, 64);
-        if !self.samples_valid(a, b, n, bisection_order(n).skip(1)) {
-            self.mid.replace(mid);
-            return false;
-        }
-        if mid.links_clearance() >= INFLATE && self.inflated_samples_valid(a, b, &mid.moved_by) {
-            self.mid.replace(mid);
-            return true;
-        }
         let (mut step, mut dq) = ([0.0; MAX_DOF], [0.0; MAX_DOF]);
         for i in 0..dof {
             step[i] = b[i] - a[i];
@@ -207,21 +246,31 @@ impl<'a> MotionValidator<'a> {
             used += 1;
             used - 1
         };
-        let ra = next(&mut reach);
-        self.end_reach(a, &edge, &mut scratch, &mut reach[ra]);
-        let rb = next(&mut reach);
-        self.end_reach(b, &edge, &mut scratch, &mut reach[rb]);
-        let rm = next(&mut reach);
-        reach[rm].compute(&mid, &edge);
-        self.mid.replace(mid);
-        let mut left = (0.0, ra);
+        // The reach at an end of the part: cached at the edge's own ends, else an interior sample's.
+        let mut end_of_part = |t: f64, reach: &mut Vec<Reach>, scratch: &mut Clearances, q: &mut [f64]| {
+            let i = next(reach);
+            if t == 0.0 || t == 1.0 {
+                self.end_reach(if t == 0.0 { a } else { b }, &edge, scratch, &mut reach[i]);
+                return Some(i);
+            }
+            JointSpace::interpolate(a, b, t, q);
+            self.checks.set(self.checks.get() + 1);
+            if !self.validity.link_clearances(q, CLEARANCE_CAP, scratch) || scratch.closest() < MIN_ADVANCE {
+                return None;
+            }
+            reach[i].compute(scratch, &edge);
+            Some(i)
+        };
+        let ends = end_of_part(t0, &mut reach, &mut scratch, q).zip(end_of_part(t1, &mut reach, &mut scratch, q));
         let mut pending = self.pending.take();
         let mut batch = self.batch.take();
         pending.clear();
-        pending.push((1.0, rb));
-        pending.push((0.5, rm));
-        let mut valid = true;
-        while let Some(&(t1, i1)) = pending.last() {
+        let mut valid = ends.is_some();
+        let mut left = (t0, ends.map_or(0, |e| e.0));
+        if let Some((_, r1)) = ends {
+            pending.push((t1, r1));
+        }
+        while valid && let Some(&(t1, i1)) = pending.last() {
             let (t0, r0, r1) = (left.0, &reach[left.1], &reach[i1]);
             let span = t1 - t0;
             if r0.meets(r1, span) {
@@ -283,64 +332,158 @@ impl<'a> MotionValidator<'a> {
         valid
     }
 
-    /// Whether the edge is proved free by boolean checks of an inflated robot at evenly spaced samples, ends
-    /// included. With `n` intervals, no point of the robot moves more than `D / n` between two samples, `D`
-    /// the edge's bound on any point's travel (each joint's change times its lever arm, summed); a point's
-    /// distance to an obstacle is 1-Lipschitz in the point, so inside an interval it is at least its value at
-    /// the nearer end less `D / 2n`. A self-collision pair's gap changes only through the joints between its
-    /// two links (moving both rigidly keeps it), so by at most `D_ab / 2n` from the nearer end, `D_ab` that
-    /// bound over those joints alone. Samples free with the robot `D / 2n` larger against obstacles and each
-    /// pair `D_ab / 2n` farther apart therefore prove the whole edge free. `n` is the fewest intervals that
-    /// need at most [`INFLATE`]; an edge needing more than [`INFLATED_SAMPLES`] samples, or a sample not free
-    /// at that inflation, is left to the advancement (false here proves nothing either way). `moved_by`: per
-    /// link, the joints `0..moved_by[k]` that move it (from a clearance query).
-    fn inflated_samples_valid(&self, a: &[f64], b: &[f64], moved_by: &[u8]) -> bool {
-        let Some(levers) = self.validity.lever_arms() else { return false };
+    /// Proves what it can of the edge a -> b with swept samples, and leaves the rest in `open` (parts of the
+    /// edge, in order). A sample that passes the swept check at a reach `r` (in the edge's parameter; every
+    /// link inflated by how far it can move within `r` either way, every self-collision pair's gap by how far
+    /// the joints between its links can close it: `ValidityChecker::valid_mask_swept`) proves the
+    /// configurations within `r` of it free. The edge is cut into the fewest intervals `n` in which no point
+    /// moves more than `2 INFLATE` by the joints' lever arms alone (at most [`INFLATED_SAMPLES`] samples, else
+    /// it is advanced whole), and its samples are checked at half an interval; an interval is proved when its
+    /// two ends' reaches add up to its length. Each further level, the intervals left get a sample in the
+    /// middle, and their ends not yet certified that far are checked at half the last reach. After
+    /// [`SWEPT_LEVELS`] halvings (or [`SWEPT_CHECKS`] samples), the uncertified samples of the intervals left
+    /// are checked as they are: one in collision is the answer. Positions and reaches are integers (units of
+    /// the last level's reach), so the sums are exact.
+    fn swept_samples_valid(&self, a: &[f64], b: &[f64], open: &mut Vec<(f64, f64)>) -> Sweep {
         let dof = a.len();
+        let Some(levers) = self.validity.lever_arms().filter(|l| l.len() >= dof) else {
+            open.push((0.0, 1.0));
+            return Sweep::Open;
+        };
         let mut travel = [0.0; MAX_DOF + 1];
         for i in 0..dof {
             travel[i + 1] = travel[i] + (a[i] - b[i]).abs() * levers[i];
         }
+        let mut step = [0.0; MAX_DOF];
+        for i in 0..dof {
+            step[i] = b[i] - a[i];
+        }
+        let step = &step[..dof];
         let n = (travel[dof] / (2.0 * INFLATE)).ceil().max(1.0);
         if n.is_nan() || n >= INFLATED_SAMPLES as f64 {
-            return false;
+            // Too long (or not a number): advanced.
+            open.push((0.0, 1.0));
+            return Sweep::Open;
         }
-        let n = n as usize;
-        // Rounded up, and a little more for the checker's f32 arithmetic.
-        let widen = |d: f64| (d / (2.0 * n as f64)) as f32 * (1.0 + 1e-6) + INFLATE_SLACK;
-        let inflate = widen(travel[dof]);
-        let pairs = self.validity.self_pairs();
-        let mut gaps = self.pair_gaps.take();
-        gaps.clear();
-        gaps.extend(pairs.iter().map(|&(x, y)| {
-            let (jx, jy) = (moved_by.get(x as usize), moved_by.get(y as usize));
-            match (jx, jy) {
-                (Some(&jx), Some(&jy)) => {
-                    let (lo, hi) = (jx.min(jy) as usize, (jx.max(jy) as usize).min(dof));
-                    widen(travel[hi] - travel[lo.min(hi)])
-                }
-                _ => f32::INFINITY,
+        let n = n as u32;
+        // Positions in units of the last level's reach: a level-l sample reaches 2^(SWEPT_LEVELS - l) units,
+        // a level-l interval is twice that long.
+        let first_len = 2u32 << SWEPT_LEVELS;
+        let unit = 1.0 / (n as f64 * first_len as f64);
+        let mut points = self.points.take();
+        let mut spans = self.spans.take();
+        let mut next_spans = self.next_spans.take();
+        let mut todo = self.todo.take();
+        points.clear();
+        spans.clear();
+        points.extend((0..=n).map(|i| SweptPoint { at: i * first_len, reach: 0 }));
+        spans.extend((0..n).map(|i| (i, i + 1)));
+        let dof_qs = |p: &SweptPoint, out: &mut [f64]| {
+            if p.at == n * first_len {
+                out.copy_from_slice(b);
+            } else {
+                JointSpace::interpolate(a, b, p.at as f64 * unit, out);
             }
-        }));
+        };
+        let mut checked = 0;
         let mut buf = [0.0; MAX_DOF * BATCH];
-        let mut k = 0;
-        let mut valid = true;
-        for i in bisection_order(n).chain([0, n]) {
-            JointSpace::interpolate(a, b, i as f64 / n as f64, &mut buf[k * dof..(k + 1) * dof]);
-            k += 1;
-            if k == BATCH || i == n {
-                self.checks.set(self.checks.get() + k as u64);
-                match self.validity.valid_mask_inflated(dof, &buf[..k * dof], inflate, &gaps) {
-                    Some(mask) if mask == (1 << k) - 1 => k = 0,
-                    _ => {
-                        valid = false;
-                        break;
+        for level in 0..=SWEPT_LEVELS {
+            let reach = 1u32 << (SWEPT_LEVELS - level);
+            // The ends of the intervals left that are not yet certified this far (neighbours share one).
+            todo.clear();
+            for &(lo, hi) in spans.iter() {
+                for p in [lo, hi] {
+                    if points[p as usize].reach < reach && todo.last() != Some(&p) {
+                        todo.push(p);
                     }
                 }
             }
+            for chunk in todo.chunks(BATCH) {
+                for (k, &p) in chunk.iter().enumerate() {
+                    dof_qs(&points[p as usize], &mut buf[k * dof..(k + 1) * dof]);
+                }
+                let qs = &buf[..chunk.len() * dof];
+                self.checks.set(self.checks.get() + chunk.len() as u64);
+                let Some(mask) = self.validity.valid_mask_swept(dof, qs, step, reach as f64 * unit) else {
+                    open.push((0.0, 1.0));
+                    return self.put_sweep(points, spans, next_spans, todo, Sweep::Open);
+                };
+                for (k, &p) in chunk.iter().enumerate() {
+                    if mask & (1 << k) != 0 {
+                        points[p as usize].reach = reach;
+                    }
+                }
+            }
+            checked += todo.len();
+            let last = level == SWEPT_LEVELS || checked >= SWEPT_CHECKS;
+            next_spans.clear();
+            for &(lo, hi) in spans.iter() {
+                let (p, q) = (points[lo as usize], points[hi as usize]);
+                if p.reach + q.reach >= q.at - p.at {
+                    continue;
+                }
+                if last {
+                    next_spans.push((lo, hi));
+                } else {
+                    let m = points.len() as u32;
+                    points.push(SweptPoint { at: (p.at + q.at) / 2, reach: 0 });
+                    next_spans.push((lo, m));
+                    next_spans.push((m, hi));
+                }
+            }
+            std::mem::swap(&mut spans, &mut next_spans);
+            if spans.is_empty() {
+                return self.put_sweep(points, spans, next_spans, todo, Sweep::Proved);
+            }
+            if last {
+                break;
+            }
         }
-        self.pair_gaps.replace(gaps);
-        valid
+        // The samples left uncertified, checked as they are (the edge's own ends are assumed valid).
+        todo.clear();
+        for &(lo, hi) in spans.iter() {
+            for p in [lo, hi] {
+                let at = points[p as usize].at;
+                if points[p as usize].reach == 0 && at != 0 && at != n * first_len && todo.last() != Some(&p) {
+                    todo.push(p);
+                }
+            }
+        }
+        for chunk in todo.chunks(BATCH) {
+            for (k, &p) in chunk.iter().enumerate() {
+                dof_qs(&points[p as usize], &mut buf[k * dof..(k + 1) * dof]);
+            }
+            self.checks.set(self.checks.get() + chunk.len() as u64);
+            if self.validity.valid_mask(dof, &buf[..chunk.len() * dof]) != (1 << chunk.len()) - 1 {
+                return self.put_sweep(points, spans, next_spans, todo, Sweep::Collides);
+            }
+        }
+        // Neighbouring intervals left make one part to advance.
+        for &(lo, hi) in spans.iter() {
+            let (t0, t1) = (points[lo as usize].at as f64 * unit, points[hi as usize].at as f64 * unit);
+            let t1 = if points[hi as usize].at == n * first_len { 1.0 } else { t1 };
+            match open.last_mut() {
+                Some(last) if last.1 == t0 => last.1 = t1,
+                _ => open.push((t0, t1)),
+            }
+        }
+        self.put_sweep(points, spans, next_spans, todo, Sweep::Open)
+    }
+
+    /// Returns the swept samples' scratch to the validator.
+    fn put_sweep(
+        &self,
+        points: Vec<SweptPoint>,
+        spans: Vec<(u32, u32)>,
+        next_spans: Vec<(u32, u32)>,
+        todo: Vec<u32>,
+        answer: Sweep,
+    ) -> Sweep {
+        self.points.replace(points);
+        self.spans.replace(spans);
+        self.next_spans.replace(next_spans);
+        self.todo.replace(todo);
+        answer
     }
 
     /// The reach of an edge's end (clearances cached per configuration: tree nodes and waypoints start many
@@ -562,7 +705,7 @@ mod tests {
 
     use super::{Edge, Reach, bisection_order};
     use crate::collision::checker::{Clearances, ClosePair};
-    use crate::collision::{CollisionChecker, Environment, RobotGeometry, Vec3A, Xf};
+    use crate::collision::{CollisionChecker, Environment, RobotGeometry};
     use crate::motion::{JointSpace, ValidityChecker};
     use crate::robot::RobotModel;
 
@@ -578,22 +721,8 @@ mod tests {
         let space = JointSpace::new(&g.limits);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let (mut c, mut reach) = (Clearances::default(), Reach::default());
-        let axes = [Vec3A::X, Vec3A::NEG_X, Vec3A::Y, Vec3A::NEG_Y, Vec3A::Z, Vec3A::NEG_Z];
         // Link k's sphere surface points at q, in the frame of link `seen_from` (None: the root).
-        let points = |q: &[f64], k: usize, seen_from: Option<usize>| -> Vec<Vec3A> {
-            let qf: Vec<f32> = q.iter().map(|v| *v as f32).collect();
-            let mut frames = vec![Xf::IDENTITY; qf.len()];
-            g.joint_frames(&qf, &mut frames);
-            let mut f = g.link_frame(k, &frames);
-            if let Some(o) = seen_from {
-                f = g.link_frame(o, &frames).inverse().mul(&f);
-            }
-            let l = &g.links[k];
-            g.spheres[l.first..l.first + l.count]
-                .iter()
-                .flat_map(|s| axes.iter().map(move |e| f.apply(s.c + *e * s.r)))
-                .collect()
-        };
+        let points = |q: &[f64], k: usize, seen_from: Option<usize>| g.surface_points(0.0, q, k, seen_from);
         // The largest motion of link k's points (seen from `seen_from`) within `r` either way along `step`.
         let moved = |q: &[f64], step: &[f64], k: usize, seen_from: Option<usize>, r: f64| -> f64 {
             let start = points(q, k, seen_from);
