@@ -135,11 +135,11 @@ impl<'a> MotionValidator<'a> {
     /// Whether the straight edge a -> b is valid (the endpoints are assumed checked).
     ///
     /// With a checker that gives clearances, the whole edge is proved free, not just its samples. First,
-    /// boolean checks at the midpoint and a few more points (bisection order, [`PRECHECK_SPACING`] apart)
+    /// boolean checks at the midpoint and a few more points (bisection order, `PRECHECK_SPACING` apart)
     /// reject most edges through obstacles. Then swept samples (`swept_samples_valid`): configurations checked
     /// with each link inflated by how far it can move within some distance of them along the edge, level by
     /// level, the distance halving where the last level left gaps; two neighbours whose distances meet prove
-    /// the interval between them. What is left after [`SWEPT_LEVELS`] halvings (an end touching a contact, a
+    /// the interval between them. What is left after `SWEPT_LEVELS` halvings (an end touching a contact, a
     /// link within millimetres of an obstacle) is proved by two-sided conservative advancement (`advance`,
     /// after Schwarzer, Saha and Latombe 2005): a sample with clearances keeps every link off the obstacles,
     /// and every close self-collision pair apart, for some distance along the edge either way, its *reach* (the
