@@ -31,6 +31,8 @@ pub struct LaneScratch<F = f32x8> {
     pub(super) rates: Vec<F>,
     pub(super) omega: Vec<V3<F>>,
     pub(super) moment: Vec<V3<F>>,
+    /// A swept check's link margins (the checker's plus each link's motion).
+    pub(super) margins: Vec<F>,
 }
 
 impl<F> Default for LaneScratch<F> {
@@ -43,6 +45,7 @@ impl<F> Default for LaneScratch<F> {
             rates: Vec::new(),
             omega: Vec::new(),
             moment: Vec::new(),
+            margins: Vec::new(),
         }
     }
 }
@@ -226,19 +229,20 @@ impl CollisionChecker {
         // on every call.
         let nl = r.links.len().min(MAX_LINKS);
         let mut scratch = self.lane_scratch::<F>(dof);
-        let LaneScratch { frames, links: lf, centers, spheres, rates, omega, moment } = &mut scratch;
+        let LaneScratch { frames, links: lf, centers, spheres, rates, omega, moment, margins } = &mut scratch;
         r.joint_frames_x8(&q8[..dof], frames);
         // Each link's bounding-sphere centre, once for the obstacles and every pair it is in.
         for k in 0..nl {
             lf[k] = r.link_frame_x8(k, frames);
             centers[k] = lf[k].apply_const(r.links[k].bound_c);
         }
-        // With a sweep, each link's margin grows by how far it moves (lanes).
-        let mut margins = [F::splat(self.margin); MAX_LINKS];
+        // With a sweep, each link's margin grows by how far it moves (lanes; the plain check fills none).
         let bounds =
             sweep.map(|sw| SweepBounds::new(&sw, &frames[..dof], |i| r.origins[i].1, &r.lever_arms, omega, moment));
         if let Some(sb) = &bounds {
-            sb.add_link_motions(r, self.margin, &frames[..dof], &centers[..nl], rates, &mut margins[..nl]);
+            margins.clear();
+            margins.resize(nl, F::splat(self.margin));
+            sb.add_link_motions(r, self.margin, &frames[..dof], &centers[..nl], rates, margins);
         }
         let mut hit = 0u32;
         let mut tests = 0u64;
@@ -248,7 +252,7 @@ impl CollisionChecker {
             if l.joint.is_none() && !l.attached {
                 continue;
             }
-            let m8 = margins[k];
+            let m8 = if bounds.is_some() { margins[k] } else { F::splat(self.margin) };
             let bc = centers[k];
             let br = F::splat(l.bound_r) + m8;
             for o in &self.env.obstacles {

@@ -110,7 +110,7 @@ impl CollisionChecker {
             let l = &r.links[k];
             lf[k] = r.link_frame_x8(k, frames);
             centers[k] = lf[k].apply_const(l.bound_c);
-            let moved_by = l.joint.map_or(0, |j| j + 1).min(n);
+            let moved_by = r.moved_by(k, n);
             for (lane, out) in outs.iter_mut().enumerate() {
                 out.moved_by[k] = moved_by as u8;
                 out.centers[k] = centers[k].lane(lane);
@@ -118,10 +118,7 @@ impl CollisionChecker {
             }
             for i in 0..moved_by {
                 // Distance from the bound's centre to joint i's axis, plus the bound.
-                let v = centers[k].sub(frames[i].t);
-                let z = frames[i].cols[2];
-                let along = v.x * z.x + v.y * z.y + v.z * z.z;
-                let lever = (v.sub(z.scale(along)).length() + splat(l.bound_r) + splat(m)).to_array();
+                let lever = (frames[i].axis_distance(centers[k]) + splat(l.bound_r) + splat(m)).to_array();
                 for (lane, out) in outs.iter_mut().enumerate() {
                     out.lever[k * n + i] = lever[lane];
                 }

@@ -392,7 +392,7 @@ impl CollisionChecker {
         for (k, ((l, f), c)) in r.links.iter().zip(lf.iter_mut()).zip(centers.iter_mut()).enumerate() {
             *f = r.link_frame(k, frames);
             *c = f.apply(l.bound_c);
-            let moved_by = l.joint.map_or(0, |j| j + 1).min(n);
+            let moved_by = r.moved_by(k, n);
             out.moved_by[k] = moved_by as u8;
             for (arm, fi) in lever[k * n..k * n + moved_by].iter_mut().zip(frames) {
                 // Distance from the bound's centre to joint i's axis (z of its frame), plus the bound.

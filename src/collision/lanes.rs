@@ -235,6 +235,15 @@ impl<F: Lane> X8<F> {
         self.rotate(p).add(self.t)
     }
 
+    /// Distance from `c` to this frame's z axis through its origin (a joint's axis, for lever arms).
+    #[inline(always)]
+    pub fn axis_distance(&self, c: V3<F>) -> F {
+        let v = c.sub(self.t);
+        let z = self.cols[2];
+        let along = v.x * z.x + v.y * z.y + v.z * z.z;
+        v.sub(z.scale(along)).length()
+    }
+
     /// [`Xf::mul`] by a transform that is the same in every lane.
     #[inline(always)]
     pub fn mul_const(&self, o: &Xf) -> X8<F> {

@@ -343,6 +343,12 @@ impl RobotGeometry {
         self.origins.len()
     }
 
+    /// Link `k` is moved by joints `0..moved_by(k, dof)` (of the first `dof`).
+    #[inline(always)]
+    pub fn moved_by(&self, k: usize, dof: usize) -> usize {
+        self.links[k].joint.map_or(0, |j| j + 1).min(dof)
+    }
+
     /// Joint frames for `q` (f32 forward kinematics).
     #[inline]
     pub fn joint_frames(&self, q: &[f32], frames: &mut [Xf]) {

@@ -37,6 +37,8 @@ pub struct Sweep<'a> {
 pub(super) struct SweepBounds<'s, F> {
     r: f64,
     step: &'s [f64],
+    /// Joints used.
+    n: usize,
     second: bool,
     total: [f64; MAX_DOF + 1],
     reach: [f64; MAX_DOF + 1],
@@ -44,12 +46,6 @@ pub(super) struct SweepBounds<'s, F> {
     tail: [f64; MAX_DOF + 1],
     omega: &'s [V3<F>],
     moment: &'s [V3<F>],
-}
-
-/// Link `k` is moved by joints `0..moved_by(k)` (of the `dof` used).
-#[inline(always)]
-fn moved_by(robot: &RobotGeometry, k: usize, dof: usize) -> usize {
-    robot.links[k].joint.map_or(0, |j| j + 1).min(dof)
 }
 
 #[inline(always)]
@@ -92,7 +88,7 @@ impl<'s, F: Lane> SweepBounds<'s, F> {
                 moment[i + 1] = moment[i] + cross(z, frames[i].t);
             }
         }
-        SweepBounds { r: sw.reach, step: sw.step, second, total, reach, partial, tail, omega, moment }
+        SweepBounds { r: sw.reach, step: sw.step, n, second, total, reach, partial, tail, omega, moment }
     }
 
     /// Adds to each link's margin (`margins[k]`, lanes) how far it moves within the reach, at the
@@ -109,20 +105,17 @@ impl<'s, F: Lane> SweepBounds<'s, F> {
         rates: &mut Vec<F>,
         margins: &mut [F],
     ) {
-        let dof = frames.len();
+        let dof = self.n;
         rates.resize(centers.len() * (dof + 1), F::zero());
         let m = F::splat(margin);
         for (k, (c, out)) in centers.iter().zip(margins.iter_mut()).enumerate() {
-            let (l, to) = (&robot.links[k], moved_by(robot, k, dof));
+            let (l, to) = (&robot.links[k], robot.moved_by(k, dof));
             let row = &mut rates[k * (dof + 1)..(k + 1) * (dof + 1)];
             let mut rate = F::zero();
             row[0] = rate;
             for i in 0..to {
                 // Distance from the bound's centre to joint i's axis, plus the bound.
-                let v = *c - frames[i].t;
-                let z = frames[i].cols[2];
-                let along = v.x * z.x + v.y * z.y + v.z * z.z;
-                let lever = (v - z.scale(along)).length() + F::splat(l.bound_r) + m;
+                let lever = frames[i].axis_distance(*c) + F::splat(l.bound_r) + m;
                 rate = rate + lever * F::splat(self.step[i].abs() as f32);
                 row[i + 1] = rate;
             }
@@ -142,8 +135,8 @@ impl<'s, F: Lane> SweepBounds<'s, F> {
         a: usize,
         b: usize,
     ) -> F {
-        let dof = rates.len() / centers.len().max(1) - 1;
-        let (ma, mb) = (moved_by(robot, a, dof), moved_by(robot, b, dof));
+        let dof = self.n;
+        let (ma, mb) = (robot.moved_by(a, dof), robot.moved_by(b, dof));
         let (far, from, to) = if ma <= mb { (b, ma, mb) } else { (a, mb, ma) };
         let row = &rates[far * (dof + 1)..];
         self.motion(centers[far], robot.links[far].bound_r + margin, from, to, row[to] - row[from])
@@ -240,7 +233,7 @@ mod tests {
         let (g, margin) = (&checker.robot, 0.01);
         let space = JointSpace::new(&g.limits);
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let moved = |k: usize| g.links[k].joint.map_or(0, |j| j + 1);
+        let moved = |k: usize| g.moved_by(k, usize::MAX);
         let (mut tight, mut tight_pairs, mut cases) = (0usize, 0usize, 0usize);
         let mut q = vec![0.0; g.dof()];
         for case in 0..240 {

@@ -30,10 +30,17 @@ pub struct MotionValidator<'a> {
     pending: Cell<Vec<(f64, usize)>>,
     batch: Cell<Vec<Clearances>>,
     open: Cell<Vec<(f64, f64)>>,
-    points: Cell<Vec<SweptPoint>>,
-    spans: Cell<Vec<(u32, u32)>>,
-    next_spans: Cell<Vec<(u32, u32)>>,
-    todo: Cell<Vec<u32>>,
+    swept: Cell<SweptScratch>,
+}
+
+/// Swept samples' working sets, kept between edges: the samples, the intervals left (pairs of sample indices,
+/// in order) and the next level's, and the samples to check.
+#[derive(Default)]
+struct SweptScratch {
+    points: Vec<SweptPoint>,
+    spans: Vec<(u32, u32)>,
+    next_spans: Vec<(u32, u32)>,
+    todo: Vec<u32>,
 }
 
 /// A swept sample: its position along the edge and how far it is certified to reach either way (both in
@@ -107,10 +114,7 @@ impl<'a> MotionValidator<'a> {
             pending: Cell::new(Vec::new()),
             batch: Cell::new(Vec::new()),
             open: Cell::new(Vec::new()),
-            points: Cell::new(Vec::new()),
-            spans: Cell::new(Vec::new()),
-            next_spans: Cell::new(Vec::new()),
-            todo: Cell::new(Vec::new()),
+            swept: Cell::new(SweptScratch::default()),
         }
     }
 
@@ -150,11 +154,10 @@ impl<'a> MotionValidator<'a> {
     /// [`MIN_ADVANCE`] (an end touching a contact), that much motion is allowed. Without clearances, samples at
     /// the validator's spacing are checked in bisection order.
     pub fn edge_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        self.edges.set(self.edges.get() + 1);
         if a.len() <= MAX_DOF && self.validity.has_clearance() {
-            self.edges.set(self.edges.get() + 1);
             return self.edge_valid_advancing(a, b);
         }
-        self.edges.set(self.edges.get() + 1);
         let n = self.segments(a, b);
         n <= 1 || self.samples_valid(a, b, n, bisection_order(n))
     }
@@ -208,30 +211,38 @@ impl<'a> MotionValidator<'a> {
         if !self.samples_valid(a, b, n, bisection_order(n)) {
             return false;
         }
+        let dof = a.len();
+        let mut step = [0.0; MAX_DOF];
+        for i in 0..dof {
+            step[i] = b[i] - a[i];
+        }
+        let step = &step[..dof];
         let mut open = self.open.take();
         open.clear();
-        let valid = match self.swept_samples_valid(a, b, &mut open) {
+        let mut swept = self.swept.take();
+        let answer = self.swept_samples_valid(a, b, step, &mut swept, &mut open);
+        self.swept.replace(swept);
+        let valid = match answer {
             Sweep::Proved => true,
             Sweep::Collides => false,
-            Sweep::Open => open.iter().all(|&(t0, t1)| self.advance(a, b, t0, t1)),
+            Sweep::Open => open.iter().all(|&(t0, t1)| self.advance(a, b, step, t0, t1)),
         };
         self.open.replace(open);
         valid
     }
 
-    /// Proves the part `t0..t1` of the edge a -> b free by two-sided conservative advancement (see
+    /// Proves the part `t0..t1` of the edge a -> b (joint change `step`) free by two-sided conservative advancement (see
     /// [`MotionValidator::edge_valid`]). The edge's own ends (0 and 1) are assumed valid and may touch a
     /// contact; any other end of the part must be clear by [`MIN_ADVANCE`].
-    fn advance(&self, a: &[f64], b: &[f64], t0: f64, t1: f64) -> bool {
+    fn advance(&self, a: &[f64], b: &[f64], step: &[f64], t0: f64, t1: f64) -> bool {
         let dof = a.len();
         let mut q = [0.0; MAX_DOF];
         let q = &mut q[..dof];
-        let (mut step, mut dq) = ([0.0; MAX_DOF], [0.0; MAX_DOF]);
-        for i in 0..dof {
-            step[i] = b[i] - a[i];
-            dq[i] = step[i].abs();
+        let mut dq = [0.0; MAX_DOF];
+        for (d, s) in dq.iter_mut().zip(step) {
+            *d = s.abs();
         }
-        let (step, dq) = (&step[..dof], &dq[..dof]);
+        let dq = &dq[..dof];
         let edge = Edge::new(step, dq, self.validity.lever_arms(), self.validity.self_pairs());
         let mut scratch = self.scratch.take();
         let mut reach = self.reaches.take();
@@ -344,22 +355,21 @@ impl<'a> MotionValidator<'a> {
     /// [`SWEPT_LEVELS`] halvings (or [`SWEPT_CHECKS`] samples), the uncertified samples of the intervals left
     /// are checked as they are: one in collision is the answer. Positions and reaches are integers (units of
     /// the last level's reach), so the sums are exact.
-    fn swept_samples_valid(&self, a: &[f64], b: &[f64], open: &mut Vec<(f64, f64)>) -> Sweep {
+    fn swept_samples_valid(
+        &self,
+        a: &[f64],
+        b: &[f64],
+        step: &[f64],
+        scratch: &mut SweptScratch,
+        open: &mut Vec<(f64, f64)>,
+    ) -> Sweep {
         let dof = a.len();
         let Some(levers) = self.validity.lever_arms().filter(|l| l.len() >= dof) else {
             open.push((0.0, 1.0));
             return Sweep::Open;
         };
-        let mut travel = [0.0; MAX_DOF + 1];
-        for i in 0..dof {
-            travel[i + 1] = travel[i] + (a[i] - b[i]).abs() * levers[i];
-        }
-        let mut step = [0.0; MAX_DOF];
-        for i in 0..dof {
-            step[i] = b[i] - a[i];
-        }
-        let step = &step[..dof];
-        let n = (travel[dof] / (2.0 * INFLATE)).ceil().max(1.0);
+        let travel: f64 = step.iter().zip(levers).map(|(s, l)| s.abs() * l).sum();
+        let n = (travel / (2.0 * INFLATE)).ceil().max(1.0);
         if n.is_nan() || n >= INFLATED_SAMPLES as f64 {
             // Too long (or not a number): advanced.
             open.push((0.0, 1.0));
@@ -370,15 +380,12 @@ impl<'a> MotionValidator<'a> {
         // a level-l interval is twice that long.
         let first_len = 2u32 << SWEPT_LEVELS;
         let unit = 1.0 / (n as f64 * first_len as f64);
-        let mut points = self.points.take();
-        let mut spans = self.spans.take();
-        let mut next_spans = self.next_spans.take();
-        let mut todo = self.todo.take();
+        let SweptScratch { points, spans, next_spans, todo } = scratch;
         points.clear();
         spans.clear();
         points.extend((0..=n).map(|i| SweptPoint { at: i * first_len, reach: 0 }));
         spans.extend((0..n).map(|i| (i, i + 1)));
-        let dof_qs = |p: &SweptPoint, out: &mut [f64]| {
+        let place = |p: &SweptPoint, out: &mut [f64]| {
             if p.at == n * first_len {
                 out.copy_from_slice(b);
             } else {
@@ -400,13 +407,13 @@ impl<'a> MotionValidator<'a> {
             }
             for chunk in todo.chunks(BATCH) {
                 for (k, &p) in chunk.iter().enumerate() {
-                    dof_qs(&points[p as usize], &mut buf[k * dof..(k + 1) * dof]);
+                    place(&points[p as usize], &mut buf[k * dof..(k + 1) * dof]);
                 }
                 let qs = &buf[..chunk.len() * dof];
                 self.checks.set(self.checks.get() + chunk.len() as u64);
                 let Some(mask) = self.validity.valid_mask_swept(dof, qs, step, reach as f64 * unit) else {
                     open.push((0.0, 1.0));
-                    return self.put_sweep(points, spans, next_spans, todo, Sweep::Open);
+                    return Sweep::Open;
                 };
                 for (k, &p) in chunk.iter().enumerate() {
                     if mask & (1 << k) != 0 {
@@ -431,9 +438,9 @@ impl<'a> MotionValidator<'a> {
                     next_spans.push((m, hi));
                 }
             }
-            std::mem::swap(&mut spans, &mut next_spans);
+            std::mem::swap(spans, next_spans);
             if spans.is_empty() {
-                return self.put_sweep(points, spans, next_spans, todo, Sweep::Proved);
+                return Sweep::Proved;
             }
             if last {
                 break;
@@ -451,11 +458,11 @@ impl<'a> MotionValidator<'a> {
         }
         for chunk in todo.chunks(BATCH) {
             for (k, &p) in chunk.iter().enumerate() {
-                dof_qs(&points[p as usize], &mut buf[k * dof..(k + 1) * dof]);
+                place(&points[p as usize], &mut buf[k * dof..(k + 1) * dof]);
             }
             self.checks.set(self.checks.get() + chunk.len() as u64);
             if self.validity.valid_mask(dof, &buf[..chunk.len() * dof]) != (1 << chunk.len()) - 1 {
-                return self.put_sweep(points, spans, next_spans, todo, Sweep::Collides);
+                return Sweep::Collides;
             }
         }
         // Neighbouring intervals left make one part to advance.
@@ -467,23 +474,7 @@ impl<'a> MotionValidator<'a> {
                 _ => open.push((t0, t1)),
             }
         }
-        self.put_sweep(points, spans, next_spans, todo, Sweep::Open)
-    }
-
-    /// Returns the swept samples' scratch to the validator.
-    fn put_sweep(
-        &self,
-        points: Vec<SweptPoint>,
-        spans: Vec<(u32, u32)>,
-        next_spans: Vec<(u32, u32)>,
-        todo: Vec<u32>,
-        answer: Sweep,
-    ) -> Sweep {
-        self.points.replace(points);
-        self.spans.replace(spans);
-        self.next_spans.replace(next_spans);
-        self.todo.replace(todo);
-        answer
+        Sweep::Open
     }
 
     /// The reach of an edge's end (clearances cached per configuration: tree nodes and waypoints start many
