@@ -16,7 +16,7 @@ use wide::f32x8;
 
 use super::checker::{CollisionChecker, MAX_DOF, MAX_LINKS, Simd};
 use super::geometry::{Obstacle, Shape, Xf};
-use super::lanes::{LANES, Lane, V3, X8, each_lane, le, not_gt};
+use super::lanes::{LANES, Lane, V3, X8, le, not_gt};
 use super::robot::{LinkSpheres, RobotGeometry};
 use super::sweep::{Sweep, SweepBounds};
 
@@ -118,13 +118,13 @@ impl RobotGeometry {
 }
 
 impl CollisionChecker {
-    /// The checker's batch scratch, taken out of it (put back by [`CollisionChecker::put_scratch`]) and sized
-    /// for `joints` joints.
+    /// The checker's batch scratch, borrowed for one batch and sized for `joints` joints (borrowed, not
+    /// taken out: moving its eight vectors out and back cost more than a small batch's forward kinematics).
     #[inline(always)]
-    pub(super) fn lane_scratch<F: Scratched>(&self, joints: usize) -> LaneScratch<F> {
+    pub(super) fn lane_scratch<F: Scratched>(&self, joints: usize) -> std::cell::RefMut<'_, LaneScratch<F>> {
         let r = &self.robot;
         let nl = r.links.len().min(MAX_LINKS);
-        let mut s = std::mem::take(&mut *F::cell(self).borrow_mut());
+        let mut s = F::cell(self).borrow_mut();
         if s.frames.len() != joints || s.links.len() != nl || s.centers.len() != nl {
             let one = X8::splat(&Xf::IDENTITY);
             s.frames.resize(joints, one);
@@ -132,11 +132,6 @@ impl CollisionChecker {
             s.centers.resize(nl, V3::zero());
         }
         s
-    }
-
-    #[inline(always)]
-    pub(super) fn put_scratch<F: Scratched>(&self, s: LaneScratch<F>) {
-        *F::cell(self).borrow_mut() = s;
     }
 }
 
@@ -180,7 +175,14 @@ impl CollisionChecker {
     /// values each; bit `i` of the result is set when configuration `i` is free, exactly when
     /// [`CollisionChecker::is_free`] says so. Configurations past the eighth are not looked at.
     pub fn free_mask(&self, dof: usize, qs: &[f64]) -> u32 {
-        self.free_mask_dispatch(dof, qs, None)
+        self.free_mask_dispatch::<false>(dof, qs, None)
+    }
+
+    /// Whether all of up to eight configurations (as [`CollisionChecker::free_mask`]) are collision-free:
+    /// its answer to that question, sooner where one is not (the batch stops at its first contact).
+    pub fn all_free(&self, dof: usize, qs: &[f64]) -> bool {
+        let n = qs.len().checked_div(dof).unwrap_or(0).min(LANES);
+        self.free_mask_dispatch::<true>(dof, qs, None) == (1 << n) - 1
     }
 
     /// Which of up to eight configurations stay collision-free while the robot moves `reach` either way
@@ -192,16 +194,18 @@ impl CollisionChecker {
         if step.len() < dof.min(MAX_DOF) || reach.is_nan() || reach < 0.0 || step.iter().any(|s| !s.is_finite()) {
             return 0;
         }
-        self.free_mask_dispatch(dof, qs, Some(Sweep { step, reach }))
+        self.free_mask_dispatch::<false>(dof, qs, Some(Sweep { step, reach }))
     }
 
-    fn free_mask_dispatch(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
+    /// With `FIRST`, the batch stops at its first contact: the mask is then only right as "all free or not".
+    /// (A constant, so that the plain check pays nothing for it.)
+    fn free_mask_dispatch<const FIRST: bool>(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
         match self.simd {
             // SAFETY: `Simd::Avx` is only chosen where the CPU has AVX.
             #[cfg(target_arch = "x86_64")]
             #[allow(unsafe_code)]
-            Simd::Avx => unsafe { self.free_mask_avx(dof, qs, sweep) },
-            _ => self.free_mask_lanes::<f32x8>(dof, qs, sweep),
+            Simd::Avx => unsafe { self.free_mask_avx::<FIRST>(dof, qs, sweep) },
+            _ => self.free_mask_lanes::<f32x8, FIRST>(dof, qs, sweep),
         }
     }
 
@@ -212,16 +216,23 @@ impl CollisionChecker {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     #[allow(unsafe_code)]
-    unsafe fn free_mask_avx(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
-        self.free_mask_lanes::<super::avx::Avx>(dof, qs, sweep)
+    unsafe fn free_mask_avx<const FIRST: bool>(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
+        self.free_mask_lanes::<super::avx::Avx, FIRST>(dof, qs, sweep)
     }
 
     /// [`CollisionChecker::free_mask`] (or, with a sweep, [`CollisionChecker::free_mask_swept`]) on lanes of
-    /// type `F`.
+    /// type `F`; with `FIRST`, only until the first contact.
     #[inline(always)]
-    fn free_mask_lanes<F: Scratched>(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
+    fn free_mask_lanes<F: Scratched, const FIRST: bool>(
+        &self,
+        dof: usize,
+        qs: &[f64],
+        sweep: Option<Sweep<'_>>,
+    ) -> u32 {
         let Some(loaded) = Loaded::<F>::new(dof, qs, LANES) else { return 0 };
         let live = loaded.live();
+        // The lanes still to check: none after a contact when stopping at the first.
+        let open_of = |hit: u32| if FIRST && hit != 0 { 0 } else { live & !hit };
         let Loaded { count: n, joints: dof, q8 } = loaded;
         self.add_configurations(n as u64);
         let r = &self.robot;
@@ -229,7 +240,7 @@ impl CollisionChecker {
         // on every call.
         let nl = r.links.len().min(MAX_LINKS);
         let mut scratch = self.lane_scratch::<F>(dof);
-        let LaneScratch { frames, links: lf, centers, spheres, rates, omega, moment, margins } = &mut scratch;
+        let LaneScratch { frames, links: lf, centers, spheres, rates, omega, moment, margins } = &mut *scratch;
         r.joint_frames_x8(&q8[..dof], frames);
         // Each link's bounding-sphere centre, once for the obstacles and every pair it is in.
         for k in 0..nl {
@@ -256,7 +267,7 @@ impl CollisionChecker {
             let bc = centers[k];
             let br = F::splat(l.bound_r) + m8;
             for o in &self.env.obstacles {
-                let open = live & !hit;
+                let open = open_of(hit);
                 if open == 0 {
                     break 'links;
                 }
@@ -281,7 +292,7 @@ impl CollisionChecker {
                     let h = le(c.sub(V3::splat(o.center)).length_squared(), reach * reach) & todo;
                     if h != 0 {
                         hit |= h & overlaps(o, c, sr);
-                        if mask & !hit == 0 {
+                        if mask & open_of(hit) == 0 {
                             break;
                         }
                     }
@@ -291,30 +302,37 @@ impl CollisionChecker {
         if self.self_collision {
             let two_margins = 2.0 * self.margin;
             for (i, &(a, b)) in r.self_pairs.iter().enumerate() {
-                let open = live & !hit;
+                let open = open_of(hit);
                 if open == 0 {
                     break;
                 }
                 let (a, b) = (a as usize, b as usize);
-                let two_m = match &bounds {
-                    Some(sb) => F::splat(two_margins) + sb.pair_motion(r, self.margin, &centers[..nl], rates, a, b),
-                    None => F::splat(two_margins),
-                };
                 let (la, lb) = (&r.links[a], &r.links[b]);
                 let (ca, cb) = (centers[a], centers[b]);
-                let rr = F::splat(la.bound_r) + F::splat(lb.bound_r) + two_m;
+                let d2 = ca.sub(cb).length_squared();
                 tests += open.count_ones() as u64;
-                let mut mask = not_gt(ca.sub(cb).length_squared(), rr * rr) & open;
-                // The pair's gap table (a lookup on two joints).
-                if mask != 0
-                    && let Some((bounds, have)) = r.pair_tables.lower_bounds(i, &q8[..dof], r.opening, mask)
-                {
-                    let gap = two_m.to_array();
-                    for lane in each_lane(have) {
-                        if bounds[lane] > gap[lane] {
-                            mask &= !(1 << lane);
+                let two_m = match &bounds {
+                    Some(sb) => {
+                        // Neither link moves farther than its own swept margin says, so the gap closes by at
+                        // most their sum: a pair apart by that needs no pair bound.
+                        let loose = margins[a] + margins[b];
+                        let rr = F::splat(la.bound_r) + F::splat(lb.bound_r) + loose;
+                        if not_gt(d2, rr * rr) & open == 0 {
+                            continue;
                         }
+                        let pair = F::splat(two_margins) + sb.pair_motion(r, self.margin, &centers[..nl], rates, a, b);
+                        pair.fast_min(loose)
                     }
+                    None => F::splat(two_margins),
+                };
+                let rr = F::splat(la.bound_r) + F::splat(lb.bound_r) + two_m;
+                let mut mask = not_gt(d2, rr * rr) & open;
+                // The pair's gap table (a lookup on two joints).
+                // (Lanes without a bound hold minus infinity.)
+                if mask != 0
+                    && let Some((bounds, _)) = r.pair_tables.lower_bounds(i, &q8[..dof], r.opening, mask)
+                {
+                    mask &= !F::from_array(bounds).simd_gt(two_m).to_bitmask();
                 }
                 if mask == 0 {
                     continue;
@@ -326,14 +344,14 @@ impl CollisionChecker {
                     let sa = &r.spheres[ia];
                     let pa = sc.get(ia);
                     let ra = F::splat(sa.r) + rb + two_m;
-                    let ma = not_gt(pa.sub(cb).length_squared(), ra * ra) & mask & !hit;
+                    let ma = not_gt(pa.sub(cb).length_squared(), ra * ra) & mask & open_of(hit);
                     if ma == 0 {
                         continue;
                     }
                     let sra = F::splat(sa.r);
                     for ib in lb.first..lb.first + lb.count {
                         let sb = &r.spheres[ib];
-                        let todo = ma & !hit;
+                        let todo = ma & open_of(hit);
                         if todo == 0 {
                             break;
                         }
@@ -346,13 +364,12 @@ impl CollisionChecker {
             }
         }
         self.add_tests(tests);
-        self.put_scratch(scratch);
         live & !hit
     }
 }
 
 #[cfg(test)]
-pub(super) mod tests {
+pub(crate) mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -363,7 +380,7 @@ pub(super) mod tests {
     use crate::robot::RobotModel;
 
     /// The Panda with a chassis and a box in its hand among twelve random boxes, cylinders and balls.
-    pub(in crate::collision) fn cluttered(seed: u64) -> CollisionChecker {
+    pub(crate) fn cluttered(seed: u64) -> CollisionChecker {
         let model = RobotModel::load(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/franka_panda/panda.urdf")).unwrap();
         let chassis = crate::math::Iso::from_xyz_rpy([0.0, 0.0, -0.2], [0.0, 0.0, 0.0]);
         let mut g = RobotGeometry::new(&model, 0.04, Some((chassis, [0.6, 0.5, 0.3]))).unwrap();
@@ -482,11 +499,59 @@ pub(super) mod tests {
         }
     }
 
+    /// `all_free` says what `free_mask` says of the whole batch, stopping at the first contact: on batches
+    /// with one, it runs fewer primitive tests.
+    #[test]
+    fn stopping_at_the_first_contact_answers_all_or_not_with_fewer_tests() {
+        let (mut all, mut some) = (0, 0);
+        for (seed, simd) in (0..6).flat_map(|s| lane_types().into_iter().map(move |l| (s, l))) {
+            let mut c = cluttered(seed);
+            assert!(c.set_simd(simd));
+            let space = JointSpace::new(&c.robot.limits);
+            let dof = c.robot.dof();
+            let mut rng = ChaCha8Rng::seed_from_u64(300 + seed);
+            let (mut full_tests, mut first_tests) = (0, 0);
+            for round in 0..300 {
+                let n = 1 + round % LANES;
+                let mut qs = vec![0.0; n * dof];
+                // Neighbours along an edge, as the validator checks them.
+                let (mut a, mut b) = (vec![0.0; dof], vec![0.0; dof]);
+                space.sample(&mut rng, &mut a);
+                space.sample(&mut rng, &mut b);
+                for (i, q) in qs.chunks_mut(dof).enumerate() {
+                    JointSpace::interpolate(&a, &b, (i as f64 + 0.5) / 8.0 * 0.3, q);
+                }
+                let t0 = c.counts().primitive_tests;
+                let mask = c.free_mask(dof, &qs);
+                let t1 = c.counts().primitive_tests;
+                let every = c.all_free(dof, &qs);
+                let t2 = c.counts().primitive_tests;
+                assert_eq!(every, mask == (1 << n) - 1, "{simd:?}, seed {seed}, round {round}");
+                assert!(t2 - t1 <= t1 - t0, "never more tests");
+                if every {
+                    all += 1
+                } else {
+                    some += 1
+                }
+                if !every {
+                    full_tests += t1 - t0;
+                    first_tests += t2 - t1;
+                }
+            }
+            assert!(
+                first_tests < full_tests,
+                "{simd:?}, seed {seed}: {first_tests} tests, not fewer than {full_tests}"
+            );
+        }
+        assert!(all > 100 && some > 100, "{all} all free, {some} not: both kinds tested");
+    }
+
     #[test]
     fn an_empty_batch_is_answered_without_looking() {
         let c = cluttered(1);
         assert_eq!(c.free_mask(7, &[]), 0);
         assert_eq!(c.free_mask(0, &[0.0; 7]), 0);
+        assert!(c.all_free(7, &[]), "nothing to check: all of it free");
         assert_eq!(c.counts().configurations, 0);
     }
 }

@@ -94,7 +94,7 @@ impl CollisionChecker {
         let m = self.margin;
         let nl = r.links.len().min(MAX_LINKS);
         let mut scratch = self.lane_scratch::<F>(n);
-        let LaneScratch { frames, links: lf, centers, spheres, .. } = &mut scratch;
+        let LaneScratch { frames, links: lf, centers, spheres, .. } = &mut *scratch;
         r.joint_frames_x8(&q8[..n], frames);
         let outs = &mut outs[..count];
         for out in outs.iter_mut() {
@@ -253,7 +253,6 @@ impl CollisionChecker {
         for (lane, out) in outs.iter_mut().enumerate() {
             out.free = free >> lane & 1 == 1;
         }
-        self.put_scratch(scratch);
         free
     }
 }

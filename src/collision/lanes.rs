@@ -5,11 +5,9 @@
 //! `wide` compiles to AVX where the build enables it, to two SSE halves on baseline x86-64, and to portable
 //! code elsewhere; the bits are the same in each, and in the run-time AVX lanes.
 //!
-//! Sines and cosines come from `wide`'s lane-wise polynomial ([`sin_cos`]); the scalar forward kinematics
-//! calls the same function (eight joints to a call), so both paths see the same angles' bits. A build that
-//! enables FMA (`-C target-cpu=native` on most x86-64 CPUs) fuses that polynomial's multiply-adds: other bits
-//! than the default build's, so other runs (the regression scenarios' state hashes record them), but still
-//! the same in the scalar and batched checks.
+//! Sines and cosines come from one lane-wise function ([`sin_cos`]) built from the [`Lane`] operations; the
+//! scalar forward kinematics calls it too (eight joints to a call), so both paths see the same angles' bits,
+//! and, with no fused multiply-add in it, so does a build that enables FMA.
 
 use std::ops::{Add, BitOr, Div, Mul, Sub};
 
@@ -57,12 +55,11 @@ pub trait Lane:
         Self::splat(0.0)
     }
 
-    /// Sine and cosine lane by lane: always `wide`'s polynomial ([`sin_cos`]), so both lane types and the
-    /// scalar forward kinematics see the same angles' bits.
+    /// Sine and cosine lane by lane ([`sin_cos`]), the same bits on both lane types and in the scalar
+    /// forward kinematics.
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
-        let (s, c) = sin_cos(f32x8::from_array(self.to_array()));
-        (Self::from_array(s.to_array()), Self::from_array(c.to_array()))
+        sin_cos(self)
     }
 }
 
@@ -311,14 +308,15 @@ pub fn describe_simd(simd: super::checker::Simd) -> String {
         super::checker::Simd::Build => build.to_string(),
         super::checker::Simd::Avx => format!("AVX (256-bit), chosen at run time (the build's own lanes: {build})"),
     };
-    let fma = if cfg!(target_feature = "fma") { "fused multiply-add in sin and cos" } else { "no fused multiply-add" };
+    // No lane operation fuses a multiply and an add, whatever the build enables.
+    let fma = "no fused multiply-add";
     #[cfg(target_arch = "x86_64")]
     let cpu = {
         let mut f = Vec::new();
         if !cfg!(target_feature = "avx2") && std::arch::is_x86_feature_detected!("avx2") {
             f.push("avx2");
         }
-        if !cfg!(target_feature = "fma") && std::arch::is_x86_feature_detected!("fma") {
+        if std::arch::is_x86_feature_detected!("fma") {
             f.push("fma");
         }
         if !cfg!(target_feature = "avx512f") && std::arch::is_x86_feature_detected!("avx512f") {
@@ -331,10 +329,55 @@ pub fn describe_simd(simd: super::checker::Simd) -> String {
     format!("{lanes}, {fma}{cpu}")
 }
 
-/// Sine and cosine of eight angles (lane-wise; the one trigonometry of the checker's forward kinematics).
+/// Sine and cosine of eight angles, lane by lane: the one trigonometry of the checker's forward kinematics,
+/// on either lane type. Hand-written so that it is built from the [`Lane`] operations alone (one AVX
+/// instruction each on the run-time lanes, with no trip through memory) and rounds the same on every lane
+/// type and build, fused multiply-add or not.
+///
+/// The angle is reduced by the nearest multiple `k` of pi/2 (Cody and Waite: pi/2 in three parts, the first
+/// two with 12 significant bits so that their products with `k` are exact for angles below about 6,400 rad),
+/// then the Taylor series of sine (to the 9th power) and cosine (to the 10th) at the remainder, whose
+/// truncation errors are below 2e-9 on [-pi/4, pi/4], and the quadrant `k mod 4` swaps and negates them.
+/// Within 2e-7 of the true values over the joints' ranges (tested). Larger angles lose accuracy but stay
+/// bounded (the remainder is clamped to [-1, 1]); an infinite or not-a-number angle gives not-a-number.
 #[inline(always)]
-pub fn sin_cos(a: f32x8) -> (f32x8, f32x8) {
-    a.sin_cos()
+pub fn sin_cos<F: Lane>(a: F) -> (F, F) {
+    // Rounds to the nearest integer (ties to even) for magnitudes below 2^22: adding 1.5 * 2^23 leaves no
+    // fraction bits.
+    const ROUND: f32 = 12_582_912.0;
+    const TWO_OVER_PI: f32 = 0.636_619_75;
+    const P1: f32 = 1.570_800_8;
+    const P2: f32 = -4.453_584_6e-6;
+    const P3: f32 = -8.705_516_3e-10;
+    let round = |v: F| (v + F::splat(ROUND)) - F::splat(ROUND);
+    // The quadrant, clamped so that the rounding stays exact (`fast_max`/`fast_min` give the bound for a
+    // not-a-number angle, whose remainder is still not a number).
+    let k = round((a * F::splat(TWO_OVER_PI)).fast_max(F::splat(-1_048_576.0)).fast_min(F::splat(1_048_576.0)));
+    // (`a * 0`: zero, or not a number for an infinite angle, whose remainder is infinite.)
+    let r = ((a - k * F::splat(P1)) - k * F::splat(P2)) - k * F::splat(P3) + a * F::zero();
+    // Bounded for angles beyond the exact reduction (the constants first, so that a not-a-number remainder
+    // passes through). Not at pi/4: near a quadrant's edge the rounded product can pick the other quadrant,
+    // leaving a remainder a little beyond it, where the series are still accurate.
+    let r = F::splat(1.0).fast_min(F::splat(-1.0).fast_max(r));
+    let z = r * r;
+    let s = r + r
+        * z
+        * (F::splat(-1.0 / 6.0)
+            + z * (F::splat(1.0 / 120.0) + z * (F::splat(-1.0 / 5040.0) + z * F::splat(1.0 / 362_880.0))));
+    let c = (F::splat(1.0) - z * F::splat(0.5))
+        + z * z
+            * (F::splat(1.0 / 24.0)
+                + z * (F::splat(-1.0 / 720.0) + z * (F::splat(1.0 / 40_320.0) + z * F::splat(-1.0 / 3_628_800.0))));
+    // k mod 4 as -2..=2: odd quadrants swap sine and cosine; the sine is negative in quadrants 2 and 3 (-2 and
+    // -1), the cosine in 1 and 2.
+    let m = k - F::splat(4.0) * round(k * F::splat(0.25));
+    let d = m.abs() - F::splat(1.0);
+    let odd = (d * d).simd_lt(F::splat(0.25));
+    let (s, c) = (odd.select(c, s), odd.select(s, c));
+    let neg_s = m.simd_lt(F::splat(-0.5)) | m.simd_gt(F::splat(1.5));
+    let neg_c = m.simd_gt(F::splat(0.5)) | m.simd_lt(F::splat(-1.5));
+    let minus = F::splat(-1.0);
+    (neg_s.select(s * minus, s), neg_c.select(c * minus, c))
 }
 
 /// Sines and cosines of up to any number of angles, eight to a call of [`sin_cos`].
@@ -406,5 +449,68 @@ mod tests {
             let (es, ec) = (*a as f64).sin_cos();
             assert!((*s as f64 - es).abs() < 2e-7 && (*c as f64 - ec).abs() < 2e-7, "{a}: {s} {c}");
         }
+    }
+
+    /// At the quadrants' edges (multiples of pi/4, and a few ulps either side) as inside them; angles beyond the
+    /// reduction's exact range still give a sine and a cosine within [-1, 1]; infinity and not-a-number give not
+    /// a number.
+    #[test]
+    fn sin_cos_holds_at_quadrant_edges_and_stays_bounded_beyond_them() {
+        let mut a: Vec<f32> = Vec::new();
+        for k in -40..=40 {
+            let e = k as f32 * std::f32::consts::FRAC_PI_4;
+            let mut v = e;
+            for _ in 0..4 {
+                v = v.next_up();
+            }
+            let mut w = e;
+            for _ in 0..4 {
+                w = w.next_down();
+            }
+            a.extend([e, v, w]);
+        }
+        let (mut s, mut c) = (vec![0.0; a.len()], vec![0.0; a.len()]);
+        sin_cos_each(&a, &mut s, &mut c);
+        for ((a, s), c) in a.iter().zip(&s).zip(&c) {
+            let (es, ec) = (*a as f64).sin_cos();
+            assert!((*s as f64 - es).abs() < 2e-7 && (*c as f64 - ec).abs() < 2e-7, "{a}: {s} {c}");
+        }
+        let big = [1e4f32, -3.3e5, 1e6, 4e7, -1e20, f32::MAX];
+        let (mut s, mut c) = ([0.0; 6], [0.0; 6]);
+        sin_cos_each(&big, &mut s, &mut c);
+        for ((a, s), c) in big.iter().zip(&s).zip(&c) {
+            assert!(s.abs() <= 1.0 && c.abs() <= 1.0 && (s * s + c * c - 1.0).abs() < 1e-5, "{a}: {s} {c}");
+        }
+        let odd = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY];
+        let (mut s, mut c) = ([0.0; 3], [0.0; 3]);
+        sin_cos_each(&odd, &mut s, &mut c);
+        assert!(s.iter().chain(&c).all(|v| v.is_nan()), "{s:?} {c:?}");
+    }
+
+    /// The run-time AVX lanes give the same sine and cosine bits as the build's lanes.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn sin_cos_is_the_same_on_avx_lanes() {
+        if !std::arch::is_x86_feature_detected!("avx") {
+            return;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        for _ in 0..2000 {
+            let a: [f32; LANES] = std::array::from_fn(|_| rng.random_range(-20.0f32..20.0));
+            let (s, c) = sin_cos(f32x8::from_array(a));
+            // SAFETY: the CPU has AVX (checked above).
+            #[allow(unsafe_code)]
+            let (sa, ca) = unsafe { avx_sin_cos(a) };
+            assert_eq!(s.to_array().map(f32::to_bits), sa.map(f32::to_bits));
+            assert_eq!(c.to_array().map(f32::to_bits), ca.map(f32::to_bits));
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[allow(unsafe_code)]
+    unsafe fn avx_sin_cos(a: [f32; LANES]) -> ([f32; LANES], [f32; LANES]) {
+        let (s, c) = sin_cos(crate::collision::avx::Avx::from_array(a));
+        (s.to_array(), c.to_array())
     }
 }

@@ -12,7 +12,7 @@
 //! `h (D_x + h L_y) + h L_y`.
 
 use super::geometry::{Vec3A, Xf};
-use super::lanes::{LANES, Lane, each_lane};
+use super::lanes::{LANES, Lane};
 use super::robot::RobotGeometry;
 
 /// Grid spacing over each joint (rad).
@@ -178,17 +178,16 @@ impl PairTables {
         let (qx, qy) = (q8.get(t.joints[0])?, q8.get(t.joints[1])?);
         let x = (*qx - F::splat(t.lo[0])) / F::splat(CELL);
         let y = (*qy - F::splat(t.lo[1])) / F::splat(CELL);
-        // Lanes on the grid's low sides (false for NaN, as the scalar test).
-        let inside = lanes & (x.simd_ge(F::zero()).to_bitmask() & y.simd_ge(F::zero()).to_bitmask());
+        // Lanes on the grid (false for NaN, as the scalar test): `x as usize < dims` is `x < dims` for x >= 0.
+        let on = |v: F, dim: usize| v.simd_ge(F::zero()).to_bitmask() & v.simd_lt(F::splat(dim as f32)).to_bitmask();
+        let have = lanes & on(x, t.dims[0]) & on(y, t.dims[1]);
         let (x, y) = (x.to_array(), y.to_array());
-        let mut out = [f32::NEG_INFINITY; LANES];
-        let mut have = 0u32;
-        for lane in each_lane(inside) {
-            if let Some(cell) = t.cell_of(x[lane], y[lane]) {
-                out[lane] = t.gap[cell * t.members + s.member];
-                have |= 1 << lane;
-            }
-        }
+        // Every lane looked up (cell 0 off the grid), with no branch on which lanes are on it.
+        let out = std::array::from_fn(|lane| {
+            let cell = if have >> lane & 1 == 1 { x[lane] as usize * t.dims[1] + y[lane] as usize } else { 0 };
+            let v = t.gap.get(cell * t.members + s.member).copied().unwrap_or(f32::NEG_INFINITY);
+            if have >> lane & 1 == 1 { v } else { f32::NEG_INFINITY }
+        });
         Some((out, have))
     }
 }

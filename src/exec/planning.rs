@@ -61,6 +61,13 @@ impl ValidityChecker for EndpointsRelaxed<'_> {
         }
     }
 
+    fn all_valid(&self, dof: usize, qs: &[f64]) -> bool {
+        match self.single_checker(dof, qs) {
+            Some(c) => c.all_free(dof, qs),
+            None => qs.chunks_exact(dof.max(1)).take(crate::motion::BATCH).all(|q| self.is_valid(q)),
+        }
+    }
+
     /// Always the margin checker's answers, the stricter: an edge proved free with the margin is free with
     /// whichever checker judges each of its configurations.
     fn valid_mask_swept(&self, dof: usize, qs: &[f64], step: &[f64], reach: f64) -> Option<u32> {

@@ -51,6 +51,13 @@ pub trait ValidityChecker {
     fn valid_mask_swept(&self, _dof: usize, _qs: &[f64], _step: &[f64], _reach: f64) -> Option<u32> {
         None
     }
+    /// Whether every configuration of `qs` (at most [`BATCH`], `dof` values each) is valid: what
+    /// [`ValidityChecker::valid_mask`] says of all of them, which a batching checker can say sooner (it may
+    /// stop at the first invalid one).
+    fn all_valid(&self, dof: usize, qs: &[f64]) -> bool {
+        let n = qs.len().checked_div(dof).unwrap_or(0).min(BATCH);
+        self.valid_mask(dof, qs) == (1 << n) - 1
+    }
     /// For each joint, a bound on the distance from the joint's origin to any point of the robot it moves, so
     /// also on how far such a point moves per radian of that joint (m/rad): lets the motion validator bound
     /// the Cartesian gap between checked samples, and the acceleration of points along an edge.
@@ -116,6 +123,10 @@ impl ValidityChecker for CollisionChecker {
         self.free_mask(dof, qs)
     }
 
+    fn all_valid(&self, dof: usize, qs: &[f64]) -> bool {
+        self.all_free(dof, qs)
+    }
+
     fn valid_mask_swept(&self, dof: usize, qs: &[f64], step: &[f64], reach: f64) -> Option<u32> {
         Some(self.free_mask_swept(dof, qs, step, reach))
     }
@@ -153,6 +164,10 @@ impl ValidityChecker for SampledOnly<'_> {
 
     fn valid_mask(&self, dof: usize, qs: &[f64]) -> u32 {
         self.0.valid_mask(dof, qs)
+    }
+
+    fn all_valid(&self, dof: usize, qs: &[f64]) -> bool {
+        self.0.all_valid(dof, qs)
     }
 
     fn lever_arms(&self) -> Option<&[f64]> {

@@ -55,7 +55,7 @@ impl Planner for Rrt {
             }
             let n = tree.nearest(&sample);
             let reached = steer(tree.get(n), &sample, self.range, &mut new);
-            if !motion.is_valid(&new) || !motion.edge_valid(tree.get(n), &new) {
+            if !motion.end_and_edge_valid(tree.get(n), &new) {
                 continue;
             }
             let i = tree.push(&new, n as u32);

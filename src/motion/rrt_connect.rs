@@ -83,7 +83,7 @@ fn extend(
         return Extend::Skipped;
     }
     let reached = steer(from, target, range, scratch);
-    let free = motion.is_valid(scratch) && motion.edge_valid(from, scratch);
+    let free = motion.end_and_edge_valid(from, scratch);
     if let Some(d) = domain {
         let r = &mut tree.radius[n];
         *r = match (free, r.is_finite()) {

@@ -77,7 +77,7 @@ impl Planner for RrtStar {
             }
             let n = tree.nearest(&sample);
             steer(tree.get(n), &sample, self.range, &mut new);
-            if !motion.is_valid(&new) || !motion.edge_valid(tree.get(n), &new) {
+            if !motion.end_and_edge_valid(tree.get(n), &new) {
                 continue;
             }
             let count = tree.len() as f64;

@@ -156,10 +156,21 @@ impl<'a> MotionValidator<'a> {
     pub fn edge_valid(&self, a: &[f64], b: &[f64]) -> bool {
         self.edges.set(self.edges.get() + 1);
         if a.len() <= MAX_DOF && self.validity.has_clearance() {
-            return self.edge_valid_advancing(a, b);
+            return self.edge_valid_advancing(a, b, false);
         }
         let n = self.segments(a, b);
         n <= 1 || self.samples_valid(a, b, n, bisection_order(n))
+    }
+
+    /// Whether `b` is valid and so is the edge a -> b (`a` assumed checked), as [`MotionValidator::is_valid`]
+    /// and [`MotionValidator::edge_valid`] say. With clearances, `b` is checked in the pre-checks' first
+    /// batch (a tree's new node and its edge: one batch instead of one check and a batch, or four checks).
+    pub fn end_and_edge_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        if a.len() <= MAX_DOF && self.validity.has_clearance() {
+            self.edges.set(self.edges.get() + 1);
+            return self.edge_valid_advancing(a, b, true);
+        }
+        self.is_valid(b) && self.edge_valid(a, b)
     }
 
     /// Whether the configurations `a + i / n (b - a)` are valid for every `i` of `order`, checked in that
@@ -188,7 +199,7 @@ impl<'a> MotionValidator<'a> {
                 return buf[..k * dof].chunks_exact(dof).all(|q| self.is_valid(q));
             }
             self.checks.set(self.checks.get() + k as u64);
-            self.validity.valid_mask(dof, &buf[..k * dof]) == (1 << k) - 1
+            self.validity.all_valid(dof, &buf[..k * dof])
         };
         for i in order {
             at(i, &mut buf[k * dof..(k + 1) * dof]);
@@ -203,12 +214,13 @@ impl<'a> MotionValidator<'a> {
         k == 0 || flush(k, &buf)
     }
 
-    fn edge_valid_advancing(&self, a: &[f64], b: &[f64]) -> bool {
+    /// [`MotionValidator::edge_valid`] with clearances; with `end`, `b` is checked too, first.
+    fn edge_valid_advancing(&self, a: &[f64], b: &[f64], end: bool) -> bool {
         // Boolean checks first: the midpoint, then a few more interior points (bisection order) on edges
         // longer than PRECHECK_SPACING * 2, one more level of bisection per doubling, so that edges through
         // obstacles are mostly rejected before anything is proved.
         let n = ((JointSpace::distance(a, b) / PRECHECK_SPACING) as usize + 1).next_power_of_two().clamp(2, 64);
-        if !self.samples_valid(a, b, n, bisection_order(n)) {
+        if !self.samples_valid(a, b, n, end.then_some(n).into_iter().chain(bisection_order(n))) {
             return false;
         }
         let dof = a.len();
@@ -461,7 +473,7 @@ impl<'a> MotionValidator<'a> {
                 place(&points[p as usize], &mut buf[k * dof..(k + 1) * dof]);
             }
             self.checks.set(self.checks.get() + chunk.len() as u64);
-            if self.validity.valid_mask(dof, &buf[..chunk.len() * dof]) != (1 << chunk.len()) - 1 {
+            if !self.validity.all_valid(dof, &buf[..chunk.len() * dof]) {
                 return Sweep::Collides;
             }
         }
@@ -772,6 +784,44 @@ mod tests {
         }
         // Not vacuous: the bound is often within a factor of two of the motion it bounds.
         assert!(tight > 300 && tight_pairs > 300, "{tight} tight link cases, {tight_pairs} pair cases");
+    }
+
+    /// A new node and its edge checked together say what the node's check and the edge's say, one after the
+    /// other, on random edges among obstacles (ends free and not, edges free and not).
+    #[test]
+    fn an_end_checked_with_its_edge_answers_as_checked_alone() {
+        let mut seen = [0; 3];
+        for seed in 0..4 {
+            let c = crate::collision::batch::tests::cluttered(seed);
+            let space = JointSpace::new(&c.robot.limits);
+            let dof = c.robot.dof();
+            let mut rng = ChaCha8Rng::seed_from_u64(500 + seed);
+            let (mut a, mut b) = (vec![0.0; dof], vec![0.0; dof]);
+            for _ in 0..300 {
+                space.sample(&mut rng, &mut a);
+                if !c.is_free(&a) {
+                    continue;
+                }
+                space.sample(&mut rng, &mut b);
+                let d = JointSpace::distance(&a, &b);
+                let len = rng.random_range(0.05..3.0);
+                for (y, x) in b.iter_mut().zip(&a) {
+                    *y = x + (*y - x) * (len / d).min(1.0);
+                }
+                let together = super::MotionValidator::new(&c, 0.03).end_and_edge_valid(&a, &b);
+                let alone = super::MotionValidator::new(&c, 0.03);
+                let (end, edge) = (alone.is_valid(&b), alone.edge_valid(&a, &b));
+                assert_eq!(together, end && edge, "seed {seed}: end {end}, edge {edge}");
+                seen[if !end {
+                    0
+                } else if edge {
+                    1
+                } else {
+                    2
+                }] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&n| n > 10), "{seen:?}: invalid ends, valid edges and invalid edges all tested");
     }
 
     #[test]
