@@ -5,8 +5,9 @@
 //!
 //! Hand-written on `std::arch` because `wide` picks its instructions when it is compiled, not at run time.
 //! The intrinsics need AVX, so an [`Avx`] value is only made inside functions compiled with
-//! `#[target_feature(enable = "avx")]`, which are only called after `is_x86_feature_detected!("avx")`
-//! ([`super::checker::Simd::detect`]); the methods are `#[inline(always)]` so that they are compiled there.
+//! `#[target_feature(enable = "avx,popcnt")]` (POPCNT for the kernels' lane counts), which are only called
+//! where the CPU was found to have both ([`super::checker::Simd::detect`]); the methods are
+//! `#[inline(always)]` so that they are compiled there.
 
 #![allow(unsafe_code)]
 

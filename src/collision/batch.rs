@@ -201,7 +201,7 @@ impl CollisionChecker {
     /// (A constant, so that the plain check pays nothing for it.)
     fn free_mask_dispatch<const FIRST: bool>(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
         match self.simd {
-            // SAFETY: `Simd::Avx` is only chosen where the CPU has AVX.
+            // SAFETY: `Simd::Avx` is only chosen where the CPU has AVX and POPCNT.
             #[cfg(target_arch = "x86_64")]
             #[allow(unsafe_code)]
             Simd::Avx => unsafe { self.free_mask_avx::<FIRST>(dof, qs, sweep) },
@@ -212,9 +212,9 @@ impl CollisionChecker {
     /// [`CollisionChecker::free_mask_lanes`] on 256-bit AVX lanes.
     ///
     /// # Safety
-    /// The CPU must have AVX.
+    /// The CPU must have AVX and POPCNT.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
+    #[target_feature(enable = "avx,popcnt")]
     #[allow(unsafe_code)]
     unsafe fn free_mask_avx<const FIRST: bool>(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
         self.free_mask_lanes::<super::avx::Avx, FIRST>(dof, qs, sweep)

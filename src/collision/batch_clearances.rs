@@ -64,7 +64,7 @@ impl CollisionChecker {
     /// `outs`, are not looked at.
     pub fn link_clearances_batch(&self, dof: usize, qs: &[f64], cap: f32, outs: &mut [Clearances]) -> u32 {
         match self.simd {
-            // SAFETY: `Simd::Avx` is only chosen where the CPU has AVX.
+            // SAFETY: `Simd::Avx` is only chosen where the CPU has AVX and POPCNT.
             #[cfg(target_arch = "x86_64")]
             #[allow(unsafe_code)]
             Simd::Avx => unsafe { self.link_clearances_avx(dof, qs, cap, outs) },
@@ -75,9 +75,9 @@ impl CollisionChecker {
     /// [`CollisionChecker::link_clearances_lanes`] on 256-bit AVX lanes.
     ///
     /// # Safety
-    /// The CPU must have AVX.
+    /// The CPU must have AVX and POPCNT.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
+    #[target_feature(enable = "avx,popcnt")]
     #[allow(unsafe_code)]
     unsafe fn link_clearances_avx(&self, dof: usize, qs: &[f64], cap: f32, outs: &mut [Clearances]) -> u32 {
         self.link_clearances_lanes::<super::avx::Avx>(dof, qs, cap, outs)

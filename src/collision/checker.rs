@@ -65,7 +65,8 @@ pub struct CollisionChecker {
 pub enum Simd {
     /// `wide::f32x8` as the build's target features compile it (two SSE halves on baseline x86-64).
     Build,
-    /// 256-bit AVX, compiled in besides and chosen at run time (x86-64 only).
+    /// 256-bit AVX, compiled in besides and chosen at run time (x86-64 only), with POPCNT for the lane counts
+    /// (every AVX CPU has it; baseline x86-64 counts bits in a dozen instructions).
     Avx,
 }
 
@@ -73,7 +74,7 @@ impl Simd {
     /// AVX where the CPU has it and the build does not already use it; otherwise what the build has.
     pub fn detect() -> Simd {
         #[cfg(target_arch = "x86_64")]
-        if !cfg!(target_feature = "avx") && std::arch::is_x86_feature_detected!("avx") {
+        if !cfg!(target_feature = "avx") && Simd::Avx.available() {
             return Simd::Avx;
         }
         Simd::Build
@@ -84,7 +85,7 @@ impl Simd {
         match self {
             Simd::Build => true,
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx => std::arch::is_x86_feature_detected!("avx"),
+            Simd::Avx => std::arch::is_x86_feature_detected!("avx") && std::arch::is_x86_feature_detected!("popcnt"),
             #[cfg(not(target_arch = "x86_64"))]
             Simd::Avx => false,
         }

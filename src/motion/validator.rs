@@ -66,8 +66,10 @@ type EndCache = FxHashMap<u64, (Box<[f64]>, Clearances)>;
 
 /// Default Cartesian sample spacing along edges (m).
 pub const DEFAULT_MAX_STEP: f64 = 0.005;
-/// Joint-space spacing (rad) of the boolean pre-checks.
-const PRECHECK_SPACING: f64 = 0.3;
+/// Joint-space spacing (rad) of the boolean pre-checks: a 1 rad edge (RRT-Connect's range) and its end fill
+/// one batch of eight. On the MotionBenchMaker set (`bench motion --simplify`, seed 0, quiet), 0.3 rad gave a
+/// planning median of 87 us, 0.2 and 0.15 rad 76 to 78 us, 0.1 and 0.07 rad 82 to 85 us.
+const PRECHECK_SPACING: f64 = 0.15;
 
 /// Clearances are computed up to this distance (m): farther obstacles do not limit a step.
 const CLEARANCE_CAP: f32 = 0.1;
