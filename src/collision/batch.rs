@@ -105,6 +105,30 @@ impl RobotGeometry {
         }
     }
 
+    /// Link `k`'s frame in every lane: its joint's frame where the two coincide, else `own[k]` (which
+    /// [`RobotGeometry::link_frames_x8`] filled).
+    #[inline(always)]
+    pub fn link_xf<'a, F: Lane>(&self, k: usize, frames: &'a [X8<F>], own: &'a [X8<F>]) -> &'a X8<F> {
+        let l = &self.links[k];
+        match l.joint {
+            Some(j) if l.offset == Xf::IDENTITY => &frames[j],
+            _ => &own[k],
+        }
+    }
+
+    /// Each link's frame that is not its joint's ([`RobotGeometry::link_xf`]) into `own`, and every link's
+    /// bounding-sphere centre into `centers`.
+    #[inline(always)]
+    pub fn link_frames_x8<F: Lane>(&self, frames: &[X8<F>], own: &mut [X8<F>], centers: &mut [V3<F>]) {
+        for (k, c) in centers.iter_mut().enumerate() {
+            let l = &self.links[k];
+            if !(l.joint.is_some() && l.offset == Xf::IDENTITY) {
+                own[k] = self.link_frame_x8(k, frames);
+            }
+            *c = self.link_xf(k, frames, own).apply_const(l.bound_c);
+        }
+    }
+
     /// [`RobotGeometry::link_frame`] in every lane.
     #[inline(always)]
     pub fn link_frame_x8<F: Lane>(&self, k: usize, frames: &[X8<F>]) -> X8<F> {
@@ -157,9 +181,16 @@ impl<F: Lane> Loaded<F> {
         let joints = dof.min(MAX_DOF);
         // Where each lane's configuration starts (the spare lanes repeat the last).
         let start: [usize; LANES] = std::array::from_fn(|lane| lane.min(count - 1) * dof);
+        // Transposed lane by lane (one bounds check per configuration).
+        let mut t = [[0f32; LANES]; MAX_DOF];
+        for (lane, s) in start.into_iter().enumerate() {
+            for (j, v) in qs[s..s + joints].iter().enumerate() {
+                t[j][lane] = *v as f32;
+            }
+        }
         let mut q8 = [F::zero(); MAX_DOF];
-        for (j, v) in q8.iter_mut().enumerate().take(joints) {
-            *v = F::from_array(start.map(|s| qs[s + j] as f32));
+        for (v, t) in q8.iter_mut().zip(&t).take(joints) {
+            *v = F::from_array(*t);
         }
         Some(Loaded { count, joints, q8 })
     }
@@ -242,11 +273,9 @@ impl CollisionChecker {
         let mut scratch = self.lane_scratch::<F>(dof);
         let LaneScratch { frames, links: lf, centers, spheres, rates, omega, moment, margins } = &mut *scratch;
         r.joint_frames_x8(&q8[..dof], frames);
-        // Each link's bounding-sphere centre, once for the obstacles and every pair it is in.
-        for k in 0..nl {
-            lf[k] = r.link_frame_x8(k, frames);
-            centers[k] = lf[k].apply_const(r.links[k].bound_c);
-        }
+        // Each link's bounding-sphere centre, once for the obstacles and every pair it is in (links on their
+        // joint's frame use it in place).
+        r.link_frames_x8(frames, &mut lf[..nl], &mut centers[..nl]);
         // With a sweep, each link's margin grows by how far it moves (lanes; the plain check fills none).
         let bounds =
             sweep.map(|sw| SweepBounds::new(&sw, &frames[..dof], |i| r.origins[i].1, &r.lever_arms, omega, moment));
@@ -281,7 +310,7 @@ impl CollisionChecker {
                 if mask == 0 {
                     continue;
                 }
-                sc.link(r, k, |c| lf[k].apply_const(c));
+                sc.link(r, k, |c| r.link_xf(k, frames, lf).apply_const(c));
                 for si in l.first..l.first + l.count {
                     let s = &r.spheres[si];
                     let c = sc.get(si);
@@ -338,8 +367,8 @@ impl CollisionChecker {
                     continue;
                 }
                 let rb = F::splat(lb.bound_r);
-                sc.link(r, a, |c| lf[a].apply_const(c));
-                sc.link(r, b, |c| lf[b].apply_const(c));
+                sc.link(r, a, |c| r.link_xf(a, frames, lf).apply_const(c));
+                sc.link(r, b, |c| r.link_xf(b, frames, lf).apply_const(c));
                 for ia in la.first..la.first + la.count {
                     let sa = &r.spheres[ia];
                     let pa = sc.get(ia);
