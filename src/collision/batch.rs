@@ -16,7 +16,7 @@ use wide::f32x8;
 
 use super::checker::{CollisionChecker, MAX_DOF, MAX_LINKS, Simd};
 use super::geometry::{Obstacle, Shape, Xf};
-use super::lanes::{LANES, Lane, V3, X8, le, not_gt};
+use super::lanes::{LANES, Lane, V3, X8, le, not_gt, sin_cos};
 use super::robot::{LinkSpheres, RobotGeometry};
 use super::sweep::{Sweep, SweepBounds};
 
@@ -98,7 +98,7 @@ impl RobotGeometry {
         let mut cur = X8::splat(&Xf::IDENTITY);
         for (i, (o, sign)) in self.origins.iter().enumerate() {
             let m = if i == 0 { X8::splat(o) } else { cur.mul_const(o) };
-            let (s, c) = (F::splat(*sign) * q[i]).sin_cos();
+            let (s, c) = sin_cos(F::splat(*sign) * q[i]);
             let (x, y) = (m.cols[0], m.cols[1]);
             cur = X8 { cols: [x.scale(c).add(y.scale(s)), y.scale(c).sub(x.scale(s)), m.cols[2]], t: m.t };
             frames[i] = cur;
@@ -120,12 +120,16 @@ impl RobotGeometry {
     /// bounding-sphere centre into `centers`.
     #[inline(always)]
     pub fn link_frames_x8<F: Lane>(&self, frames: &[X8<F>], own: &mut [X8<F>], centers: &mut [V3<F>]) {
-        for (k, c) in centers.iter_mut().enumerate() {
+        for (k, (c, own)) in centers.iter_mut().zip(own.iter_mut()).enumerate() {
             let l = &self.links[k];
-            if !(l.joint.is_some() && l.offset == Xf::IDENTITY) {
-                own[k] = self.link_frame_x8(k, frames);
-            }
-            *c = self.link_xf(k, frames, own).apply_const(l.bound_c);
+            let f = match l.joint {
+                Some(j) if l.offset == Xf::IDENTITY => &frames[j],
+                _ => {
+                    *own = self.link_frame_x8(k, frames);
+                    own
+                }
+            };
+            *c = f.apply_const(l.bound_c);
         }
     }
 
@@ -340,12 +344,13 @@ impl CollisionChecker {
                 let (ca, cb) = (centers[a], centers[b]);
                 let d2 = ca.sub(cb).length_squared();
                 tests += open.count_ones() as u64;
+                let bound_rs = F::splat(la.bound_r) + F::splat(lb.bound_r);
                 let two_m = match &bounds {
                     Some(sb) => {
                         // Neither link moves farther than its own swept margin says, so the gap closes by at
                         // most their sum: a pair apart by that needs no pair bound.
                         let loose = margins[a] + margins[b];
-                        let rr = F::splat(la.bound_r) + F::splat(lb.bound_r) + loose;
+                        let rr = bound_rs + loose;
                         if not_gt(d2, rr * rr) & open == 0 {
                             continue;
                         }
@@ -354,10 +359,9 @@ impl CollisionChecker {
                     }
                     None => F::splat(two_margins),
                 };
-                let rr = F::splat(la.bound_r) + F::splat(lb.bound_r) + two_m;
+                let rr = bound_rs + two_m;
                 let mut mask = not_gt(d2, rr * rr) & open;
-                // The pair's gap table (a lookup on two joints).
-                // (Lanes without a bound hold minus infinity.)
+                // The pair's gap table (a lookup on two joints; lanes without a bound hold minus infinity).
                 if mask != 0
                     && let Some((bounds, _)) = r.pair_tables.lower_bounds(i, &q8[..dof], r.opening, mask)
                 {

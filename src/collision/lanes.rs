@@ -54,13 +54,6 @@ pub trait Lane:
     fn zero() -> Self {
         Self::splat(0.0)
     }
-
-    /// Sine and cosine lane by lane ([`sin_cos`]), the same bits on both lane types and in the scalar
-    /// forward kinematics.
-    #[inline(always)]
-    fn sin_cos(self) -> (Self, Self) {
-        sin_cos(self)
-    }
 }
 
 impl Lane for f32x8 {

@@ -53,7 +53,13 @@ impl Group {
         if ix >= self.dims[0] || iy >= self.dims[1] {
             return None;
         }
-        Some(ix * self.dims[1] + iy)
+        Some(self.index(ix, iy))
+    }
+
+    /// The cell at grid indices `ix`, `iy` (on the grid).
+    #[inline(always)]
+    fn index(&self, ix: usize, iy: usize) -> usize {
+        ix * self.dims[1] + iy
     }
 }
 
@@ -184,9 +190,10 @@ impl PairTables {
         let (x, y) = (x.to_array(), y.to_array());
         // Every lane looked up (cell 0 off the grid), with no branch on which lanes are on it.
         let out = std::array::from_fn(|lane| {
-            let cell = if have >> lane & 1 == 1 { x[lane] as usize * t.dims[1] + y[lane] as usize } else { 0 };
+            let on = have >> lane & 1 == 1;
+            let cell = if on { t.index(x[lane] as usize, y[lane] as usize) } else { 0 };
             let v = t.gap.get(cell * t.members + s.member).copied().unwrap_or(f32::NEG_INFINITY);
-            if have >> lane & 1 == 1 { v } else { f32::NEG_INFINITY }
+            if on { v } else { f32::NEG_INFINITY }
         });
         Some((out, have))
     }
