@@ -77,8 +77,12 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
     let (_, problems) = a.problems.load(a.margin, None)?;
     let mut rows: Vec<Row> = Vec::new();
     let mut check_cost_ns: Vec<f64> = Vec::new();
+    // Batched check costs a configuration, in batches of 8 and of 16 (on the lanes chosen, and on the
+    // build's own).
     let mut batch_cost_ns: Vec<f64> = Vec::new();
+    let mut batch16_cost_ns: Vec<f64> = Vec::new();
     let mut batch_build_ns: Vec<f64> = Vec::new();
+    let mut batch16_build_ns: Vec<f64> = Vec::new();
     let mut rake_cost_ns: Vec<f64> = Vec::new();
     let mut batch_disagrees: Vec<String> = Vec::new();
     let budget =
@@ -178,9 +182,9 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             free += checker.is_free(s) as usize;
         }
         check_cost_ns.push(t2.elapsed().as_secs_f64() * 1e9 / samples.len() as f64);
-        // Rakes as the motion validator checks them: eight configurations spread along a random edge as long as
-        // RRT-Connect's step (0.5 rad), checked one by one and eight to a batch; the answers must agree.
-        let mut rakes: Vec<f64> = Vec::with_capacity(250 * 8 * space.dof());
+        // Rakes as the motion validator checks them: 8 and 16 configurations spread along a random edge as long
+        // as RRT-Connect's step (0.5 rad), checked one by one, and 8 or 16 to a batch; the answers must agree.
+        let (mut rakes, mut rakes16) = (Vec::with_capacity(250 * 8 * space.dof()), Vec::new());
         let (mut a0, mut b0, mut qt) = (q.clone(), q.clone(), q.clone());
         for _ in 0..250 {
             space.sample(&mut crng, &mut a0);
@@ -189,9 +193,11 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             for (b, a) in b0.iter_mut().zip(&a0) {
                 *b = a + (*b - a) * (0.5 / d).min(1.0);
             }
-            for i in 0..8 {
-                JointSpace::interpolate(&a0, &b0, (i as f64 + 0.5) / 8.0, &mut qt);
-                rakes.extend_from_slice(&qt);
+            for (k, out) in [(8, &mut rakes), (16, &mut rakes16)] {
+                for i in 0..k {
+                    JointSpace::interpolate(&a0, &b0, (i as f64 + 0.5) / k as f64, &mut qt);
+                    out.extend_from_slice(&qt);
+                }
             }
         }
         let n = rakes.len() / space.dof();
@@ -201,27 +207,30 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             rake_free += checker.is_free(s) as usize;
         }
         rake_cost_ns.push(t3.elapsed().as_secs_f64() * 1e9 / n as f64);
-        // Eight to a batch: the time per configuration and the free ones.
-        let batched = |c: &CollisionChecker| {
+        let rake16_free: usize = rakes16.chunks(space.dof()).map(|s| checker.is_free(s) as usize).sum();
+        // `k` to a batch: the time per configuration and the free ones.
+        let batched = |c: &CollisionChecker, rakes: &[f64], k: usize| {
             let t = Instant::now();
             let free: usize =
-                rakes.chunks(8 * space.dof()).map(|chunk| c.free_mask(space.dof(), chunk).count_ones() as usize).sum();
-            (t.elapsed().as_secs_f64() * 1e9 / n as f64, free)
+                rakes.chunks(k * space.dof()).map(|chunk| c.free_mask(space.dof(), chunk).count_ones() as usize).sum();
+            (t.elapsed().as_secs_f64() * 1e9 * space.dof() as f64 / rakes.len() as f64, free)
         };
-        let (ns, batch_free) = batched(checker);
-        batch_cost_ns.push(ns);
-        if batch_free != rake_free {
-            batch_disagrees.push(format!("{} #{}", row.scene, row.id));
-        }
+        let mut each = |c: &CollisionChecker, to: [&mut Vec<f64>; 2], lanes: &str| {
+            for ((rakes, k, expected), to) in [(&rakes, 8, rake_free), (&rakes16, 16, rake16_free)].into_iter().zip(to)
+            {
+                let (ns, free) = batched(c, rakes, k);
+                to.push(ns);
+                if free != expected {
+                    batch_disagrees.push(format!("{} #{} (batches of {k}{lanes})", row.scene, row.id));
+                }
+            }
+        };
+        each(checker, [&mut batch_cost_ns, &mut batch16_cost_ns], "");
         // The same batches on the build's own lanes, where the checker chose others at run time.
         if checker.simd() != Simd::Build {
             let mut build = checker.clone();
             build.set_simd(Simd::Build);
-            let (ns, build_free) = batched(&build);
-            batch_build_ns.push(ns);
-            if build_free != rake_free {
-                batch_disagrees.push(format!("{} #{} (the build's lanes)", row.scene, row.id));
-            }
+            each(&build, [&mut batch_build_ns, &mut batch16_build_ns], ", the build's lanes");
         }
         std::hint::black_box(free);
         rows.push(row);
@@ -253,7 +262,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         );
         outln!("{}", a.problems.describe_robot());
         outln!(
-            "{:<16} {:>6} {:>7} {:>7} {:>10} {:>10} {:>11} {:>9} {:>9} {:>9} {:>8} {:>8}",
+            "{:<16} {:>6} {:>7} {:>7} {:>10} {:>10} {:>11} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8}",
             "scene",
             "valid",
             "solved",
@@ -265,9 +274,10 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             "simpl len",
             "checks",
             "check ns",
-            "batch ns"
+            "batch ns",
+            "by 16"
         );
-        outln!("{:>129}", "(edges)");
+        outln!("{:>138}", "(edges)");
     }
     let (mut overall_median, mut overall_first) = (f64::NAN, f64::NAN);
     let (mut overall_simplify, mut overall_whole) = (f64::NAN, f64::NAN);
@@ -295,17 +305,18 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         }
         let cost = percentile(check_cost_ns.iter().copied(), 0.5);
         let batch_cost = percentile(batch_cost_ns.iter().copied(), 0.5);
+        let batch16_cost = percentile(batch16_cost_ns.iter().copied(), 0.5);
         if a.json {
             outln!(
                 "{}",
                 serde_json::json!({"scene": sc, "valid": valid, "solved": solved.len(), "paths_checked": checked,
                 "median_plan_us": med, "median_first_run_plan_us": first, "median_whole_call_us": whole, "p95_plan_us": p95, "median_simplify_us": percentile(st.iter().copied(), 0.5),
                 "median_length": percentile(l.iter().copied(), 0.5), "median_simplified_length": percentile(ls.iter().copied(), 0.5),
-                "median_checks": percentile(c.iter().copied(), 0.5), "median_edges": percentile(e.iter().copied(), 0.5), "configuration_check_ns": cost, "batched_check_ns": batch_cost})
+                "median_checks": percentile(c.iter().copied(), 0.5), "median_edges": percentile(e.iter().copied(), 0.5), "configuration_check_ns": cost, "batched_check_ns": batch_cost, "batched_16_check_ns": batch16_cost})
             );
         } else {
             outln!(
-                "{:<16} {:>6} {:>7} {:>7} {:>10.1} {:>10.1} {:>11.1} {:>9.3} {:>9.3} {:>9.0} {:>8.0} {:>8.0} {:>6.0}",
+                "{:<16} {:>6} {:>7} {:>7} {:>10.1} {:>10.1} {:>11.1} {:>9.3} {:>9.3} {:>9.0} {:>8.0} {:>8.0} {:>8.0} {:>6.0}",
                 sc,
                 valid,
                 solved.len(),
@@ -318,6 +329,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
                 percentile(c.iter().copied(), 0.5),
                 cost,
                 batch_cost,
+                batch16_cost,
                 percentile(e.iter().copied(), 0.5)
             );
         }
@@ -339,19 +351,26 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
             outln!("  NOT REPEATABLE (another path from the same seed): {} #{}", r.scene, r.id);
         }
         let med = |v: &[f64]| percentile(v.iter().copied(), 0.5);
-        let (rake, batch) = (med(&rake_cost_ns), med(&batch_cost_ns));
+        let (rake, batch, batch16) = (med(&rake_cost_ns), med(&batch_cost_ns), med(&batch16_cost_ns));
         outln!(
-            "\nconfiguration check, median over problems: {:.0} ns random configurations one by one; rakes of 8 along \
-             0.5 rad edges: {rake:.0} ns one by one, {batch:.0} ns a configuration batched ({:.2}x)",
+            "\nconfiguration check, median over problems: {:.0} ns random configurations one by one; rakes along \
+             0.5 rad edges: {rake:.0} ns one by one, batched {batch:.0} ns a configuration by 8 ({:.2}x) and \
+             {batch16:.0} ns by 16 ({:.2}x)",
             med(&check_cost_ns),
-            rake / batch
+            rake / batch,
+            rake / batch16
         );
         // Every problem's checker chose its lanes the same way (`Simd::detect`).
         let simd = problems.first().map_or(Simd::Build, |p| p.checker.simd());
         outln!("batched on {}", kitchen_sim::collision::lanes::describe_simd(simd));
         if !batch_build_ns.is_empty() {
-            let b = med(&batch_build_ns);
-            outln!("the same batches on the build's own lanes: {b:.0} ns a configuration ({:.2}x slower)", b / batch);
+            let (b, b16) = (med(&batch_build_ns), med(&batch16_build_ns));
+            outln!(
+                "the same batches on the build's own lanes: {b:.0} ns a configuration by 8 ({:.2}x slower), {b16:.0} ns \
+                 by 16 ({:.2}x slower)",
+                b / batch,
+                b16 / batch16
+            );
         }
         if let Some(v) = vamp_median_us {
             outln!(

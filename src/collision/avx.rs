@@ -14,7 +14,7 @@
 use std::arch::x86_64::*;
 use std::ops::{Add, BitOr, Div, Mul, Sub};
 
-use super::lanes::{LANES, Lane};
+use super::lanes::{Lane, MAX_LANES};
 
 /// Eight f32 lanes in an AVX register.
 #[derive(Clone, Copy, Debug)]
@@ -64,17 +64,18 @@ impl BitOr for Avx {
 }
 
 impl Lane for Avx {
+    const N: usize = 8;
     #[inline(always)]
     fn splat(v: f32) -> Avx {
         Avx(unsafe { _mm256_set1_ps(v) })
     }
     #[inline(always)]
-    fn from_array(a: [f32; LANES]) -> Avx {
+    fn from_array(a: [f32; MAX_LANES]) -> Avx {
         Avx(unsafe { _mm256_loadu_ps(a.as_ptr()) })
     }
     #[inline(always)]
-    fn to_array(self) -> [f32; LANES] {
-        let mut a = [0f32; LANES];
+    fn to_array(self) -> [f32; MAX_LANES] {
+        let mut a = [0f32; MAX_LANES];
         unsafe { _mm256_storeu_ps(a.as_mut_ptr(), self.0) };
         a
     }

@@ -5,9 +5,10 @@
 //! its answer is the scalar answer bit for bit (tested), and the batch is only faster. Hand-written (not a
 //! general SIMD collision library) because that identity is what lets the planners mix the two freely.
 //!
-//! The kernels are generic over the lane type ([`Lane`]) and compiled twice: on `wide::f32x8` as the build
-//! targets it, and, on x86-64, inside a function compiled with AVX enabled, on 256-bit AVX lanes
-//! (`collision::avx`); the checker calls the one [`Simd::detect`] chose. Both give the same bits (tested).
+//! The kernels are generic over the lane type ([`Lane`]) and compiled three times: on `wide::f32x8` as the
+//! build targets it, and, on x86-64, inside functions compiled with AVX enabled, on eight 256-bit AVX lanes
+//! (`collision::avx`), and with AVX-512 F and DQ, on sixteen lanes (`collision::avx512`); the checker calls
+//! the one [`Simd::detect`] chose, on as many kernel calls as a batch needs. All give the same bits (tested).
 
 use std::cell::RefCell;
 use std::ops::{Add, Sub};
@@ -16,7 +17,7 @@ use wide::f32x8;
 
 use super::checker::{CollisionChecker, MAX_DOF, MAX_LINKS, Simd};
 use super::geometry::{Obstacle, Shape, Xf};
-use super::lanes::{LANES, Lane, V3, X8, le, not_gt, sin_cos};
+use super::lanes::{Lane, MAX_LANES, V3, X8, le, not_gt, sin_cos};
 use super::robot::{LinkSpheres, RobotGeometry};
 use super::sweep::{Sweep, SweepBounds};
 
@@ -65,6 +66,13 @@ impl Scratched for f32x8 {
 impl Scratched for super::avx::Avx {
     fn cell(c: &CollisionChecker) -> &RefCell<LaneScratch<super::avx::Avx>> {
         &c.lanes_avx
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Scratched for super::avx512::Avx512 {
+    fn cell(c: &CollisionChecker) -> &RefCell<LaneScratch<super::avx512::Avx512>> {
+        &c.lanes_avx512
     }
 }
 
@@ -163,8 +171,8 @@ impl CollisionChecker {
     }
 }
 
-/// Up to eight configurations on lanes: lane `i` holds configuration `i`; the spare lanes repeat the last
-/// and are never reported.
+/// Up to [`Lane::N`] configurations on lanes: lane `i` holds configuration `i`; the spare lanes repeat the
+/// last and are never reported.
 pub(super) struct Loaded<F> {
     pub count: usize,
     /// Joints per configuration used (at most [`MAX_DOF`]).
@@ -174,20 +182,20 @@ pub(super) struct Loaded<F> {
 }
 
 impl<F: Lane> Loaded<F> {
-    /// The first `limit` (at most eight) configurations of `qs` (`dof` values each), or `None` if there are
-    /// none.
+    /// The first `limit` (at most [`Lane::N`]) configurations of `qs` (`dof` values each), or `None` if there
+    /// are none.
     #[inline(always)]
     pub fn new(dof: usize, qs: &[f64], limit: usize) -> Option<Loaded<F>> {
-        let count = qs.len().checked_div(dof).unwrap_or(0).min(LANES).min(limit);
+        let count = qs.len().checked_div(dof).unwrap_or(0).min(F::N).min(limit);
         if count == 0 {
             return None;
         }
         let joints = dof.min(MAX_DOF);
         // Where each lane's configuration starts (the spare lanes repeat the last).
-        let start: [usize; LANES] = std::array::from_fn(|lane| lane.min(count - 1) * dof);
+        let start: [usize; MAX_LANES] = std::array::from_fn(|lane| lane.min(count - 1) * dof);
         // Transposed lane by lane (one bounds check per configuration).
-        let mut t = [[0f32; LANES]; MAX_DOF];
-        for (lane, s) in start.into_iter().enumerate() {
+        let mut t = [[0f32; MAX_LANES]; MAX_DOF];
+        for (lane, s) in start.into_iter().enumerate().take(F::N) {
             for (j, v) in qs[s..s + joints].iter().enumerate() {
                 t[j][lane] = *v as f32;
             }
@@ -206,21 +214,21 @@ impl<F: Lane> Loaded<F> {
 }
 
 impl CollisionChecker {
-    /// Which of up to eight configurations are collision-free: `qs` holds them one after another, `dof`
-    /// values each; bit `i` of the result is set when configuration `i` is free, exactly when
-    /// [`CollisionChecker::is_free`] says so. Configurations past the eighth are not looked at.
+    /// Which of up to sixteen ([`MAX_LANES`]) configurations are collision-free: `qs` holds them one after
+    /// another, `dof` values each; bit `i` of the result is set when configuration `i` is free, exactly when
+    /// [`CollisionChecker::is_free`] says so. Configurations past the sixteenth are not looked at.
     pub fn free_mask(&self, dof: usize, qs: &[f64]) -> u32 {
         self.free_mask_dispatch::<false>(dof, qs, None)
     }
 
-    /// Whether all of up to eight configurations (as [`CollisionChecker::free_mask`]) are collision-free:
+    /// Whether all of up to sixteen configurations (as [`CollisionChecker::free_mask`]) are collision-free:
     /// its answer to that question, sooner where one is not (the batch stops at its first contact).
     pub fn all_free(&self, dof: usize, qs: &[f64]) -> bool {
-        let n = qs.len().checked_div(dof).unwrap_or(0).min(LANES);
+        let n = qs.len().checked_div(dof).unwrap_or(0).min(MAX_LANES);
         self.free_mask_dispatch::<true>(dof, qs, None) == (1 << n) - 1
     }
 
-    /// Which of up to eight configurations stay collision-free while the robot moves `reach` either way
+    /// Which of up to sixteen configurations stay collision-free while the robot moves `reach` either way
     /// (in the edge's parameter) along an edge whose joint change is `step`: each link inflated by how far it
     /// can move, and each self-collision pair needing as much more gap as the joints between its links can
     /// close, by the bounds of [`super::sweep`] at each configuration. A set bit proves every configuration
@@ -235,16 +243,21 @@ impl CollisionChecker {
     /// With `FIRST`, the batch stops at its first contact: the mask is then only right as "all free or not".
     /// (A constant, so that the plain check pays nothing for it.)
     fn free_mask_dispatch<const FIRST: bool>(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
+        let n = qs.len().checked_div(dof).unwrap_or(0).min(MAX_LANES);
         match self.simd {
-            // SAFETY: `Simd::Avx` is only chosen where the CPU has AVX and POPCNT.
+            // SAFETY: `Simd::Avx512` is only chosen where the CPU has AVX-512 F and DQ, AVX and POPCNT.
             #[cfg(target_arch = "x86_64")]
             #[allow(unsafe_code)]
-            Simd::Avx => unsafe { self.free_mask_avx::<FIRST>(dof, qs, sweep) },
-            _ => self.free_mask_lanes::<f32x8, FIRST>(dof, qs, sweep),
+            Simd::Avx512 if n > 8 => unsafe { self.free_mask_avx512::<FIRST>(dof, qs, sweep) },
+            // SAFETY: `Simd::Avx` and `Simd::Avx512` are only chosen where the CPU has AVX and POPCNT.
+            #[cfg(target_arch = "x86_64")]
+            #[allow(unsafe_code)]
+            Simd::Avx | Simd::Avx512 => unsafe { self.free_mask_avx::<FIRST>(dof, qs, sweep) },
+            _ => self.free_mask_chunks::<f32x8, FIRST>(dof, qs, sweep),
         }
     }
 
-    /// [`CollisionChecker::free_mask_lanes`] on 256-bit AVX lanes.
+    /// [`CollisionChecker::free_mask_chunks`] on 256-bit AVX lanes.
     ///
     /// # Safety
     /// The CPU must have AVX and POPCNT.
@@ -252,7 +265,42 @@ impl CollisionChecker {
     #[target_feature(enable = "avx,popcnt")]
     #[allow(unsafe_code)]
     unsafe fn free_mask_avx<const FIRST: bool>(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
-        self.free_mask_lanes::<super::avx::Avx, FIRST>(dof, qs, sweep)
+        self.free_mask_chunks::<super::avx::Avx, FIRST>(dof, qs, sweep)
+    }
+
+    /// [`CollisionChecker::free_mask_chunks`] on sixteen AVX-512 lanes.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F and DQ, AVX and POPCNT.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx,popcnt")]
+    #[allow(unsafe_code)]
+    unsafe fn free_mask_avx512<const FIRST: bool>(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
+        self.free_mask_chunks::<super::avx512::Avx512, FIRST>(dof, qs, sweep)
+    }
+
+    /// Up to [`MAX_LANES`] configurations, [`Lane::N`] to a kernel call ([`CollisionChecker::free_mask_lanes`]);
+    /// with `FIRST`, none after a call that found a contact.
+    #[inline(always)]
+    fn free_mask_chunks<F: Scratched, const FIRST: bool>(
+        &self,
+        dof: usize,
+        qs: &[f64],
+        sweep: Option<Sweep<'_>>,
+    ) -> u32 {
+        let n = qs.len().checked_div(dof).unwrap_or(0).min(MAX_LANES);
+        let mut mask = 0;
+        let mut at = 0;
+        while at < n {
+            let k = (n - at).min(F::N);
+            let m = self.free_mask_lanes::<F, FIRST>(dof, &qs[at * dof..(at + k) * dof], sweep);
+            mask |= m << at;
+            if FIRST && m != (1 << k) - 1 {
+                break;
+            }
+            at += k;
+        }
+        mask
     }
 
     /// [`CollisionChecker::free_mask`] (or, with a sweep, [`CollisionChecker::free_mask_swept`]) on lanes of
@@ -264,7 +312,7 @@ impl CollisionChecker {
         qs: &[f64],
         sweep: Option<Sweep<'_>>,
     ) -> u32 {
-        let Some(loaded) = Loaded::<F>::new(dof, qs, LANES) else { return 0 };
+        let Some(loaded) = Loaded::<F>::new(dof, qs, F::N) else { return 0 };
         let live = loaded.live();
         // The lanes still to check: none after a contact when stopping at the first.
         let open_of = |hit: u32| if FIRST && hit != 0 { 0 } else { live & !hit };
@@ -445,20 +493,23 @@ pub(crate) mod tests {
         CollisionChecker::new(g, env, 0.01)
     }
 
-    /// The lane types this CPU runs (the build's own, and AVX where the CPU has it).
+    /// The lane types this CPU runs (the build's own, and AVX and AVX-512 where the CPU has them).
     pub(in crate::collision) fn lane_types() -> Vec<Simd> {
-        [Simd::Build, Simd::Avx].into_iter().filter(|s| s.available()).collect()
+        [Simd::Build, Simd::Avx, Simd::Avx512].into_iter().filter(|s| s.available()).collect()
     }
 
-    /// The checker runs its batches on AVX where the CPU has it and the build does not already use it.
+    /// The checker runs its batches on AVX-512 or AVX where the CPU has them and the build does not already use
+    /// AVX.
     #[test]
     fn avx_lanes_are_chosen_where_the_cpu_has_them() {
         let c = cluttered(0);
         #[cfg(target_arch = "x86_64")]
-        let expected = if !cfg!(target_feature = "avx") && std::arch::is_x86_feature_detected!("avx") {
-            Simd::Avx
-        } else {
+        let expected = if cfg!(target_feature = "avx") || !std::arch::is_x86_feature_detected!("avx") {
             Simd::Build
+        } else if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512dq") {
+            Simd::Avx512
+        } else {
+            Simd::Avx
         };
         #[cfg(not(target_arch = "x86_64"))]
         let expected = Simd::Build;
@@ -482,7 +533,7 @@ pub(crate) mod tests {
             let dof = c.robot.dof();
             let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
             for round in 0..300 {
-                let n = 1 + round % LANES;
+                let n = 1 + round % MAX_LANES;
                 let mut qs = vec![0.0; n * dof];
                 for q in qs.chunks_mut(dof) {
                     space.sample(&mut rng, q);
@@ -506,9 +557,9 @@ pub(crate) mod tests {
         let space = JointSpace::new(&r.limits);
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         for _ in 0..100 {
-            let mut qs = vec![[0f32; LANES]; dof];
+            let mut qs = vec![[0f32; 8]; dof];
             let mut q = vec![0.0; dof];
-            for lane in 0..LANES {
+            for lane in 0..8 {
                 space.sample(&mut rng, &mut q);
                 for j in 0..dof {
                     qs[j][lane] = q[j] as f32;
@@ -517,7 +568,7 @@ pub(crate) mod tests {
             let q8: Vec<f32x8> = qs.iter().map(|l| f32x8::from_array(*l)).collect();
             let mut f8 = vec![X8::splat(&Xf::IDENTITY); dof];
             r.joint_frames_x8(&q8, &mut f8);
-            for lane in 0..LANES {
+            for lane in 0..8 {
                 let ql: Vec<f32> = qs.iter().map(|l| l[lane]).collect();
                 let mut f = vec![Xf::IDENTITY; dof];
                 r.joint_frames(&ql, &mut f);
@@ -545,7 +596,7 @@ pub(crate) mod tests {
             let mut rng = ChaCha8Rng::seed_from_u64(300 + seed);
             let (mut full_tests, mut first_tests) = (0, 0);
             for round in 0..300 {
-                let n = 1 + round % LANES;
+                let n = 1 + round % MAX_LANES;
                 let mut qs = vec![0.0; n * dof];
                 // Neighbours along an edge, as the validator checks them.
                 let (mut a, mut b) = (vec![0.0; dof], vec![0.0; dof]);

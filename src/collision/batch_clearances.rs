@@ -1,4 +1,4 @@
-//! Clearances for up to eight configurations at once, one per SIMD lane: the conservative-advancement
+//! Clearances for up to eight configurations at once, one per SIMD lane (sixteen as two such batches): the conservative-advancement
 //! clearances of [`CollisionChecker::link_clearances`] (per-link obstacle clearances, close self-collision
 //! pairs, lever arms, bounding spheres and joint axes), with each lane repeating the scalar computation's
 //! arithmetic and its order of comparisons, so that every lane's [`Clearances`] is the scalar one bit for bit
@@ -11,7 +11,7 @@ use wide::f32x8;
 use super::batch::{LaneScratch, Loaded, Scratched};
 use super::checker::{Clearances, ClosePair, CollisionChecker, MAX_LINKS, Simd};
 use super::geometry::{Obstacle, Shape};
-use super::lanes::{LANES, Lane, V3, X8, bits, each_lane, set};
+use super::lanes::{Lane, MAX_LANES, V3, X8, bits, each_lane, set};
 use super::robot::{LinkSpheres, RobotGeometry};
 
 /// Where the scalar clearance switches from a link's bound to its spheres (m); see `link_clearances`.
@@ -58,21 +58,22 @@ fn spheres_to_bound<F: Lane>(r: &RobotGeometry, sc: &LinkSpheres<'_, V3<F>>, k: 
 }
 
 impl CollisionChecker {
-    /// [`CollisionChecker::link_clearances`] for up to eight configurations (`qs`: one after another, `dof`
-    /// values each), into `outs[i]` for configuration `i`, each as the scalar call writes it. Returns the
-    /// configurations whose clearances are all positive (bit `i`). Configurations past the eighth, or past
-    /// `outs`, are not looked at.
+    /// [`CollisionChecker::link_clearances`] for up to sixteen ([`MAX_LANES`]) configurations (`qs`: one after
+    /// another, `dof` values each), into `outs[i]` for configuration `i`, each as the scalar call writes it.
+    /// Returns the configurations whose clearances are all positive (bit `i`). Configurations past the
+    /// sixteenth, or past `outs`, are not looked at. Eight lanes at a time on every lane type (on AVX-512, as on
+    /// AVX: these batches are of eight).
     pub fn link_clearances_batch(&self, dof: usize, qs: &[f64], cap: f32, outs: &mut [Clearances]) -> u32 {
         match self.simd {
-            // SAFETY: `Simd::Avx` is only chosen where the CPU has AVX and POPCNT.
+            // SAFETY: `Simd::Avx` and `Simd::Avx512` are only chosen where the CPU has AVX and POPCNT.
             #[cfg(target_arch = "x86_64")]
             #[allow(unsafe_code)]
-            Simd::Avx => unsafe { self.link_clearances_avx(dof, qs, cap, outs) },
-            _ => self.link_clearances_lanes::<f32x8>(dof, qs, cap, outs),
+            Simd::Avx | Simd::Avx512 => unsafe { self.link_clearances_avx(dof, qs, cap, outs) },
+            _ => self.link_clearances_chunks::<f32x8>(dof, qs, cap, outs),
         }
     }
 
-    /// [`CollisionChecker::link_clearances_lanes`] on 256-bit AVX lanes.
+    /// [`CollisionChecker::link_clearances_chunks`] on 256-bit AVX lanes.
     ///
     /// # Safety
     /// The CPU must have AVX and POPCNT.
@@ -80,7 +81,23 @@ impl CollisionChecker {
     #[target_feature(enable = "avx,popcnt")]
     #[allow(unsafe_code)]
     unsafe fn link_clearances_avx(&self, dof: usize, qs: &[f64], cap: f32, outs: &mut [Clearances]) -> u32 {
-        self.link_clearances_lanes::<super::avx::Avx>(dof, qs, cap, outs)
+        self.link_clearances_chunks::<super::avx::Avx>(dof, qs, cap, outs)
+    }
+
+    /// Up to [`MAX_LANES`] configurations, [`Lane::N`] to a call of
+    /// [`CollisionChecker::link_clearances_lanes`].
+    #[inline(always)]
+    fn link_clearances_chunks<F: Scratched>(&self, dof: usize, qs: &[f64], cap: f32, outs: &mut [Clearances]) -> u32 {
+        let n = qs.len().checked_div(dof).unwrap_or(0).min(outs.len()).min(MAX_LANES);
+        let mut mask = 0;
+        let mut at = 0;
+        while at < n {
+            let k = (n - at).min(F::N);
+            mask |=
+                self.link_clearances_lanes::<F>(dof, &qs[at * dof..(at + k) * dof], cap, &mut outs[at..at + k]) << at;
+            at += k;
+        }
+        mask
     }
 
     /// [`CollisionChecker::link_clearances_batch`] on lanes of type `F`.
@@ -170,7 +187,7 @@ impl CollisionChecker {
                 }
             }
         }
-        let mut clear_by_lane = [[0f32; LANES]; MAX_LINKS];
+        let mut clear_by_lane = [[0f32; MAX_LANES]; MAX_LINKS];
         for (by_lane, c) in clear_by_lane.iter_mut().zip(&clear[..nl]) {
             *by_lane = c.to_array();
         }
@@ -301,16 +318,16 @@ mod tests {
             let dof = c.robot.dof();
             let mut rng = ChaCha8Rng::seed_from_u64(200 + seed);
             let (mut a, mut b) = (vec![0.0; dof], vec![0.0; dof]);
-            let mut outs = vec![Clearances::default(); LANES];
+            let mut outs = vec![Clearances::default(); MAX_LANES];
             let mut scalar = Clearances::default();
             for round in 0..150 {
-                let count = 1 + round % LANES;
+                let count = 1 + round % MAX_LANES;
                 space.sample(&mut rng, &mut a);
                 space.sample(&mut rng, &mut b);
                 let len = rng.random_range(0.05..1.5) / JointSpace::distance(&a, &b).max(1e-9);
                 let mut qs = vec![0.0; count * dof];
                 for (i, q) in qs.chunks_mut(dof).enumerate() {
-                    JointSpace::interpolate(&a, &b, len.min(1.0) * i as f64 / LANES as f64, q);
+                    JointSpace::interpolate(&a, &b, len.min(1.0) * i as f64 / MAX_LANES as f64, q);
                 }
                 let cap = if round % 3 == 0 { 0.2 } else { 0.1 };
                 let mask = c.link_clearances_batch(dof, &qs, cap, &mut outs);

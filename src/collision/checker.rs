@@ -57,25 +57,37 @@ pub struct CollisionChecker {
     pub(crate) lanes: std::cell::RefCell<super::batch::LaneScratch>,
     #[cfg(target_arch = "x86_64")]
     pub(crate) lanes_avx: std::cell::RefCell<super::batch::LaneScratch<super::avx::Avx>>,
+    #[cfg(target_arch = "x86_64")]
+    pub(crate) lanes_avx512: std::cell::RefCell<super::batch::LaneScratch<super::avx512::Avx512>>,
     scalar: std::cell::RefCell<Scratch>,
 }
 
-/// The instructions the batched checks run on. Both give the same bits; only the speed differs.
+/// The instructions the batched checks run on. All give the same bits; only the speed differs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Simd {
-    /// `wide::f32x8` as the build's target features compile it (two SSE halves on baseline x86-64).
+    /// `wide::f32x8` as the build's target features compile it (two SSE halves on baseline x86-64), eight
+    /// configurations at a time.
     Build,
     /// 256-bit AVX, compiled in besides and chosen at run time (x86-64 only), with POPCNT for the lane counts
-    /// (every AVX CPU has it; baseline x86-64 counts bits in a dozen instructions).
+    /// (every AVX CPU has it; baseline x86-64 counts bits in a dozen instructions), eight at a time.
     Avx,
+    /// [`Simd::Avx`] for batches of up to eight, and sixteen lanes of AVX-512 (F and DQ) for larger ones
+    /// (x86-64 only, chosen at run time). A half-full batch of sixteen costs more than a full one of eight
+    /// (measured: about 1.5 times), so small batches stay on eight lanes.
+    Avx512,
 }
 
 impl Simd {
-    /// AVX where the CPU has it and the build does not already use it; otherwise what the build has.
+    /// The widest of these the CPU has, where the build does not already use AVX; otherwise what the build has.
     pub fn detect() -> Simd {
         #[cfg(target_arch = "x86_64")]
-        if !cfg!(target_feature = "avx") && Simd::Avx.available() {
-            return Simd::Avx;
+        if !cfg!(target_feature = "avx") {
+            if Simd::Avx512.available() {
+                return Simd::Avx512;
+            }
+            if Simd::Avx.available() {
+                return Simd::Avx;
+            }
         }
         Simd::Build
     }
@@ -86,8 +98,22 @@ impl Simd {
             Simd::Build => true,
             #[cfg(target_arch = "x86_64")]
             Simd::Avx => std::arch::is_x86_feature_detected!("avx") && std::arch::is_x86_feature_detected!("popcnt"),
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => {
+                Simd::Avx.available()
+                    && std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512dq")
+            }
             #[cfg(not(target_arch = "x86_64"))]
-            Simd::Avx => false,
+            Simd::Avx | Simd::Avx512 => false,
+        }
+    }
+
+    /// The most configurations one of its kernels checks at a time.
+    pub fn lanes(self) -> usize {
+        match self {
+            Simd::Avx512 => 16,
+            Simd::Build | Simd::Avx => 8,
         }
     }
 }
@@ -216,6 +242,8 @@ impl CollisionChecker {
             lanes: Default::default(),
             #[cfg(target_arch = "x86_64")]
             lanes_avx: Default::default(),
+            #[cfg(target_arch = "x86_64")]
+            lanes_avx512: Default::default(),
             scalar: Default::default(),
         }
     }

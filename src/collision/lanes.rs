@@ -1,9 +1,10 @@
-//! Eight f32 lanes of 3-vectors and rigid transforms (structure of arrays over a [`Lane`] type: `wide::f32x8`
-//! or, chosen at run time, `collision::avx::Avx`), for checking eight configurations at once. Every operation
+//! Lanes of 3-vectors and rigid transforms (structure of arrays over a [`Lane`] type: eight lanes of
+//! `wide::f32x8`, or, chosen at run time, eight of `collision::avx::Avx` or sixteen of
+//! `collision::avx512::Avx512`), for checking eight or sixteen configurations at once. Every operation
 //! repeats, lane by lane, the arithmetic of the scalar types in [`super::geometry`] (glam's `Vec3A`, `Mat3A`
 //! and [`Xf`]) in the same order, with no fused multiply-add, so a lane holds the scalar result bit for bit.
 //! `wide` compiles to AVX where the build enables it, to two SSE halves on baseline x86-64, and to portable
-//! code elsewhere; the bits are the same in each, and in the run-time AVX lanes.
+//! code elsewhere; the bits are the same in each, and in the run-time AVX and AVX-512 lanes.
 //!
 //! Sines and cosines come from one lane-wise function ([`sin_cos`]) built from the [`Lane`] operations; the
 //! scalar forward kinematics calls it too (eight joints to a call), so both paths see the same angles' bits,
@@ -15,13 +16,15 @@ use wide::f32x8;
 
 use super::geometry::{Vec3A, Xf};
 
-/// Lanes per batch.
-pub const LANES: usize = 8;
+/// Lanes of the widest lane type ([`Lane::N`] of the 16-lane AVX-512 type): lane arrays are this long, and a
+/// narrower type uses the first [`Lane::N`].
+pub const MAX_LANES: usize = 16;
 
-/// Eight f32 lanes: the operations the batched checks use, each one instruction (or two SSE halves) on x86-64.
-/// Implemented by `wide::f32x8` (what the build's target features give) and by `collision::avx::Avx` (256-bit
-/// AVX, chosen at run time where the CPU has it). Both round every operation as IEEE 754 does, with no fused
-/// multiply-add, so they give the same bits.
+/// [`Lane::N`] f32 lanes: the operations the batched checks use, each one instruction (or two SSE halves) on
+/// x86-64. Implemented by `wide::f32x8` (what the build's target features give), `collision::avx::Avx` (eight
+/// lanes of 256-bit AVX) and `collision::avx512::Avx512` (sixteen of AVX-512), the last two chosen at run time
+/// where the CPU has them. All round every operation as IEEE 754 does, with no fused multiply-add, so they give
+/// the same bits.
 pub trait Lane:
     Copy
     + std::fmt::Debug
@@ -31,9 +34,15 @@ pub trait Lane:
     + Div<Output = Self>
     + BitOr<Output = Self>
 {
+    /// Lanes in one value (8 or 16).
+    const N: usize;
+    /// Every lane set.
+    const ALL: u32 = (1 << Self::N) - 1;
     fn splat(v: f32) -> Self;
-    fn from_array(a: [f32; LANES]) -> Self;
-    fn to_array(self) -> [f32; LANES];
+    /// The first [`Lane::N`] values of `a`.
+    fn from_array(a: [f32; MAX_LANES]) -> Self;
+    /// The lanes, then zeros.
+    fn to_array(self) -> [f32; MAX_LANES];
     fn sqrt(self) -> Self;
     fn abs(self) -> Self;
     /// SSE's `maxps`: `o` where either is not a number.
@@ -57,17 +66,19 @@ pub trait Lane:
 }
 
 impl Lane for f32x8 {
+    const N: usize = 8;
     #[inline(always)]
     fn splat(v: f32) -> Self {
         f32x8::splat(v)
     }
     #[inline(always)]
-    fn from_array(a: [f32; LANES]) -> Self {
-        f32x8::from_array(a)
+    fn from_array(a: [f32; MAX_LANES]) -> Self {
+        f32x8::from_array(std::array::from_fn(|i| a[i]))
     }
     #[inline(always)]
-    fn to_array(self) -> [f32; LANES] {
-        f32x8::to_array(self)
+    fn to_array(self) -> [f32; MAX_LANES] {
+        let a = f32x8::to_array(self);
+        std::array::from_fn(|i| if i < 8 { a[i] } else { 0.0 })
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
@@ -271,7 +282,7 @@ pub fn le<F: Lane>(a: F, b: F) -> u32 {
 /// Lanes where `!(a > b)` (true for not-a-number, as a scalar check's negated `>`).
 #[inline(always)]
 pub fn not_gt<F: Lane>(a: F, b: F) -> u32 {
-    !bits(a.simd_gt(b)) & ((1 << LANES) - 1)
+    !bits(a.simd_gt(b)) & F::ALL
 }
 
 /// The lanes set in `bits`, lowest first.
@@ -300,6 +311,10 @@ pub fn describe_simd(simd: super::checker::Simd) -> String {
     let lanes = match simd {
         super::checker::Simd::Build => build.to_string(),
         super::checker::Simd::Avx => format!("AVX (256-bit), chosen at run time (the build's own lanes: {build})"),
+        super::checker::Simd::Avx512 => format!(
+            "AVX-512 F and DQ (16 lanes, 512-bit) for batches of more than 8 and AVX (8 lanes, 256-bit) for the \
+             rest, chosen at run time (the build's own lanes: {build})"
+        ),
     };
     // No lane operation fuses a multiply and an add, whatever the build enables.
     let fma = "no fused multiply-add";
@@ -312,7 +327,10 @@ pub fn describe_simd(simd: super::checker::Simd) -> String {
         if std::arch::is_x86_feature_detected!("fma") {
             f.push("fma");
         }
-        if !cfg!(target_feature = "avx512f") && std::arch::is_x86_feature_detected!("avx512f") {
+        if simd != super::checker::Simd::Avx512
+            && !cfg!(target_feature = "avx512f")
+            && std::arch::is_x86_feature_detected!("avx512f")
+        {
             f.push("avx512f");
         }
         if f.is_empty() { String::new() } else { format!("; this CPU also has {}, unused", f.join(", ")) }
@@ -376,8 +394,8 @@ pub fn sin_cos<F: Lane>(a: F) -> (F, F) {
 /// Sines and cosines of up to any number of angles, eight to a call of [`sin_cos`].
 #[inline]
 pub fn sin_cos_each(a: &[f32], sin: &mut [f32], cos: &mut [f32]) {
-    for ((a, s), c) in a.chunks(LANES).zip(sin.chunks_mut(LANES)).zip(cos.chunks_mut(LANES)) {
-        let mut v = [0f32; LANES];
+    for ((a, s), c) in a.chunks(8).zip(sin.chunks_mut(8)).zip(cos.chunks_mut(8)) {
+        let mut v = [0f32; 8];
         v[..a.len()].copy_from_slice(a);
         let (vs, vc) = sin_cos(f32x8::from_array(v));
         s.copy_from_slice(&vs.as_array()[..a.len()]);
@@ -404,7 +422,7 @@ mod tests {
     fn lanes_repeat_the_scalar_arithmetic_bit_for_bit() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         for _ in 0..200 {
-            let xs: Vec<Xf> = (0..LANES).map(|_| random_xf(&mut rng)).collect();
+            let xs: Vec<Xf> = (0..8).map(|_| random_xf(&mut rng)).collect();
             let o = random_xf(&mut rng);
             let p = Vec3A::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), 0.37);
             let lanes = |f: &dyn Fn(&Xf) -> f32| f32x8::from_array(std::array::from_fn(|i| f(&xs[i])));
@@ -480,30 +498,47 @@ mod tests {
         assert!(s.iter().chain(&c).all(|v| v.is_nan()), "{s:?} {c:?}");
     }
 
-    /// The run-time AVX lanes give the same sine and cosine bits as the build's lanes.
+    /// The run-time AVX and AVX-512 lanes give the same sine and cosine bits as the build's lanes.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn sin_cos_is_the_same_on_avx_lanes() {
-        if !std::arch::is_x86_feature_detected!("avx") {
-            return;
-        }
+        use crate::collision::checker::Simd;
         let mut rng = ChaCha8Rng::seed_from_u64(13);
         for _ in 0..2000 {
-            let a: [f32; LANES] = std::array::from_fn(|_| rng.random_range(-20.0f32..20.0));
-            let (s, c) = sin_cos(f32x8::from_array(a));
-            // SAFETY: the CPU has AVX (checked above).
-            #[allow(unsafe_code)]
-            let (sa, ca) = unsafe { avx_sin_cos(a) };
-            assert_eq!(s.to_array().map(f32::to_bits), sa.map(f32::to_bits));
-            assert_eq!(c.to_array().map(f32::to_bits), ca.map(f32::to_bits));
+            let a: [f32; MAX_LANES] = std::array::from_fn(|_| rng.random_range(-20.0f32..20.0));
+            let (mut s, mut c) = ([0.0; MAX_LANES], [0.0; MAX_LANES]);
+            sin_cos_each(&a, &mut s, &mut c);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            if Simd::Avx.available() {
+                // SAFETY: the CPU has AVX (checked).
+                #[allow(unsafe_code)]
+                let (sa, ca) = unsafe { avx_sin_cos(a) };
+                assert_eq!(bits(&s[..8]), bits(&sa[..8]));
+                assert_eq!(bits(&c[..8]), bits(&ca[..8]));
+            }
+            if Simd::Avx512.available() {
+                // SAFETY: the CPU has AVX-512 F and DQ (checked).
+                #[allow(unsafe_code)]
+                let (sa, ca) = unsafe { avx512_sin_cos(a) };
+                assert_eq!(bits(&s), bits(&sa));
+                assert_eq!(bits(&c), bits(&ca));
+            }
         }
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     #[allow(unsafe_code)]
-    unsafe fn avx_sin_cos(a: [f32; LANES]) -> ([f32; LANES], [f32; LANES]) {
+    unsafe fn avx_sin_cos(a: [f32; MAX_LANES]) -> ([f32; MAX_LANES], [f32; MAX_LANES]) {
         let (s, c) = sin_cos(crate::collision::avx::Avx::from_array(a));
+        (s.to_array(), c.to_array())
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq")]
+    #[allow(unsafe_code)]
+    unsafe fn avx512_sin_cos(a: [f32; MAX_LANES]) -> ([f32; MAX_LANES], [f32; MAX_LANES]) {
+        let (s, c) = sin_cos(crate::collision::avx512::Avx512::from_array(a));
         (s.to_array(), c.to_array())
     }
 }

@@ -1,13 +1,16 @@
 //! Collision checking for motion planning: the robot as spheres covering its URDF collision primitives
 //! ([`robot`]), obstacles as exact primitives ([`geometry`]), the configuration checker ([`checker`]), and the
-//! same check and its clearances for eight configurations at once on SIMD lanes ([`batch`],
-//! [`batch_clearances`], [`lanes`]; on x86-64 CPUs with AVX, 256-bit lanes chosen at run time, `avx`), and
+//! same check and its clearances for eight or sixteen configurations at once on SIMD lanes ([`batch`],
+//! [`batch_clearances`], [`lanes`]; on x86-64, lanes chosen at run time: eight of 256-bit AVX, `avx`, and
+//! sixteen of AVX-512, `avx512`), and
 //! the bounds a swept check inflates the robot by ([`sweep`]).
 //! Everything here works in the arm's root frame (`panda_link0`) and in f32, for speed; exactness against the
 //! primitives is checked in the tests with parry3d's queries.
 
 #[cfg(target_arch = "x86_64")]
 mod avx;
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 pub mod batch;
 pub mod batch_clearances;
 pub mod checker;

@@ -12,7 +12,7 @@
 //! `h (D_x + h L_y) + h L_y`.
 
 use super::geometry::{Vec3A, Xf};
-use super::lanes::{LANES, Lane};
+use super::lanes::{Lane, MAX_LANES};
 use super::robot::RobotGeometry;
 
 /// Grid spacing over each joint (rad).
@@ -175,11 +175,18 @@ impl PairTables {
         Some(t.gap[cell * t.members + s.member])
     }
 
-    /// [`PairTables::lower_bound`] for the lanes `lanes` of eight configurations (`q8[j]`: joint `j` in every
-    /// lane): `None` where pair `i` has no table at this opening, else each lane's bound (the scalar lookup's,
-    /// bit for bit: the cell comes from the same f32 division) and the lanes that have one (on the grid).
+    /// [`PairTables::lower_bound`] for the lanes `lanes` of [`Lane::N`] configurations (`q8[j]`: joint `j` in
+    /// every lane): `None` where pair `i` has no table at this opening, else each lane's bound (the scalar
+    /// lookup's, bit for bit: the cell comes from the same f32 division) and the lanes that have one (on the
+    /// grid).
     #[inline(always)]
-    pub fn lower_bounds<F: Lane>(&self, i: usize, q8: &[F], opening: f64, lanes: u32) -> Option<([f32; LANES], u32)> {
+    pub fn lower_bounds<F: Lane>(
+        &self,
+        i: usize,
+        q8: &[F],
+        opening: f64,
+        lanes: u32,
+    ) -> Option<([f32; MAX_LANES], u32)> {
         let (t, s) = self.slot(i, opening)?;
         let (qx, qy) = (q8.get(t.joints[0])?, q8.get(t.joints[1])?);
         let x = (*qx - F::splat(t.lo[0])) / F::splat(CELL);
@@ -188,13 +195,14 @@ impl PairTables {
         let on = |v: F, dim: usize| v.simd_ge(F::zero()).to_bitmask() & v.simd_lt(F::splat(dim as f32)).to_bitmask();
         let have = lanes & on(x, t.dims[0]) & on(y, t.dims[1]);
         let (x, y) = (x.to_array(), y.to_array());
-        // Every lane looked up (cell 0 off the grid), with no branch on which lanes are on it.
-        let out = std::array::from_fn(|lane| {
+        // Every lane of the type looked up (cell 0 off the grid), with no branch on which lanes are on it.
+        let mut out = [f32::NEG_INFINITY; MAX_LANES];
+        for (lane, o) in out.iter_mut().enumerate().take(F::N) {
             let on = have >> lane & 1 == 1;
             let cell = if on { t.index(x[lane] as usize, y[lane] as usize) } else { 0 };
             let v = t.gap.get(cell * t.members + s.member).copied().unwrap_or(f32::NEG_INFINITY);
-            if on { v } else { f32::NEG_INFINITY }
-        });
+            *o = if on { v } else { f32::NEG_INFINITY };
+        }
         Some((out, have))
     }
 }

@@ -327,4 +327,47 @@ mod tests {
             assert!(passed > 20 && failed > 20, "seed {seed}: {passed} passed, {failed} failed");
         }
     }
+
+    /// The swept check answers the same on every lane type and in batches of every size up to sixteen (each
+    /// lane as the configuration checked alone on the build's own lanes): bit for bit, so the planners' paths do
+    /// not depend on the CPU.
+    #[test]
+    fn swept_masks_are_the_same_on_every_lane_type_and_batch_size() {
+        use crate::collision::Simd;
+        use crate::collision::batch::tests::lane_types;
+        use crate::collision::lanes::MAX_LANES;
+        let (mut passed, mut failed) = (0, 0);
+        for seed in 0..4 {
+            let mut alone = scattered(seed);
+            assert!(alone.set_simd(Simd::Build));
+            let space = JointSpace::new(&alone.robot.limits);
+            let dof = alone.robot.dof();
+            let mut rng = ChaCha8Rng::seed_from_u64(40 + seed);
+            for round in 0..60 {
+                let n = 1 + round % MAX_LANES;
+                let (mut a, mut b) = (vec![0.0; dof], vec![0.0; dof]);
+                space.sample(&mut rng, &mut a);
+                space.sample(&mut rng, &mut b);
+                let step: Vec<f64> = a.iter().zip(&b).map(|(x, y)| y - x).collect();
+                let mut qs = vec![0.0; n * dof];
+                for (i, q) in qs.chunks_mut(dof).enumerate() {
+                    JointSpace::interpolate(&a, &b, (i as f64 + 0.5) / n as f64, q);
+                }
+                let reach = 0.5 / n as f64;
+                let expected: u32 = qs
+                    .chunks(dof)
+                    .enumerate()
+                    .map(|(i, q)| alone.free_mask_swept(dof, q, &step, reach) << i)
+                    .fold(0, |m, b| m | b);
+                passed += expected.count_ones();
+                failed += n as u32 - expected.count_ones();
+                for simd in lane_types() {
+                    let mut c = alone.clone();
+                    assert!(c.set_simd(simd));
+                    assert_eq!(c.free_mask_swept(dof, &qs, &step, reach), expected, "{simd:?}, seed {seed}, {n}");
+                }
+            }
+        }
+        assert!(passed > 50 && failed > 50, "{passed} passed, {failed} failed: both kinds tested");
+    }
 }

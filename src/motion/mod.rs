@@ -112,7 +112,7 @@ pub fn clearances_one_by_one<V: ValidityChecker + ?Sized>(
 }
 
 /// Most configurations in one [`ValidityChecker::valid_mask`] call.
-pub const BATCH: usize = crate::collision::lanes::LANES;
+pub const BATCH: usize = crate::collision::lanes::MAX_LANES;
 
 impl ValidityChecker for CollisionChecker {
     fn is_valid(&self, q: &[f64]) -> bool {

@@ -82,6 +82,10 @@ const ENOUGH: f64 = 0.5;
 const SPECULATE: f64 = 5.0;
 /// Fewest samples checked as one batch (fewer are checked one by one).
 const MIN_BATCH: usize = 4;
+/// Most boolean samples in one batch (the pre-checks: a batch stops at its first contact, so the
+/// bisection order's first eight go alone), and clearances speculated at once in an advanced gap. Eight
+/// lanes are a batch on every lane type; a half-full batch of sixteen costs more.
+const SMALL_BATCH: usize = 8;
 /// Edge ends whose clearances a validator keeps.
 const END_CACHE: usize = 8192;
 
@@ -176,11 +180,11 @@ impl<'a> MotionValidator<'a> {
     }
 
     /// Whether the configurations `a + i / n (b - a)` are valid for every `i` of `order`, checked in that
-    /// order, [`BATCH`] at a time where the validity checker batches (runs of fewer than [`MIN_BATCH`] one by
+    /// order, [`SMALL_BATCH`] at a time where the validity checker batches (runs of fewer than [`MIN_BATCH`] one by
     /// one: a batch costs about that many single checks). `i = n` is `b` itself.
     fn samples_valid(&self, a: &[f64], b: &[f64], n: usize, order: impl Iterator<Item = usize>) -> bool {
         let dof = a.len();
-        let mut buf = [0.0; MAX_DOF * BATCH];
+        let mut buf = [0.0; MAX_DOF * SMALL_BATCH];
         let at = |i: usize, out: &mut [f64]| {
             if i == n {
                 out.copy_from_slice(b);
@@ -206,7 +210,7 @@ impl<'a> MotionValidator<'a> {
         for i in order {
             at(i, &mut buf[k * dof..(k + 1) * dof]);
             k += 1;
-            if k == BATCH {
+            if k == SMALL_BATCH {
                 if !flush(k, &buf) {
                     return false;
                 }
@@ -302,23 +306,24 @@ impl<'a> MotionValidator<'a> {
                 left = pending.pop().expect("non-empty");
                 continue;
             }
-            // Not yet. A gap that would take SPECULATE or more samples at these reaches gets BATCH of them at
-            // once, spread over it (computed together, at about the cost of SPECULATE one by one).
+            // Not yet. A gap that would take SPECULATE or more samples at these reaches gets SMALL_BATCH of
+            // them at once, spread over it (computed together, at about the cost of SPECULATE one by one).
             let gap = span - r0.min - r1.min;
             if gap >= SPECULATE * (r0.min + r1.min) {
-                let ts: [f64; BATCH] = std::array::from_fn(|i| t0 + r0.min + gap * (i as f64 + 0.5) / BATCH as f64);
+                const B: usize = SMALL_BATCH;
+                let ts: [f64; B] = std::array::from_fn(|i| t0 + r0.min + gap * (i as f64 + 0.5) / B as f64);
                 if !ts.iter().all(|&t| t > t0 && t < t1) {
                     valid = false;
                     break;
                 }
-                let mut qs = [0.0; MAX_DOF * BATCH];
+                let mut qs = [0.0; MAX_DOF * B];
                 for (t, q) in ts.iter().zip(qs.chunks_exact_mut(dof)) {
                     JointSpace::interpolate(a, b, *t, q);
                 }
-                self.checks.set(self.checks.get() + BATCH as u64);
-                batch.resize_with(BATCH, Clearances::default);
-                let free = self.validity.link_clearances_batch(dof, &qs[..BATCH * dof], CLEARANCE_CAP, &mut batch);
-                if free != (1 << BATCH) - 1 || batch.iter().any(|c| c.closest() < MIN_ADVANCE) {
+                self.checks.set(self.checks.get() + B as u64);
+                batch.resize_with(B, Clearances::default);
+                let free = self.validity.link_clearances_batch(dof, &qs[..B * dof], CLEARANCE_CAP, &mut batch);
+                if free != (1 << B) - 1 || batch.iter().any(|c| c.closest() < MIN_ADVANCE) {
                     valid = false;
                     break;
                 }
