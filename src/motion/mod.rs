@@ -259,6 +259,9 @@ pub struct PlanStats {
     pub configuration_checks: u64,
     pub planning_time: Duration,
     pub path_length: f64,
+    /// Edges a lazy planner added after the cheap checks whose proof then failed (each cut from its tree with
+    /// the subtree below it).
+    pub cut_edges: u64,
     /// Search tree edges (both trees), when recorded.
     pub tree_edges: Vec<(Vec<f64>, Vec<f64>)>,
 }

@@ -1,5 +1,6 @@
-//! Search-tree nodes for the sampling-based planners: flat storage with parents, nearest-neighbour queries
-//! (a linear scan for small trees, a k-d tree for large ones, the same answers), and steering.
+//! Search-tree nodes for the sampling-based planners: flat storage with parents, removal of subtrees (a lazy
+//! planner's edges that fail their proof), nearest-neighbour queries (a linear scan for small trees, a k-d
+//! tree for large ones, the same answers, removed nodes never), and steering.
 
 use super::{JointSpace, Path};
 
@@ -12,6 +13,9 @@ pub(crate) struct Nodes {
     pub data: Vec<f64>,
     pub parent: Vec<u32>,
     index: Option<KdIndex>,
+    /// Per node, whether it was removed ([`Nodes::remove_subtree`]); empty until one is.
+    removed: Vec<bool>,
+    removed_count: usize,
 }
 
 /// Tree size from which nearest neighbours come from the k-d tree (below, a scan is as fast).
@@ -33,6 +37,9 @@ impl Nodes {
     pub fn push(&mut self, q: &[f64], parent: u32) -> usize {
         self.data.extend_from_slice(q);
         self.parent.push(parent);
+        if !self.removed.is_empty() {
+            self.removed.push(false);
+        }
         let i = self.parent.len() - 1;
         if let Some(index) = &mut self.index {
             index.insert(&self.data, self.dof, i);
@@ -46,13 +53,57 @@ impl Nodes {
         i
     }
 
+    /// Removes node `i` and every node below it: none is returned by [`Nodes::nearest`] or
+    /// [`Nodes::within`], listed by [`Nodes::edges`], or counted by [`Nodes::live`] again. Their storage stays
+    /// (indices do not move; a k-d tree keeps them as split points). A root (no parent) stays.
+    pub fn remove_subtree(&mut self, i: usize) {
+        if i >= self.len() || self.parent[i] == u32::MAX {
+            return;
+        }
+        if self.removed.is_empty() {
+            self.removed = vec![false; self.len()];
+        }
+        if self.removed[i] {
+            return;
+        }
+        self.removed[i] = true;
+        self.removed_count += 1;
+        // Children come after their parents.
+        for j in i + 1..self.len() {
+            let p = self.parent[j];
+            if p != u32::MAX && !self.removed[j] && self.removed[p as usize] {
+                self.removed[j] = true;
+                self.removed_count += 1;
+            }
+        }
+    }
+
+    /// Whether node `i` is in the tree (not removed).
+    pub fn is_live(&self, i: usize) -> bool {
+        self.removed.get(i).is_none_or(|r| !r)
+    }
+
+    /// Nodes in the tree (not removed).
+    pub fn live(&self) -> usize {
+        self.len() - self.removed_count
+    }
+
+    /// The lowest-index node nearest to `q` among those not removed.
     pub fn nearest(&self, q: &[f64]) -> usize {
+        if !self.removed.is_empty() {
+            let live = |i: usize| !self.removed[i];
+            return match &self.index {
+                Some(index) => index.nearest(&self.data, self.dof, q, live),
+                None => nearest_in(&self.data, self.dof, q, live),
+            };
+        }
+        let all = |_: usize| true;
         match &self.index {
-            Some(index) if self.dof == 7 => index.nearest(&self.data, 7, q),
-            Some(index) => index.nearest(&self.data, self.dof, q),
+            Some(index) if self.dof == 7 => index.nearest(&self.data, 7, q, all),
+            Some(index) => index.nearest(&self.data, self.dof, q, all),
             // The arm's 7 joints as a constant: the inlined scan is then unrolled.
-            None if self.dof == 7 => nearest_in(&self.data, 7, q),
-            None => nearest_in(&self.data, self.dof, q),
+            None if self.dof == 7 => nearest_in(&self.data, 7, q, all),
+            None => nearest_in(&self.data, self.dof, q, all),
         }
     }
 
@@ -70,6 +121,9 @@ impl Nodes {
                 self.data.chunks_exact(self.dof).enumerate().filter(|(_, p)| sq_dist(p, q) <= r2).map(|(i, _)| i),
             ),
         }
+        if !self.removed.is_empty() {
+            out.retain(|&i| !self.removed[i]);
+        }
     }
 
     /// The path from the root to node `i`.
@@ -85,7 +139,7 @@ impl Nodes {
 
     pub fn edges(&self) -> Vec<(Vec<f64>, Vec<f64>)> {
         (0..self.len())
-            .filter(|&i| self.parent[i] != u32::MAX)
+            .filter(|&i| self.parent[i] != u32::MAX && self.is_live(i))
             .map(|i| (self.get(self.parent[i] as usize).to_vec(), self.get(i).to_vec()))
             .collect()
     }
@@ -130,12 +184,12 @@ impl KdIndex {
         self.nodes.push((u32::MAX, u32::MAX, axis as u8));
     }
 
-    /// The lowest-index point nearest to `q`.
+    /// The lowest-index point nearest to `q` among those `live` says are.
     #[inline(always)]
-    fn nearest(&self, data: &[f64], dof: usize, q: &[f64]) -> usize {
+    fn nearest(&self, data: &[f64], dof: usize, q: &[f64], live: impl Fn(usize) -> bool) -> usize {
         let (mut best, mut bd) = (usize::MAX, f64::INFINITY);
         self.visit(data, dof, q, |i, d| {
-            if d < bd || (d == bd && i < best) {
+            if (d < bd || (d == bd && i < best)) && live(i) {
                 (best, bd) = (i, d);
             }
             bd
@@ -209,14 +263,15 @@ fn sq_dist(p: &[f64], q: &[f64]) -> f64 {
     p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum()
 }
 
-/// The index of the point of `data` (points of `dof` coordinates each) nearest to `q`.
+/// The index of the point of `data` (points of `dof` coordinates each) nearest to `q` among those `live` says
+/// are (the lowest such index).
 #[inline(always)]
-fn nearest_in(data: &[f64], dof: usize, q: &[f64]) -> usize {
+fn nearest_in(data: &[f64], dof: usize, q: &[f64], live: impl Fn(usize) -> bool) -> usize {
     let mut best = 0;
     let mut bd = f64::INFINITY;
     for (i, p) in data.chunks_exact(dof).enumerate() {
         let d = sq_dist(p, q);
-        if d < bd {
+        if d < bd && live(i) {
             bd = d;
             best = i;
         }
@@ -266,11 +321,15 @@ mod tests {
                     for v in q.iter_mut() {
                         *v = rng.random_range(-3.5..3.5);
                     }
-                    assert_eq!(nodes.nearest(&q), super::nearest_in(&nodes.data, dof, &q), "{dof} joints, {i} nodes");
+                    assert_eq!(
+                        nodes.nearest(&q),
+                        super::nearest_in(&nodes.data, dof, &q, |_| true),
+                        "{dof} joints, {i} nodes"
+                    );
                     // A node itself (distance zero, maybe duplicated).
                     let k = rng.random_range(0..nodes.len());
                     let at = nodes.get(k).to_vec();
-                    assert_eq!(nodes.nearest(&at), super::nearest_in(&nodes.data, dof, &at));
+                    assert_eq!(nodes.nearest(&at), super::nearest_in(&nodes.data, dof, &at, |_| true));
                     // Radius queries: the scan's set, in index order (a radius through a node included).
                     for r in [0.3, 1.5, super::sq_dist(nodes.get(k), &q).sqrt()] {
                         let scan: Vec<usize> =
@@ -281,6 +340,56 @@ mod tests {
                 }
             }
             assert!(nodes.index.is_some(), "the index was built");
+        }
+    }
+
+    /// A removed subtree is gone from every query (nearest, within, edges, live), with and without the k-d
+    /// tree: each answers as a scan over the nodes left; roots cannot be removed.
+    #[test]
+    fn removed_subtrees_are_never_returned() {
+        let mut rng = ChaCha8Rng::seed_from_u64(10);
+        for size in [60, 1500] {
+            let dof = 7;
+            let mut nodes = super::Nodes::new(dof);
+            nodes.push(&vec![0.0; dof], u32::MAX);
+            for _ in 1..size {
+                let parent = rng.random_range(0..nodes.len()) as u32;
+                let p: Vec<f64> = (0..dof).map(|_| rng.random_range(-3.0..3.0)).collect();
+                nodes.push(&p, parent);
+            }
+            nodes.remove_subtree(0);
+            assert_eq!(nodes.live(), size, "a root stays");
+            let mut gone = vec![false; size];
+            for _ in 0..5 {
+                let v = rng.random_range(1..size);
+                nodes.remove_subtree(v);
+                gone[v] = true;
+                for j in 1..size {
+                    if gone[nodes.parent[j] as usize] {
+                        gone[j] = true;
+                    }
+                }
+            }
+            // Nodes added after a removal are in the tree (unless below a removed one: not added here).
+            let p: Vec<f64> = (0..dof).map(|_| rng.random_range(-3.0..3.0)).collect();
+            let added = nodes.push(&p, 0);
+            gone.push(false);
+            let left = gone.iter().filter(|g| !**g).count();
+            assert!(left < size && left > 1, "{left} of {size} left");
+            assert_eq!(nodes.live(), left);
+            assert!(nodes.is_live(added) && !nodes.is_live(gone.iter().position(|g| *g).unwrap()));
+            assert_eq!(nodes.edges().len(), left - 1);
+            let mut within = Vec::new();
+            for _ in 0..200 {
+                let q: Vec<f64> = (0..dof).map(|_| rng.random_range(-3.5..3.5)).collect();
+                let scan = super::nearest_in(&nodes.data, dof, &q, |i| !gone[i]);
+                assert!(!gone[scan]);
+                assert_eq!(nodes.nearest(&q), scan, "{size} nodes");
+                nodes.within(&q, 2.0, &mut within);
+                let expected: Vec<usize> =
+                    (0..nodes.len()).filter(|&j| !gone[j] && super::sq_dist(nodes.get(j), &q) <= 4.0).collect();
+                assert_eq!(within, expected);
+            }
         }
     }
 }

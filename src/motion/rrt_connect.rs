@@ -3,6 +3,13 @@
 //! two refinements VAMP's RRT-Connect also uses: the smaller tree grows while the two are out of balance, and
 //! a dynamic domain (Yershova et al., ICRA 2005) skips samples far from a node whose extensions fail, so
 //! trees in narrow passages stop paying for doomed edges.
+//!
+//! Edges are proved lazily (as a lazy PRM defers its edge checks, Bohlin and Kavraki 2000): an extension
+//! adds its node after the validator's cheap part ([`MotionValidator::end_and_edge_prechecked`]: the new node
+//! and boolean samples along the edge), and only the edges of a path found are proved
+//! ([`MotionValidator::edge_proved`]), each once. An edge that fails its proof is cut from its tree with the
+//! subtree below it, and the search goes on; a path is returned only when every edge of it is proved. Most
+//! tree edges are never on a path, so most proofs are never needed.
 
 use std::time::Instant;
 
@@ -33,6 +40,8 @@ impl RrtConnect {
     /// (`bench motion --simplify`, seed 0): range 0.5 without either, median 277 us, p95 3.6 ms; balanced,
     /// 220 us and 0.90 ms; with the domain too, 200 us and 0.84 ms; range 1, 174 us and 0.71 ms (0.75 and
     /// 1.25 no better; 2 leaves a problem unsolved, as does a domain of 2 rad, which skips too many samples).
+    /// With lazy proofs, ranges of 0.8, 1.25, 1.5 and 2 took 3 to 26 % more instructions than 1 on a
+    /// 102-problem subset (callgrind).
     pub fn new(_space: &JointSpace) -> Self {
         RrtConnect {
             range: 1.0,
@@ -42,20 +51,40 @@ impl RrtConnect {
     }
 }
 
-/// A tree with each node's dynamic-domain radius (infinite: unbounded).
+/// A tree with each node's dynamic-domain radius (infinite: unbounded) and whether the edge from its parent
+/// is proved (roots have none: true).
 struct Tree {
     nodes: Nodes,
     radius: Vec<f64>,
+    proved: Vec<bool>,
 }
 
 impl Tree {
     fn new(dof: usize) -> Self {
-        Tree { nodes: Nodes::new(dof), radius: Vec::new() }
+        Tree { nodes: Nodes::new(dof), radius: Vec::new(), proved: Vec::new() }
     }
 
     fn push(&mut self, q: &[f64], parent: u32) -> usize {
         self.radius.push(f64::INFINITY);
+        self.proved.push(parent == u32::MAX);
         self.nodes.push(q, parent)
+    }
+
+    /// Proves the edges from node `i` up to its root not proved yet, nearest `i` first. At the first that
+    /// fails, that edge's node and its subtree are removed and the answer is false.
+    fn prove_path_to(&mut self, mut i: usize, motion: &MotionValidator<'_>) -> bool {
+        while self.nodes.parent[i] != u32::MAX {
+            let p = self.nodes.parent[i] as usize;
+            if !self.proved[i] {
+                if !motion.edge_proved(self.nodes.get(p), self.nodes.get(i)) {
+                    self.nodes.remove_subtree(i);
+                    return false;
+                }
+                self.proved[i] = true;
+            }
+            i = p;
+        }
+        true
     }
 }
 
@@ -83,7 +112,7 @@ fn extend(
         return Extend::Skipped;
     }
     let reached = steer(from, target, range, scratch);
-    let free = motion.end_and_edge_valid(from, scratch);
+    let free = motion.end_and_edge_prechecked(from, scratch);
     if let Some(d) = domain {
         let r = &mut tree.radius[n];
         *r = match (free, r.is_finite()) {
@@ -143,7 +172,7 @@ impl Planner for RrtConnect {
             }
             // Alternate, unless balancing and one tree is more than twice the other's size: then the smaller
             // grows.
-            let (na, nb) = (a.nodes.len() as f64, b.nodes.len() as f64);
+            let (na, nb) = (a.nodes.live() as f64, b.nodes.live() as f64);
             if it > 0 && (!self.balance || (na - nb).abs() < na) {
                 std::mem::swap(&mut a, &mut b);
                 a_is_start = !a_is_start;
@@ -159,13 +188,18 @@ impl Planner for RrtConnect {
                         Extend::Trapped | Extend::Skipped => break,
                         Extend::Advanced(_) => continue,
                         Extend::Reached(j) => {
+                            // The connecting edge is b's newest, so b's path is proved first.
+                            if !b.prove_path_to(j, motion) || !a.prove_path_to(i, motion) {
+                                stats.cut_edges += 1;
+                                break;
+                            }
                             let (pa, pb) = (a.nodes.path_to(i), b.nodes.path_to(j));
                             let (ps, pg) = if a_is_start { (pa, pb) } else { (pb, pa) };
                             let mut path = ps;
                             let mut rest = pg;
                             rest.reverse();
                             path.extend(rest.into_iter().skip(1));
-                            stats.nodes = (a.nodes.len() + b.nodes.len()) as u64;
+                            stats.nodes = (a.nodes.live() + b.nodes.live()) as u64;
                             if q.record_tree {
                                 stats.tree_edges = a.nodes.edges();
                                 stats.tree_edges.extend(b.nodes.edges());
@@ -221,5 +255,46 @@ mod tests {
         assert_eq!(tree.radius[1], f64::INFINITY, "a new node's domain is unbounded");
         // Without a domain nothing is skipped.
         assert!(matches!(extend(&mut tree, &[9.0, 0.0], 1.0, None, &motion, &mut scratch), Extend::Trapped));
+    }
+
+    /// Lazily proved, every edge of a returned path is free as the eager validator proves it, on cluttered
+    /// scenes where some edges pass the pre-checks and fail their proof (cut from the trees, and the search
+    /// goes on); the same seed gives the same path.
+    #[test]
+    fn lazy_paths_are_proved_edge_by_edge_and_cut_edges_are_replaced() {
+        use rand::SeedableRng;
+        let (mut solved, mut cut) = (0, 0);
+        for seed in 0..24 {
+            let c = crate::collision::batch::tests::cluttered(seed);
+            let space = JointSpace::new(&c.robot.limits);
+            let dof = c.robot.dof();
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let free = |rng: &mut ChaCha8Rng| {
+                let mut q = vec![0.0; dof];
+                (0..1000).find_map(|_| {
+                    space.sample(rng, &mut q);
+                    c.is_free(&q).then(|| q.clone())
+                })
+            };
+            let (Some(start), Some(goal)) = (free(&mut rng), free(&mut rng)) else { continue };
+            let goals = [goal.clone()];
+            let budget = crate::motion::Budget { max_iterations: 20_000, time_limit: None };
+            let query = Query { start: &start, goals: &goals, budget, record_tree: false, cancel: None };
+            let run = |s: u64| {
+                let motion = MotionValidator::new(&c, 0.03);
+                RrtConnect::new(&space).solve(&space, &motion, &query, &mut ChaCha8Rng::seed_from_u64(s))
+            };
+            let Ok((path, stats)) = run(seed) else { continue };
+            solved += 1;
+            cut += stats.cut_edges;
+            let eager = MotionValidator::new(&c, 0.03);
+            assert_eq!(path.first(), Some(&start));
+            assert_eq!(path.last(), Some(&goal));
+            for w in path.windows(2) {
+                assert!(eager.edge_valid(&w[0], &w[1]), "seed {seed}: an edge of the path is not proved free");
+            }
+            assert_eq!(run(seed).map(|r| r.0).ok(), Some(path), "seed {seed}: the same seed, another path");
+        }
+        assert!(solved >= 8 && cut > 0, "{solved} solved, {cut} edges cut: both tested");
     }
 }

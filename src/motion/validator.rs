@@ -41,6 +41,8 @@ struct SweptScratch {
     spans: Vec<(u32, u32)>,
     next_spans: Vec<(u32, u32)>,
     todo: Vec<u32>,
+    /// A batch's configurations (kept: zeroing it on every edge cost more than some batches).
+    buf: Vec<f64>,
 }
 
 /// A swept sample: its position along the edge and how far it is certified to reach either way (both in
@@ -68,7 +70,9 @@ type EndCache = FxHashMap<u64, (Box<[f64]>, Clearances)>;
 pub const DEFAULT_MAX_STEP: f64 = 0.005;
 /// Joint-space spacing (rad) of the boolean pre-checks: a 1 rad edge (RRT-Connect's range) and its end fill
 /// one batch of eight. On the MotionBenchMaker set (`bench motion --simplify`, seed 0, quiet), 0.3 rad gave a
-/// planning median of 87 us, 0.2 and 0.15 rad 76 to 78 us, 0.1 and 0.07 rad 82 to 85 us.
+/// planning median of 87 us, 0.2 and 0.15 rad 76 to 78 us, 0.1 and 0.07 rad 82 to 85 us. With RRT-Connect's
+/// lazy proofs (callgrind, 102 problems), 0.15 and 0.2 were the fewest instructions, 0.1 and 0.12 7 % more,
+/// 0.25 12 % and 0.3 37 %; batches of sixteen pre-checks were no better.
 const PRECHECK_SPACING: f64 = 0.15;
 
 /// Clearances are computed up to this distance (m): farther obstacles do not limit a step.
@@ -220,15 +224,43 @@ impl<'a> MotionValidator<'a> {
         k == 0 || flush(k, &buf)
     }
 
+    /// The first part of [`MotionValidator::end_and_edge_valid`], for planners that prove only the edges they
+    /// return ([`super::rrt_connect`]): with clearances, `b` and the boolean pre-checks along the edge
+    /// (`PRECHECK_SPACING` apart), which reject most edges through obstacles; without, the whole check.
+    /// [`MotionValidator::edge_proved`] is the rest: the two together say what `end_and_edge_valid` says.
+    pub fn end_and_edge_prechecked(&self, a: &[f64], b: &[f64]) -> bool {
+        if a.len() <= MAX_DOF && self.validity.has_clearance() {
+            self.edges.set(self.edges.get() + 1);
+            return self.prechecks_valid(a, b, true);
+        }
+        self.is_valid(b) && self.edge_valid(a, b)
+    }
+
+    /// The rest of [`MotionValidator::end_and_edge_valid`] after [`MotionValidator::end_and_edge_prechecked`]
+    /// said yes: with clearances, the proof that the whole edge is free; without, nothing (true).
+    pub fn edge_proved(&self, a: &[f64], b: &[f64]) -> bool {
+        if a.len() <= MAX_DOF && self.validity.has_clearance() {
+            return self.edge_proved_advancing(a, b);
+        }
+        true
+    }
+
     /// [`MotionValidator::edge_valid`] with clearances; with `end`, `b` is checked too, first.
     fn edge_valid_advancing(&self, a: &[f64], b: &[f64], end: bool) -> bool {
-        // Boolean checks first: the midpoint, then a few more interior points (bisection order) on edges
-        // longer than PRECHECK_SPACING * 2, one more level of bisection per doubling, so that edges through
-        // obstacles are mostly rejected before anything is proved.
+        self.prechecks_valid(a, b, end) && self.edge_proved_advancing(a, b)
+    }
+
+    /// Boolean checks first: the midpoint, then a few more interior points (bisection order) on edges longer
+    /// than PRECHECK_SPACING * 2, one more level of bisection per doubling, so that edges through obstacles are
+    /// mostly rejected before anything is proved; with `end`, `b` first.
+    fn prechecks_valid(&self, a: &[f64], b: &[f64], end: bool) -> bool {
         let n = ((JointSpace::distance(a, b) / PRECHECK_SPACING) as usize + 1).next_power_of_two().clamp(2, 64);
-        if !self.samples_valid(a, b, n, end.then_some(n).into_iter().chain(bisection_order(n))) {
-            return false;
-        }
+        self.samples_valid(a, b, n, end.then_some(n).into_iter().chain(bisection_order(n)))
+    }
+
+    /// The proof that the edge a -> b is free (its ends valid): swept samples, then conservative advancement
+    /// of what they leave.
+    fn edge_proved_advancing(&self, a: &[f64], b: &[f64]) -> bool {
         let dof = a.len();
         let mut step = [0.0; MAX_DOF];
         for i in 0..dof {
@@ -399,7 +431,8 @@ impl<'a> MotionValidator<'a> {
         // a level-l interval is twice that long.
         let first_len = 2u32 << SWEPT_LEVELS;
         let unit = 1.0 / (n as f64 * first_len as f64);
-        let SweptScratch { points, spans, next_spans, todo } = scratch;
+        let SweptScratch { points, spans, next_spans, todo, buf } = scratch;
+        buf.resize(dof * BATCH, 0.0);
         points.clear();
         spans.clear();
         points.extend((0..=n).map(|i| SweptPoint { at: i * first_len, reach: 0 }));
@@ -412,7 +445,6 @@ impl<'a> MotionValidator<'a> {
             }
         };
         let mut checked = 0;
-        let mut buf = [0.0; MAX_DOF * BATCH];
         for level in 0..=SWEPT_LEVELS {
             let reach = 1u32 << (SWEPT_LEVELS - level);
             // The ends of the intervals left that are not yet certified this far (neighbours share one).
@@ -796,8 +828,8 @@ mod tests {
     /// A new node and its edge checked together say what the node's check and the edge's say, one after the
     /// other, on random edges among obstacles (ends free and not, edges free and not).
     #[test]
-    fn an_end_checked_with_its_edge_answers_as_checked_alone() {
-        let mut seen = [0; 3];
+    fn an_end_checked_with_its_edge_answers_as_checked_alone_or_in_two_parts() {
+        let mut seen = [0; 4];
         for seed in 0..4 {
             let c = crate::collision::batch::tests::cluttered(seed);
             let space = JointSpace::new(&c.robot.limits);
@@ -819,6 +851,11 @@ mod tests {
                 let alone = super::MotionValidator::new(&c, 0.03);
                 let (end, edge) = (alone.is_valid(&b), alone.edge_valid(&a, &b));
                 assert_eq!(together, end && edge, "seed {seed}: end {end}, edge {edge}");
+                // In two parts, as the lazy planner asks: the cheap part, then the proof.
+                let parts = super::MotionValidator::new(&c, 0.03);
+                let pre = parts.end_and_edge_prechecked(&a, &b);
+                assert_eq!(pre && parts.edge_proved(&a, &b), together, "seed {seed}: in two parts");
+                seen[3] += (pre && !together) as usize;
                 seen[if !end {
                     0
                 } else if edge {
@@ -828,7 +865,8 @@ mod tests {
                 }] += 1;
             }
         }
-        assert!(seen.iter().all(|&n| n > 10), "{seen:?}: invalid ends, valid edges and invalid edges all tested");
+        assert!(seen[..3].iter().all(|&n| n > 10), "{seen:?}: invalid ends, valid edges and invalid edges all tested");
+        assert!(seen[3] > 0, "{seen:?}: edges that pass the pre-checks and fail the proof tested");
     }
 
     #[test]
