@@ -225,7 +225,7 @@ impl<'a> MotionValidator<'a> {
     }
 
     /// The first part of [`MotionValidator::end_and_edge_valid`], for planners that prove only the edges they
-    /// return ([`super::rrt_connect`]): with clearances, `b` and the boolean pre-checks along the edge
+    /// return (RRT-Connect): with clearances, `b` and the boolean pre-checks along the edge
     /// (`PRECHECK_SPACING` apart), which reject most edges through obstacles; without, the whole check.
     /// [`MotionValidator::edge_proved`] is the rest: the two together say what `end_and_edge_valid` says.
     pub fn end_and_edge_prechecked(&self, a: &[f64], b: &[f64]) -> bool {
