@@ -226,8 +226,10 @@ impl JointSpace {
     }
 
     pub fn interpolate(a: &[f64], b: &[f64], t: f64, out: &mut [f64]) {
-        for i in 0..a.len() {
-            out[i] = a[i] + (b[i] - a[i]) * t;
+        // Zipped (no bounds checks, so it vectorizes); `out` must be as long as `a` (and `b`).
+        assert!(out.len() >= a.len() && b.len() >= a.len(), "interpolate: mismatched lengths");
+        for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
+            *o = x + (y - x) * t;
         }
     }
 
