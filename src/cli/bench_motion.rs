@@ -70,6 +70,8 @@ struct Row {
     waypoints: usize,
     configuration_checks: u64,
     edges: u64,
+    /// Edges the planner added after their cheap checks and cut when their proof failed (lazy RRT-Connect).
+    cut_edges: u64,
     path_checked: bool,
 }
 
@@ -148,6 +150,7 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         };
         row.solved = true;
         row.length = stats.path_length;
+        row.cut_edges = stats.cut_edges;
         let path = if a.simplify {
             let t1 = Instant::now();
             let (sp, s) = simplify::simplify(&path, &motion, &mut rng, None);
@@ -349,6 +352,16 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         }
         for r in rows.iter().filter(|r| r.valid && !r.repeatable) {
             outln!("  NOT REPEATABLE (another path from the same seed): {} #{}", r.scene, r.id);
+        }
+        let solved: Vec<&Row> = rows.iter().filter(|r| r.solved).collect();
+        let cut: u64 = solved.iter().map(|r| r.cut_edges).sum();
+        if cut > 0 {
+            outln!(
+                "  edges that passed their pre-checks and failed their proof (cut, and the search went on): {cut} in {} \
+                 of {} solved problems",
+                solved.iter().filter(|r| r.cut_edges > 0).count(),
+                solved.len()
+            );
         }
         let med = |v: &[f64]| percentile(v.iter().copied(), 0.5);
         let (rake, batch, batch16) = (med(&rake_cost_ns), med(&batch_cost_ns), med(&batch16_cost_ns));
