@@ -822,6 +822,38 @@ fn motionbenchmaker_problems_are_checked_with_the_robot_they_were_made_for() {
     }
 }
 
+/// `bench motion --lanes` runs the batched checks on the lanes named, and the paths (lengths, simplified
+/// lengths, waypoints, edges) are the same on each the CPU offers: the lanes change the speed, never a plan.
+#[test]
+fn bench_motion_gives_the_same_paths_on_every_lane_type() {
+    let Some(reference) = bench_motion_rows("lanes-build", &["--repeat", "1", "--simplify", "--lanes", "build"]) else {
+        return;
+    };
+    let key = |rows: &[serde_json::Value]| -> Vec<String> {
+        rows.iter()
+            .map(|r| {
+                format!("{} {} {} {} {}", r["id"], r["length"], r["length_simplified"], r["waypoints"], r["edges"])
+            })
+            .collect()
+    };
+    assert!(reference.iter().any(|r| r["solved"] == true), "something solved");
+    #[cfg(target_arch = "x86_64")]
+    let cpu = |f: &str| {
+        use std::arch::is_x86_feature_detected as has;
+        has!("avx") && (f != "avx512" || has!("avx512f") && has!("avx512dq"))
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let cpu = |_: &str| false;
+    for lanes in ["avx", "avx512"] {
+        if !cpu(lanes) {
+            continue;
+        }
+        let rows = bench_motion_rows(&format!("lanes-{lanes}"), &["--repeat", "1", "--simplify", "--lanes", lanes])
+            .expect("../shared is there");
+        assert_eq!(key(&rows), key(&reference), "--lanes {lanes}: other paths than the build's lanes");
+    }
+}
+
 /// `bench motion --repeat` plans each problem again from scratch and must get the same path every time (the
 /// seed drives every choice); its time is the fastest run, never slower than the first. The whole call (set-up,
 /// planning and simplification timed as one) takes at least as long as the fastest planning.

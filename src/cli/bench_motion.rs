@@ -46,6 +46,21 @@ pub struct BenchMotionArgs {
     /// Planner iterations per problem and run, at most.
     #[arg(long, default_value_t = 200_000, value_parser = super::numbers::count(1..=100_000_000))]
     max_iterations: usize,
+    /// The lanes the batched checks run on (default: what the CPU offers, as `Simd::detect` chooses). The
+    /// answers, and so the paths, are the same on each; only the speed differs.
+    #[arg(long, value_enum)]
+    lanes: Option<Lanes>,
+}
+
+/// `--lanes`: the batched checks' instructions.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum Lanes {
+    /// `wide`'s f32x8 as the build compiles it.
+    Build,
+    /// Eight lanes of 256-bit AVX.
+    Avx,
+    /// Sixteen lanes of AVX-512 for batches of more than eight, AVX for the rest.
+    Avx512,
 }
 
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -76,7 +91,28 @@ struct Row {
 }
 
 pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
-    let (_, problems) = a.problems.load(a.margin, None)?;
+    let (_, mut problems) = a.problems.load(a.margin, None)?;
+    if let Some(lanes) = a.lanes {
+        let simd = match lanes {
+            Lanes::Build => Simd::Build,
+            Lanes::Avx => Simd::Avx,
+            Lanes::Avx512 => Simd::Avx512,
+        };
+        for p in &mut problems {
+            if !p.checker.set_simd(simd) {
+                anyhow::bail!(
+                    "--lanes {}: this CPU cannot run them (it offers: {}); pick another or leave --lanes out",
+                    format!("{lanes:?}").to_lowercase(),
+                    [Simd::Build, Simd::Avx, Simd::Avx512]
+                        .into_iter()
+                        .filter(|s| s.available())
+                        .map(|s| format!("{s:?}").to_lowercase())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+            }
+        }
+    }
     let mut rows: Vec<Row> = Vec::new();
     let mut check_cost_ns: Vec<f64> = Vec::new();
     // Batched check costs a configuration, in batches of 8 and of 16 (on the lanes chosen, and on the

@@ -108,14 +108,6 @@ impl Simd {
             Simd::Avx | Simd::Avx512 => false,
         }
     }
-
-    /// The most configurations one of its kernels checks at a time.
-    pub fn lanes(self) -> usize {
-        match self {
-            Simd::Avx512 => 16,
-            Simd::Build | Simd::Avx => 8,
-        }
-    }
 }
 
 /// The scalar check's frames and centres, kept between calls.
