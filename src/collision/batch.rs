@@ -1,4 +1,4 @@
-//! The batched configuration check: up to eight configurations at once, one per SIMD lane
+//! The batched configuration check: up to sixteen configurations at once, one per SIMD lane
 //! ([`super::lanes`]). Forward kinematics, the links' bounding spheres against each obstacle, their spheres
 //! where a bound overlaps, and the self-collision pairs run for all lanes together; a test is skipped only when
 //! no lane still needs it. Each lane repeats the scalar check's arithmetic ([`CollisionChecker::is_free`]), so
@@ -100,7 +100,7 @@ fn overlaps<F: Lane>(o: &Obstacle, c: V3<F>, r: F) -> u32 {
 }
 
 impl RobotGeometry {
-    /// [`RobotGeometry::joint_frames`] for eight configurations (`q[i]`: joint `i` in every lane).
+    /// [`RobotGeometry::joint_frames`] for a lane type's configurations (`q[i]`: joint `i` in every lane).
     #[inline(always)]
     pub fn joint_frames_x8<F: Lane>(&self, q: &[F], frames: &mut [X8<F>]) {
         let mut cur = X8::splat(&Xf::IDENTITY);

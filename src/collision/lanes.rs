@@ -340,7 +340,7 @@ pub fn describe_simd(simd: super::checker::Simd) -> String {
     format!("{lanes}, {fma}{cpu}")
 }
 
-/// Sine and cosine of eight angles, lane by lane: the one trigonometry of the checker's forward kinematics,
+/// Sine and cosine of a lane type's angles, lane by lane: the one trigonometry of the checker's forward kinematics,
 /// on either lane type. Hand-written so that it is built from the [`Lane`] operations alone (one AVX
 /// instruction each on the run-time lanes, with no trip through memory) and rounds the same on every lane
 /// type and build, fused multiply-add or not.
