@@ -1,8 +1,9 @@
 //! Clearances for up to eight configurations at once, one per SIMD lane (sixteen as two such batches): the
 //! conservative-advancement clearances of [`CollisionChecker::link_clearances`] (per-link obstacle
-//! clearances, close self-collision pairs, lever arms, bounding spheres and joint axes), with each lane repeating the scalar computation's
-//! arithmetic and its order of comparisons, so that every lane's [`Clearances`] is the scalar one bit for bit
-//! (tested). A lane's test runs only while that lane needs it; the lanes are computed together while any does.
+//! clearances, close self-collision pairs, lever arms, bounding spheres and joint axes), with each lane
+//! repeating the scalar computation's arithmetic and its order of comparisons, so that every lane's
+//! [`Clearances`] is the scalar one bit for bit (tested). A lane's test runs only while that lane needs it; the
+//! lanes are computed together while any does.
 
 use std::ops::Sub;
 
