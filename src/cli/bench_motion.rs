@@ -49,18 +49,7 @@ pub struct BenchMotionArgs {
     /// The lanes the batched checks run on (default: what the CPU offers, as `Simd::detect` chooses). The
     /// answers, and so the paths, are the same on each; only the speed differs.
     #[arg(long, value_enum)]
-    lanes: Option<Lanes>,
-}
-
-/// `--lanes`: the batched checks' instructions.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-enum Lanes {
-    /// `wide`'s f32x8 as the build compiles it.
-    Build,
-    /// Eight lanes of 256-bit AVX.
-    Avx,
-    /// Sixteen lanes of AVX-512 for batches of more than eight, AVX for the rest.
-    Avx512,
+    lanes: Option<Simd>,
 }
 
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -92,23 +81,16 @@ struct Row {
 
 pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
     let (_, mut problems) = a.problems.load(a.margin, None)?;
-    if let Some(lanes) = a.lanes {
-        let simd = match lanes {
-            Lanes::Build => Simd::Build,
-            Lanes::Avx => Simd::Avx,
-            Lanes::Avx512 => Simd::Avx512,
-        };
+    if let Some(simd) = a.lanes {
+        use clap::ValueEnum;
+        let name = |s: &Simd| s.to_possible_value().map_or_else(String::new, |v| v.get_name().to_string());
         for p in &mut problems {
             if !p.checker.set_simd(simd) {
+                let offered: Vec<String> = Simd::value_variants().iter().filter(|s| s.available()).map(name).collect();
                 anyhow::bail!(
                     "--lanes {}: this CPU cannot run them (it offers: {}); pick another or leave --lanes out",
-                    format!("{lanes:?}").to_lowercase(),
-                    [Simd::Build, Simd::Avx, Simd::Avx512]
-                        .into_iter()
-                        .filter(|s| s.available())
-                        .map(|s| format!("{s:?}").to_lowercase())
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    name(&simd),
+                    offered.join(", ")
                 );
             }
         }

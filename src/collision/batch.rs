@@ -117,10 +117,9 @@ impl RobotGeometry {
     /// [`RobotGeometry::link_frames_x8`] filled).
     #[inline(always)]
     pub fn link_xf<'a, F: Lane>(&self, k: usize, frames: &'a [X8<F>], own: &'a [X8<F>]) -> &'a X8<F> {
-        let l = &self.links[k];
-        match l.joint {
-            Some(j) if l.offset == Xf::IDENTITY => &frames[j],
-            _ => &own[k],
+        match self.on_joint_frame(k) {
+            Some(j) => &frames[j],
+            None => &own[k],
         }
     }
 
@@ -129,15 +128,14 @@ impl RobotGeometry {
     #[inline(always)]
     pub fn link_frames_x8<F: Lane>(&self, frames: &[X8<F>], own: &mut [X8<F>], centers: &mut [V3<F>]) {
         for (k, (c, own)) in centers.iter_mut().zip(own.iter_mut()).enumerate() {
-            let l = &self.links[k];
-            let f = match l.joint {
-                Some(j) if l.offset == Xf::IDENTITY => &frames[j],
-                _ => {
+            let f = match self.on_joint_frame(k) {
+                Some(j) => &frames[j],
+                None => {
                     *own = self.link_frame_x8(k, frames);
                     own
                 }
             };
-            *c = f.apply_const(l.bound_c);
+            *c = f.apply_const(self.links[k].bound_c);
         }
     }
 
@@ -145,10 +143,10 @@ impl RobotGeometry {
     #[inline(always)]
     pub fn link_frame_x8<F: Lane>(&self, k: usize, frames: &[X8<F>]) -> X8<F> {
         let l = &self.links[k];
-        match l.joint {
-            Some(j) if l.offset == Xf::IDENTITY => frames[j],
-            Some(j) => frames[j].mul_const(&l.offset),
-            None => X8::splat(&l.offset),
+        match (self.on_joint_frame(k), l.joint) {
+            (Some(j), _) => frames[j],
+            (None, Some(j)) => frames[j].mul_const(&l.offset),
+            (None, None) => X8::splat(&l.offset),
         }
     }
 }
@@ -362,7 +360,8 @@ impl CollisionChecker {
                 if mask == 0 {
                     continue;
                 }
-                sc.link(r, k, |c| r.link_xf(k, frames, lf).apply_const(c));
+                let f = r.link_xf(k, frames, lf);
+                sc.link(r, k, |c| f.apply_const(c));
                 for si in l.first..l.first + l.count {
                     let s = &r.spheres[si];
                     let c = sc.get(si);
@@ -419,8 +418,9 @@ impl CollisionChecker {
                     continue;
                 }
                 let rb = F::splat(lb.bound_r);
-                sc.link(r, a, |c| r.link_xf(a, frames, lf).apply_const(c));
-                sc.link(r, b, |c| r.link_xf(b, frames, lf).apply_const(c));
+                let (fa, fb) = (r.link_xf(a, frames, lf), r.link_xf(b, frames, lf));
+                sc.link(r, a, |c| fa.apply_const(c));
+                sc.link(r, b, |c| fb.apply_const(c));
                 for ia in la.first..la.first + la.count {
                     let sa = &r.spheres[ia];
                     let pa = sc.get(ia);
@@ -495,7 +495,8 @@ pub(crate) mod tests {
 
     /// The lane types this CPU runs (the build's own, and AVX and AVX-512 where the CPU has them).
     pub(in crate::collision) fn lane_types() -> Vec<Simd> {
-        [Simd::Build, Simd::Avx, Simd::Avx512].into_iter().filter(|s| s.available()).collect()
+        use clap::ValueEnum;
+        Simd::value_variants().iter().copied().filter(|s| s.available()).collect()
     }
 
     /// The checker runs its batches on AVX-512 or AVX where the CPU has them and the build does not already use

@@ -62,8 +62,9 @@ pub struct CollisionChecker {
     scalar: std::cell::RefCell<Scratch>,
 }
 
-/// The instructions the batched checks run on. All give the same bits; only the speed differs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// The instructions the batched checks run on. All give the same bits; only the speed differs. (Named on
+/// command lines as `build`, `avx` and `avx512`.)
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Simd {
     /// `wide::f32x8` as the build's target features compile it (two SSE halves on baseline x86-64), eight
     /// configurations at a time.
@@ -71,7 +72,7 @@ pub enum Simd {
     /// 256-bit AVX, compiled in besides and chosen at run time (x86-64 only), with POPCNT for the lane counts
     /// (every AVX CPU has it; baseline x86-64 counts bits in a dozen instructions), eight at a time.
     Avx,
-    /// [`Simd::Avx`] for batches of up to eight, and sixteen lanes of AVX-512 (F and DQ) for larger ones
+    /// The AVX lanes for batches of up to eight, and sixteen lanes of AVX-512 (F and DQ) for larger ones
     /// (x86-64 only, chosen at run time). A half-full batch of sixteen costs more than a full one of eight
     /// (measured: about 1.5 times), so small batches stay on eight lanes.
     Avx512,

@@ -381,13 +381,21 @@ impl RobotGeometry {
     #[inline]
     pub fn link_frame(&self, k: usize, frames: &[Xf]) -> Xf {
         let l = &self.links[k];
-        match l.joint {
+        match (self.on_joint_frame(k), l.joint) {
             // Most arm links sit on their joint's frame: no product (whose only other effect would be a zero's
             // sign; the batched check takes the same branch).
-            Some(j) if l.offset == Xf::IDENTITY => frames[j],
-            Some(j) => frames[j].mul(&l.offset),
-            None => l.offset,
+            (Some(j), _) => frames[j],
+            (None, Some(j)) => frames[j].mul(&l.offset),
+            (None, None) => l.offset,
         }
+    }
+
+    /// The joint whose frame link `k`'s frame is, exactly (offset the identity): the one test the scalar and
+    /// batched checks both branch on.
+    #[inline(always)]
+    pub fn on_joint_frame(&self, k: usize) -> Option<usize> {
+        let l = &self.links[k];
+        l.joint.filter(|_| l.offset == Xf::IDENTITY)
     }
 
     /// Adds an attached object (a box in the frame of link `parent`, e.g. the hand) as a new link, checked

@@ -166,7 +166,7 @@ impl<'a> MotionValidator<'a> {
     pub fn edge_valid(&self, a: &[f64], b: &[f64]) -> bool {
         self.edges.set(self.edges.get() + 1);
         if a.len() <= MAX_DOF && self.validity.has_clearance() {
-            return self.edge_valid_advancing(a, b, false);
+            return self.prechecks_valid(a, b, false) && self.edge_proved_advancing(a, b);
         }
         let n = self.segments(a, b);
         n <= 1 || self.samples_valid(a, b, n, bisection_order(n))
@@ -176,11 +176,7 @@ impl<'a> MotionValidator<'a> {
     /// and [`MotionValidator::edge_valid`] say. With clearances, `b` is checked in the pre-checks' first
     /// batch (a tree's new node and its edge: one batch instead of one check and a batch, or four checks).
     pub fn end_and_edge_valid(&self, a: &[f64], b: &[f64]) -> bool {
-        if a.len() <= MAX_DOF && self.validity.has_clearance() {
-            self.edges.set(self.edges.get() + 1);
-            return self.edge_valid_advancing(a, b, true);
-        }
-        self.is_valid(b) && self.edge_valid(a, b)
+        self.end_and_edge_prechecked(a, b) && self.edge_proved(a, b)
     }
 
     /// Whether the configurations `a + i / n (b - a)` are valid for every `i` of `order`, checked in that
@@ -243,11 +239,6 @@ impl<'a> MotionValidator<'a> {
             return self.edge_proved_advancing(a, b);
         }
         true
-    }
-
-    /// [`MotionValidator::edge_valid`] with clearances; with `end`, `b` is checked too, first.
-    fn edge_valid_advancing(&self, a: &[f64], b: &[f64], end: bool) -> bool {
-        self.prechecks_valid(a, b, end) && self.edge_proved_advancing(a, b)
     }
 
     /// Boolean checks first: the midpoint, then a few more interior points (bisection order) on edges longer
