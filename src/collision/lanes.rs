@@ -54,7 +54,8 @@ pub trait Lane:
     fn simd_lt(self, o: Self) -> Self;
     fn simd_ge(self, o: Self) -> Self;
     fn simd_gt(self, o: Self) -> Self;
-    /// `t` in the lanes where this mask is set, `f` elsewhere.
+    /// `t` in the lanes where this mask is set, `f` elsewhere. The mask must be all ones or all zeros in each
+    /// lane (a comparison's, or [`mask`]'s): the AVX-512 lanes select bit by bit, the others by sign bit.
     fn select(self, t: Self, f: Self) -> Self;
     /// Bit `i` set where lane `i`'s sign bit is (a mask's set lanes).
     fn to_bitmask(self) -> u32;
