@@ -18,6 +18,7 @@ use wide::f32x8;
 use super::checker::{CollisionChecker, MAX_DOF, MAX_LINKS, Simd};
 use super::geometry::{Obstacle, Shape, Xf};
 use super::lanes::{Lane, MAX_LANES, V3, X8, le, not_gt, sin_cos};
+use super::pair_table::LaneCells;
 use super::robot::{LinkSpheres, RobotGeometry};
 use super::sweep::{Sweep, SweepBounds};
 
@@ -104,8 +105,8 @@ impl RobotGeometry {
     #[inline(always)]
     pub fn joint_frames_x8<F: Lane>(&self, q: &[F], frames: &mut [X8<F>]) {
         let mut cur = X8::splat(&Xf::IDENTITY);
-        for (i, (o, sign)) in self.origins.iter().enumerate() {
-            let m = if i == 0 { X8::splat(o) } else { cur.mul_const(o) };
+        for (i, ((o, sign), form)) in self.origins.iter().zip(&self.forms).enumerate() {
+            let m = if i == 0 { X8::splat(o) } else { cur.mul_form(o, *form) };
             let (s, c) = sin_cos(F::splat(*sign) * q[i]);
             let (x, y) = (m.cols[0], m.cols[1]);
             cur = X8 { cols: [x.scale(c).add(y.scale(s)), y.scale(c).sub(x.scale(s)), m.cols[2]], t: m.t };
@@ -381,6 +382,7 @@ impl CollisionChecker {
         }
         if self.self_collision {
             let two_margins = 2.0 * self.margin;
+            let mut cells = LaneCells::default();
             for (i, &(a, b)) in r.self_pairs.iter().enumerate() {
                 let open = open_of(hit);
                 if open == 0 {
@@ -410,7 +412,7 @@ impl CollisionChecker {
                 let mut mask = not_gt(d2, rr * rr) & open;
                 // The pair's gap table (a lookup on two joints; lanes without a bound hold minus infinity).
                 if mask != 0
-                    && let Some((bounds, _)) = r.pair_tables.lower_bounds(i, &q8[..dof], r.opening, mask)
+                    && let Some((bounds, _)) = r.pair_tables.lower_bounds(i, &q8[..dof], r.opening, mask, &mut cells)
                 {
                     mask &= !F::from_array(bounds).simd_gt(two_m).to_bitmask();
                 }

@@ -13,6 +13,7 @@ use super::batch::{LaneScratch, Loaded, Scratched};
 use super::checker::{Clearances, ClosePair, CollisionChecker, MAX_LINKS, Simd};
 use super::geometry::{Obstacle, Shape};
 use super::lanes::{Lane, MAX_LANES, V3, X8, bits, each_lane, set};
+use super::pair_table::LaneCells;
 use super::robot::{LinkSpheres, RobotGeometry};
 
 /// Where the scalar clearance switches from a link's bound to its spheres (m); see `link_clearances`.
@@ -199,6 +200,7 @@ impl CollisionChecker {
         }
         if self.self_collision {
             let two_m = 2.0 * m;
+            let mut cells = LaneCells::default();
             for (pi, &(a, b)) in r.self_pairs.iter().enumerate() {
                 if free == 0 {
                     break;
@@ -216,7 +218,7 @@ impl CollisionChecker {
                 }
                 let mut best = (d2.sqrt() - ra - rb - splat(two_m)).to_array();
                 let fars = far.to_array();
-                if let Some((bounds, have)) = r.pair_tables.lower_bounds(pi, &q8[..n], r.opening, todo) {
+                if let Some((bounds, have)) = r.pair_tables.lower_bounds(pi, &q8[..n], r.opening, todo, &mut cells) {
                     for lane in each_lane(have) {
                         best[lane] = best[lane].max(bounds[lane] - two_m);
                         if best[lane] >= fars[lane] {

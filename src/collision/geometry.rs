@@ -34,6 +34,66 @@ impl Xf {
         let rt = self.r.transpose();
         Xf { r: rt, t: -(rt * self.t) }
     }
+
+    /// This transform with rotation entries within [`SNAP`] of 0 or of +-1 made exactly that (a URDF's
+    /// quarter turns come out of the f64 quaternion as 6e-17 and 1 - 1e-16, which no f32 product can tell
+    /// from 0 and 1), so that [`Form::of`] sees the quarter turns they are.
+    pub fn snapped(&self) -> Xf {
+        let s = |x: f32| {
+            if x.abs() <= SNAP {
+                0.0
+            } else if (x.abs() - 1.0).abs() <= SNAP {
+                x.signum()
+            } else {
+                x
+            }
+        };
+        let snap = |v: Vec3A| Vec3A::new(s(v.x), s(v.y), s(v.z));
+        Xf { r: Mat3A::from_cols(snap(self.r.x_axis), snap(self.r.y_axis), snap(self.r.z_axis)), t: self.t }
+    }
+
+    /// [`Xf::mul`] by `o`, whose rotation has the form `form` ([`Form::of`]): where it is a quarter turn about
+    /// x (or none), each column of the product is one of this rotation's, perhaps negated, with no products by
+    /// 0 or 1 (the same values as `mul`, but for a zero's sign).
+    #[inline(always)]
+    pub fn mul_form(&self, o: &Xf, form: Form) -> Xf {
+        let [c0, c1, c2] = [self.r.x_axis, self.r.y_axis, self.r.z_axis];
+        let r = match form {
+            Form::Identity => self.r,
+            Form::QuarterX => Mat3A::from_cols(c0, c2, c1 * -1.0),
+            Form::MinusQuarterX => Mat3A::from_cols(c0, c2 * -1.0, c1),
+            Form::General => return self.mul(o),
+        };
+        Xf { r, t: self.r * o.t + self.t }
+    }
+}
+
+/// Rotation entries this close to 0 or +-1 are snapped to it ([`Xf::snapped`]): under an f32's resolution at 1.
+pub const SNAP: f32 = 1e-7;
+
+/// The rotations a joint origin's product can skip work for: none, and the quarter turns about x that most
+/// arms' origins are (every Panda origin is one of these three).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Form {
+    Identity,
+    /// +90 degrees about x: (x, y, z) -> (x, z, -y) as columns.
+    QuarterX,
+    /// -90 degrees about x.
+    MinusQuarterX,
+    General,
+}
+
+impl Form {
+    /// The form of `x`'s rotation, exactly (snap it first: [`Xf::snapped`]).
+    pub fn of(x: &Xf) -> Form {
+        let (e0, e1, e2) = (Vec3A::X, Vec3A::Y, Vec3A::Z);
+        match [x.r.x_axis, x.r.y_axis, x.r.z_axis] {
+            [a, b, c] if a == e0 && b == e1 && c == e2 => Form::Identity,
+            [a, b, c] if a == e0 && b == e2 && c == -e1 => Form::QuarterX,
+            [a, b, c] if a == e0 && b == -e2 && c == e1 => Form::MinusQuarterX,
+            _ => Form::General,
+        }
+    }
 }
 
 /// An obstacle primitive.

@@ -14,7 +14,7 @@ use std::ops::{Add, BitOr, Div, Mul, Sub};
 
 use wide::f32x8;
 
-use super::geometry::{Vec3A, Xf};
+use super::geometry::{Form, Vec3A, Xf};
 
 /// Lanes of the widest lane type ([`Lane::N`] of the 16-lane AVX-512 type): lane arrays are this long, and a
 /// narrower type uses the first [`Lane::N`].
@@ -254,6 +254,20 @@ impl<F: Lane> X8<F> {
             t: self.rotate_const(o.t).add(self.t),
         }
     }
+
+    /// [`Xf::mul_form`] in every lane.
+    #[inline(always)]
+    pub fn mul_form(&self, o: &Xf, form: Form) -> X8<F> {
+        let [c0, c1, c2] = self.cols;
+        let minus = F::splat(-1.0);
+        let cols = match form {
+            Form::Identity => self.cols,
+            Form::QuarterX => [c0, c2, c1.scale(minus)],
+            Form::MinusQuarterX => [c0, c2.scale(minus), c1],
+            Form::General => return self.mul_const(o),
+        };
+        X8 { cols, t: self.rotate_const(o.t).add(self.t) }
+    }
 }
 
 /// A lane mask (all ones or all zeros per lane) as bits: bit `i` for lane `i`.
@@ -410,12 +424,27 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     use super::*;
-    use crate::collision::geometry::Mat3A;
+    use std::f64::consts::FRAC_PI_2;
+
+    use crate::collision::geometry::{Form, Mat3A};
 
     fn random_xf(rng: &mut ChaCha8Rng) -> Xf {
         let mut v =
             || Vec3A::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
         Xf { r: Mat3A::from_cols(v(), v(), v()), t: v() }
+    }
+
+    /// Eight transforms on lanes (lane `i` holds `xs[i]`).
+    fn lanes_of(xs: &[Xf]) -> X8 {
+        let lanes = |f: &dyn Fn(&Xf) -> f32| f32x8::from_array(std::array::from_fn(|i| f(&xs[i])));
+        X8 {
+            cols: [0, 1, 2].map(|c| V3 {
+                x: lanes(&|x| x.r.col(c).x),
+                y: lanes(&|x| x.r.col(c).y),
+                z: lanes(&|x| x.r.col(c).z),
+            }),
+            t: V3 { x: lanes(&|x| x.t.x), y: lanes(&|x| x.t.y), z: lanes(&|x| x.t.z) },
+        }
     }
 
     /// Each lane's transform products and applications are the scalar ones bit for bit.
@@ -426,15 +455,7 @@ mod tests {
             let xs: Vec<Xf> = (0..8).map(|_| random_xf(&mut rng)).collect();
             let o = random_xf(&mut rng);
             let p = Vec3A::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), 0.37);
-            let lanes = |f: &dyn Fn(&Xf) -> f32| f32x8::from_array(std::array::from_fn(|i| f(&xs[i])));
-            let x8 = X8 {
-                cols: [0, 1, 2].map(|c| V3 {
-                    x: lanes(&|x| x.r.col(c).x),
-                    y: lanes(&|x| x.r.col(c).y),
-                    z: lanes(&|x| x.r.col(c).z),
-                }),
-                t: V3 { x: lanes(&|x| x.t.x), y: lanes(&|x| x.t.y), z: lanes(&|x| x.t.z) },
-            };
+            let x8 = lanes_of(&xs);
             let m = x8.mul_const(&o);
             let a = x8.apply_const(p);
             for (i, x) in xs.iter().enumerate() {
@@ -448,6 +469,45 @@ mod tests {
                 assert_eq!(a.sub(x8.t).length_squared().as_array()[i].to_bits(), d.length_squared().to_bits());
             }
         }
+    }
+
+    /// Joint origins that are quarter turns about x (or no turn) are found so once snapped, and their products
+    /// skipping the zeros and ones are the full products (a zero's sign aside), in every lane bit for bit as
+    /// in the scalar product; other rotations take the full product.
+    #[test]
+    fn quarter_turn_products_are_the_full_products() {
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        let cases = [
+            (0.0, Form::Identity),
+            (FRAC_PI_2, Form::QuarterX),
+            (-FRAC_PI_2, Form::MinusQuarterX),
+            (0.3, Form::General),
+        ];
+        for _ in 0..100 {
+            for (roll, form) in cases {
+                let t = [rng.random_range(-0.5..0.5), 0.0, rng.random_range(-0.5..0.5)];
+                let o = Xf::from_iso(&crate::math::Iso::from_xyz_rpy(t, [roll, 0.0, 0.0])).snapped();
+                assert_eq!(Form::of(&o), form, "roll {roll}");
+                let xs: Vec<Xf> = (0..8).map(|_| random_xf(&mut rng)).collect();
+                let x8 = lanes_of(&xs);
+                let m = x8.mul_form(&o, form);
+                for (i, x) in xs.iter().enumerate() {
+                    let (fast, full) = (x.mul_form(&o, form), x.mul(&o));
+                    assert_eq!((fast.r, fast.t), (full.r, full.t), "roll {roll}");
+                    for c in 0..3 {
+                        let lane = m.cols[c].lane(i).to_array().map(f32::to_bits);
+                        assert_eq!(lane, fast.r.col(c).to_array().map(f32::to_bits));
+                    }
+                    assert_eq!(m.t.lane(i).to_array().map(f32::to_bits), fast.t.to_array().map(f32::to_bits));
+                }
+            }
+        }
+        // The Panda's origins are all quarter turns or none.
+        let model =
+            crate::robot::RobotModel::load(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/franka_panda/panda_mbm.urdf"))
+                .unwrap();
+        let g = crate::collision::RobotGeometry::new(&model, 0.065, None).unwrap();
+        assert!(g.forms.iter().all(|f| *f != Form::General), "{:?}", g.forms);
     }
 
     /// The lane-wise sine and cosine are within 2e-7 of the correctly rounded ones over several turns.

@@ -178,7 +178,8 @@ impl PairTables {
     /// [`PairTables::lower_bound`] for the lanes `lanes` of [`Lane::N`] configurations (`q8[j]`: joint `j` in
     /// every lane): `None` where pair `i` has no table at this opening, else each lane's bound (the scalar
     /// lookup's, bit for bit: the cell comes from the same f32 division) and the lanes that have one (on the
-    /// grid).
+    /// grid). The lanes' cells in pair `i`'s table are found once per batch and kept in `cells` (the pairs of
+    /// a group share them): `cells` must be new for each batch.
     #[inline(always)]
     pub fn lower_bounds<F: Lane>(
         &self,
@@ -186,24 +187,58 @@ impl PairTables {
         q8: &[F],
         opening: f64,
         lanes: u32,
+        cells: &mut LaneCells,
     ) -> Option<([f32; MAX_LANES], u32)> {
         let (t, s) = self.slot(i, opening)?;
-        let (qx, qy) = (q8.get(t.joints[0])?, q8.get(t.joints[1])?);
-        let x = (*qx - F::splat(t.lo[0])) / F::splat(CELL);
-        let y = (*qy - F::splat(t.lo[1])) / F::splat(CELL);
-        // Lanes on the grid (false for NaN, as the scalar test): `x as usize < dims` is `x < dims` for x >= 0.
-        let on = |v: F, dim: usize| v.simd_ge(F::zero()).to_bitmask() & v.simd_lt(F::splat(dim as f32)).to_bitmask();
-        let have = lanes & on(x, t.dims[0]) & on(y, t.dims[1]);
-        let (x, y) = (x.to_array(), y.to_array());
+        let (cell, on) = match cells.groups.get(s.group) {
+            Some(Some(found)) => *found,
+            _ => {
+                let found = t.lane_cells(q8)?;
+                if let Some(slot) = cells.groups.get_mut(s.group) {
+                    *slot = Some(found);
+                }
+                found
+            }
+        };
+        let have = lanes & on;
         // Every lane of the type looked up (cell 0 off the grid), with no branch on which lanes are on it.
         let mut out = [f32::NEG_INFINITY; MAX_LANES];
         for (lane, o) in out.iter_mut().enumerate().take(F::N) {
-            let on = have >> lane & 1 == 1;
-            let cell = if on { t.index(x[lane] as usize, y[lane] as usize) } else { 0 };
-            let v = t.gap.get(cell * t.members + s.member).copied().unwrap_or(f32::NEG_INFINITY);
-            *o = if on { v } else { f32::NEG_INFINITY };
+            let v = t.gap.get(cell[lane] as usize * t.members + s.member).copied().unwrap_or(f32::NEG_INFINITY);
+            *o = if have >> lane & 1 == 1 { v } else { f32::NEG_INFINITY };
         }
         Some((out, have))
+    }
+}
+
+/// Groups a batch looks up at most (one per joint: a group is named by its first joint).
+const MAX_GROUPS: usize = super::checker::MAX_DOF;
+
+/// A batch's cells in each group's table, found at the group's first lookup ([`PairTables::lower_bounds`]):
+/// per lane its cell (0 off the grid) and the lanes on the grid.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LaneCells {
+    groups: [Option<([u32; MAX_LANES], u32)>; MAX_GROUPS],
+}
+
+impl Group {
+    /// Every lane's cell (0 off the grid) and the lanes on the grid, for `q8` (joint `j` in every lane).
+    #[inline(always)]
+    fn lane_cells<F: Lane>(&self, q8: &[F]) -> Option<([u32; MAX_LANES], u32)> {
+        let (qx, qy) = (q8.get(self.joints[0])?, q8.get(self.joints[1])?);
+        let x = (*qx - F::splat(self.lo[0])) / F::splat(CELL);
+        let y = (*qy - F::splat(self.lo[1])) / F::splat(CELL);
+        // Lanes on the grid (false for NaN, as the scalar test): `x as usize < dims` is `x < dims` for x >= 0.
+        let on = |v: F, dim: usize| v.simd_ge(F::zero()).to_bitmask() & v.simd_lt(F::splat(dim as f32)).to_bitmask();
+        let have = on(x, self.dims[0]) & on(y, self.dims[1]) & F::ALL;
+        let (x, y) = (x.to_array(), y.to_array());
+        let mut cell = [0u32; MAX_LANES];
+        for (lane, c) in cell.iter_mut().enumerate().take(F::N) {
+            if have >> lane & 1 == 1 {
+                *c = self.index(x[lane] as usize, y[lane] as usize) as u32;
+            }
+        }
+        Some((cell, have))
     }
 }
 

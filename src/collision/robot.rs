@@ -11,7 +11,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::checker::MAX_DOF;
-use super::geometry::{Vec3A, Xf};
+use super::geometry::{Form, Vec3A, Xf};
 use super::pair_table::PairTables;
 use crate::math::Iso;
 use crate::robot::{Chain, JointKind, RobotModel};
@@ -106,8 +106,10 @@ pub enum ModelError {
 /// The robot collision model.
 #[derive(Clone, Debug)]
 pub struct RobotGeometry {
-    /// Per joint: origin transform and axis sign (+1 or -1 about z).
+    /// Per joint: origin transform (quarter turns snapped: [`Xf::snapped`]) and axis sign (+1 or -1 about z).
     pub(crate) origins: Vec<(Xf, f32)>,
+    /// Per joint: its origin's rotation form (the forward kinematics skip its products by 0 and 1).
+    pub(crate) forms: Vec<Form>,
     pub links: Vec<LinkGeometry>,
     pub spheres: Vec<Sphere>,
     /// The exact primitives each link's spheres cover (same order as `links`).
@@ -205,7 +207,9 @@ impl RobotGeometry {
     ) -> Result<RobotGeometry, ModelError> {
         Self::supports(robot)?;
         let chain: &Chain = &robot.chain;
-        let origins = chain.joints.iter().map(|j| (Xf::from_iso(&j.origin), j.axis.z.signum() as f32)).collect();
+        let origins: Vec<(Xf, f32)> =
+            chain.joints.iter().map(|j| (Xf::from_iso(&j.origin).snapped(), j.axis.z.signum() as f32)).collect();
+        let forms = origins.iter().map(|(o, _)| Form::of(o)).collect();
         let mut links = Vec::new();
         let mut spheres = Vec::new();
         let mut primitives = Vec::new();
@@ -286,6 +290,7 @@ impl RobotGeometry {
         let limits = chain.joints.iter().map(|j| (j.limits.lower, j.limits.upper)).collect();
         let mut g = RobotGeometry {
             origins,
+            forms,
             links,
             spheres,
             primitives,
@@ -360,10 +365,10 @@ impl RobotGeometry {
         // The batched check's trigonometry, so that its lanes repeat these frames bit for bit.
         super::lanes::sin_cos_each(&angle[..n], &mut sin[..n], &mut cos[..n]);
         let mut cur = Xf::IDENTITY;
-        for (i, (o, _)) in self.origins.iter().enumerate() {
+        for (i, ((o, _), form)) in self.origins.iter().zip(&self.forms).enumerate() {
             // The first joint's origin is its frame (a product with the identity would change at most a zero's
             // sign; the batched check does the same).
-            let m = if i == 0 { *o } else { cur.mul(o) };
+            let m = if i == 0 { *o } else { cur.mul_form(o, *form) };
             let (s, c) = (sin[i], cos[i]);
             let (x, y) = (m.r.x_axis, m.r.y_axis);
             cur = Xf { r: rapier3d::math::glamx::Mat3A::from_cols(x * c + y * s, y * c - x * s, m.r.z_axis), t: m.t };
