@@ -180,7 +180,74 @@ pub(super) struct Loaded<F> {
     pub q8: [F; MAX_DOF],
 }
 
+/// A batch's configurations: one after another (`dof` values each), or points along the edge `a -> b` at
+/// parameters `ts` (`a + (b - a) t` in f64, as [`crate::motion::JointSpace::interpolate`] computes it, and `b`
+/// itself where `t` is 1: [`crate::motion::configurations_along`]), computed on the lanes.
+#[derive(Clone, Copy, Debug)]
+pub enum Configs<'a> {
+    Listed(&'a [f64]),
+    Along { a: &'a [f64], b: &'a [f64], ts: &'a [f64] },
+}
+
+impl<'a> Configs<'a> {
+    /// How many configurations (of `dof` values) there are.
+    #[inline(always)]
+    pub fn count(&self, dof: usize) -> usize {
+        match self {
+            Configs::Listed(qs) => qs.len().checked_div(dof).unwrap_or(0),
+            Configs::Along { a, b, ts } => {
+                if a.len() >= dof && b.len() >= dof {
+                    ts.len()
+                } else {
+                    0
+                }
+            }
+        }
+    }
+
+    /// Configurations `from..from + n`.
+    #[inline(always)]
+    pub fn range(&self, dof: usize, from: usize, n: usize) -> Configs<'a> {
+        match *self {
+            Configs::Listed(qs) => Configs::Listed(&qs[from * dof..(from + n) * dof]),
+            Configs::Along { a, b, ts } => Configs::Along { a, b, ts: &ts[from..from + n] },
+        }
+    }
+}
+
 impl<F: Lane> Loaded<F> {
+    /// [`Loaded::new`] for either form of [`Configs`]. Along an edge, each joint's lanes come from f64 products
+    /// and sums over the lanes (vectorized, without a buffer of interleaved configurations), the values a
+    /// listed configuration would hold (tested).
+    #[inline(always)]
+    pub fn from_configs(dof: usize, qs: Configs<'_>, limit: usize) -> Option<Loaded<F>> {
+        let (a, b, ts) = match qs {
+            Configs::Listed(qs) => return Loaded::new(dof, qs, limit),
+            Configs::Along { a, b, ts } => (a, b, ts),
+        };
+        let count = ts.len().min(F::N).min(limit);
+        if count == 0 || a.len() < dof || b.len() < dof {
+            return None;
+        }
+        let joints = dof.min(MAX_DOF);
+        // The spare lanes repeat the last.
+        let t: [f64; MAX_LANES] = std::array::from_fn(|lane| ts[lane.min(count - 1)]);
+        let ends = super::lanes::mask::<F>(
+            t.iter().take(F::N).enumerate().fold(0, |m, (l, t)| if *t == 1.0 { m | 1 << l } else { m }),
+        );
+        let mut q8 = [F::zero(); MAX_DOF];
+        for (j, v) in q8.iter_mut().enumerate().take(joints) {
+            let (x, y) = (a[j], b[j]);
+            let d = y - x;
+            let mut o = [0f32; MAX_LANES];
+            for (o, t) in o.iter_mut().zip(&t).take(F::N) {
+                *o = (x + d * t) as f32;
+            }
+            *v = ends.select(F::splat(y as f32), F::from_array(o));
+        }
+        Some(Loaded { count, joints, q8 })
+    }
+
     /// The first `limit` (at most [`Lane::N`]) configurations of `qs` (`dof` values each), or `None` if there
     /// are none.
     #[inline(always)]
@@ -217,14 +284,21 @@ impl CollisionChecker {
     /// another, `dof` values each; bit `i` of the result is set when configuration `i` is free, exactly when
     /// [`CollisionChecker::is_free`] says so. Configurations past the sixteenth are not looked at.
     pub fn free_mask(&self, dof: usize, qs: &[f64]) -> u32 {
-        self.free_mask_dispatch::<false>(dof, qs, None)
+        self.free_mask_dispatch::<false>(dof, Configs::Listed(qs), None)
     }
 
     /// Whether all of up to sixteen configurations (as [`CollisionChecker::free_mask`]) are collision-free:
     /// its answer to that question, sooner where one is not (the batch stops at its first contact).
     pub fn all_free(&self, dof: usize, qs: &[f64]) -> bool {
         let n = qs.len().checked_div(dof).unwrap_or(0).min(MAX_LANES);
-        self.free_mask_dispatch::<true>(dof, qs, None) == (1 << n) - 1
+        self.free_mask_dispatch::<true>(dof, Configs::Listed(qs), None) == (1 << n) - 1
+    }
+
+    /// [`CollisionChecker::all_free`] of the configurations along `a -> b` at `ts` ([`Configs::Along`]).
+    pub fn all_free_along(&self, a: &[f64], b: &[f64], ts: &[f64]) -> bool {
+        let dof = a.len();
+        let n = ts.len().min(MAX_LANES);
+        self.free_mask_dispatch::<true>(dof, Configs::Along { a, b, ts: &ts[..n] }, None) == (1 << n) - 1
     }
 
     /// Which of up to sixteen configurations stay collision-free while the robot moves `reach` either way
@@ -236,13 +310,23 @@ impl CollisionChecker {
         if step.len() < dof.min(MAX_DOF) || reach.is_nan() || reach < 0.0 || step.iter().any(|s| !s.is_finite()) {
             return 0;
         }
-        self.free_mask_dispatch::<false>(dof, qs, Some(Sweep { step, reach }))
+        self.free_mask_dispatch::<false>(dof, Configs::Listed(qs), Some(Sweep { step, reach }))
+    }
+
+    /// [`CollisionChecker::free_mask_swept`] of the configurations along `a -> b` at `ts` ([`Configs::Along`]).
+    pub fn free_mask_swept_along(&self, a: &[f64], b: &[f64], ts: &[f64], step: &[f64], reach: f64) -> u32 {
+        let dof = a.len();
+        if step.len() < dof.min(MAX_DOF) || reach.is_nan() || reach < 0.0 || step.iter().any(|s| !s.is_finite()) {
+            return 0;
+        }
+        let ts = &ts[..ts.len().min(MAX_LANES)];
+        self.free_mask_dispatch::<false>(dof, Configs::Along { a, b, ts }, Some(Sweep { step, reach }))
     }
 
     /// With `FIRST`, the batch stops at its first contact: the mask is then only right as "all free or not".
     /// (A constant, so that the plain check pays nothing for it.)
-    fn free_mask_dispatch<const FIRST: bool>(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
-        let n = qs.len().checked_div(dof).unwrap_or(0).min(MAX_LANES);
+    fn free_mask_dispatch<const FIRST: bool>(&self, dof: usize, qs: Configs<'_>, sweep: Option<Sweep<'_>>) -> u32 {
+        let n = qs.count(dof).min(MAX_LANES);
         match self.simd {
             // SAFETY: `Simd::Avx512` is only chosen where the CPU has AVX-512 F and DQ, AVX and POPCNT.
             #[cfg(target_arch = "x86_64")]
@@ -263,7 +347,7 @@ impl CollisionChecker {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx,popcnt")]
     #[allow(unsafe_code)]
-    unsafe fn free_mask_avx<const FIRST: bool>(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
+    unsafe fn free_mask_avx<const FIRST: bool>(&self, dof: usize, qs: Configs<'_>, sweep: Option<Sweep<'_>>) -> u32 {
         self.free_mask_chunks::<super::avx::Avx, FIRST>(dof, qs, sweep)
     }
 
@@ -274,7 +358,7 @@ impl CollisionChecker {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512dq,avx,popcnt")]
     #[allow(unsafe_code)]
-    unsafe fn free_mask_avx512<const FIRST: bool>(&self, dof: usize, qs: &[f64], sweep: Option<Sweep<'_>>) -> u32 {
+    unsafe fn free_mask_avx512<const FIRST: bool>(&self, dof: usize, qs: Configs<'_>, sweep: Option<Sweep<'_>>) -> u32 {
         self.free_mask_chunks::<super::avx512::Avx512, FIRST>(dof, qs, sweep)
     }
 
@@ -284,15 +368,15 @@ impl CollisionChecker {
     fn free_mask_chunks<F: Scratched, const FIRST: bool>(
         &self,
         dof: usize,
-        qs: &[f64],
+        qs: Configs<'_>,
         sweep: Option<Sweep<'_>>,
     ) -> u32 {
-        let n = qs.len().checked_div(dof).unwrap_or(0).min(MAX_LANES);
+        let n = qs.count(dof).min(MAX_LANES);
         let mut mask = 0;
         let mut at = 0;
         while at < n {
             let k = (n - at).min(F::N);
-            let m = self.free_mask_lanes::<F, FIRST>(dof, &qs[at * dof..(at + k) * dof], sweep);
+            let m = self.free_mask_lanes::<F, FIRST>(dof, qs.range(dof, at, k), sweep);
             mask |= m << at;
             if FIRST && m != (1 << k) - 1 {
                 break;
@@ -308,10 +392,10 @@ impl CollisionChecker {
     fn free_mask_lanes<F: Scratched, const FIRST: bool>(
         &self,
         dof: usize,
-        qs: &[f64],
+        qs: Configs<'_>,
         sweep: Option<Sweep<'_>>,
     ) -> u32 {
-        let Some(loaded) = Loaded::<F>::new(dof, qs, F::N) else { return 0 };
+        let Some(loaded) = Loaded::<F>::from_configs(dof, qs, F::N) else { return 0 };
         let live = loaded.live();
         // The lanes still to check: none after a contact when stopping at the first.
         let open_of = |hit: u32| if FIRST && hit != 0 { 0 } else { live & !hit };
@@ -553,6 +637,57 @@ pub(crate) mod tests {
         assert!(free > 2000 && blocked > 2000, "{free} free, {blocked} blocked: both kinds tested");
     }
 
+    /// Cluttered scene `seed` checked on lanes `simd`, its joint space and dof, and a generator seeded `rng`.
+    fn scene_on(seed: u64, simd: Simd, rng: u64) -> (CollisionChecker, JointSpace, usize, ChaCha8Rng) {
+        let mut c = cluttered(seed);
+        assert!(c.set_simd(simd));
+        let space = JointSpace::new(&c.robot.limits);
+        let dof = c.robot.dof();
+        (c, space, dof, ChaCha8Rng::seed_from_u64(rng))
+    }
+
+    /// Configurations given as parameters along an edge (placed on the lanes) answer as the same
+    /// configurations listed (placed by `JointSpace::interpolate`, and `b` itself at 1), plain and swept, on
+    /// every lane type and batch size.
+    #[test]
+    fn configurations_along_an_edge_answer_as_listed() {
+        let (mut all, mut not_all, mut swept_some) = (0, 0, 0);
+        for (seed, simd) in (0..6).flat_map(|s| lane_types().into_iter().map(move |l| (s, l))) {
+            let (c, space, dof, mut rng) = scene_on(seed, simd, 300 + seed);
+            let (mut a, mut b) = (vec![0.0; dof], vec![0.0; dof]);
+            for round in 0..200 {
+                space.sample(&mut rng, &mut a);
+                space.sample(&mut rng, &mut b);
+                let n = 1 + round % MAX_LANES;
+                let ts: Vec<f64> =
+                    (0..n).map(|i| if i == round % 5 { 1.0 } else { rng.random_range(0.0..1.0) }).collect();
+                let qs = crate::motion::configurations_along(&a, &b, &ts);
+                // The lanes hold the listed configurations' f32 values, bit for bit.
+                let along = Loaded::<f32x8>::from_configs(dof, Configs::Along { a: &a, b: &b, ts: &ts }, 8).unwrap();
+                let listed = Loaded::<f32x8>::new(dof, &qs, 8).unwrap();
+                for j in 0..dof {
+                    let bits = |l: &Loaded<f32x8>| l.q8[j].to_array().map(f32::to_bits);
+                    assert_eq!(bits(&along), bits(&listed), "joint {j}, round {round}");
+                }
+                let free = c.all_free_along(&a, &b, &ts);
+                assert_eq!(free, c.all_free(dof, &qs), "{simd:?}, seed {seed}, round {round}");
+                if free {
+                    all += 1
+                } else {
+                    not_all += 1
+                }
+                let step: Vec<f64> = a.iter().zip(&b).map(|(x, y)| y - x).collect();
+                let reach = rng.random_range(0.0..0.05);
+                let mask = c.free_mask_swept_along(&a, &b, &ts, &step, reach);
+                assert_eq!(mask, c.free_mask_swept(dof, &qs, &step, reach), "{simd:?}, seed {seed}, round {round}");
+                if mask != 0 && mask != (1 << n) - 1 {
+                    swept_some += 1;
+                }
+            }
+        }
+        assert!(all > 50 && not_all > 50 && swept_some > 50, "{all} all free, {not_all} not, {swept_some} mixed");
+    }
+
     #[test]
     fn batched_forward_kinematics_is_the_scalar_one_bit_for_bit() {
         let c = cluttered(0);
@@ -592,11 +727,7 @@ pub(crate) mod tests {
     fn stopping_at_the_first_contact_answers_all_or_not_with_fewer_tests() {
         let (mut all, mut some) = (0, 0);
         for (seed, simd) in (0..6).flat_map(|s| lane_types().into_iter().map(move |l| (s, l))) {
-            let mut c = cluttered(seed);
-            assert!(c.set_simd(simd));
-            let space = JointSpace::new(&c.robot.limits);
-            let dof = c.robot.dof();
-            let mut rng = ChaCha8Rng::seed_from_u64(300 + seed);
+            let (c, space, dof, mut rng) = scene_on(seed, simd, 300 + seed);
             let (mut full_tests, mut first_tests) = (0, 0);
             for round in 0..300 {
                 let n = 1 + round % MAX_LANES;

@@ -74,6 +74,10 @@ impl ValidityChecker for EndpointsRelaxed<'_> {
         ValidityChecker::valid_mask_swept(self.margin, dof, qs, step, reach)
     }
 
+    fn valid_mask_swept_along(&self, a: &[f64], b: &[f64], ts: &[f64], step: &[f64], reach: f64) -> Option<u32> {
+        ValidityChecker::valid_mask_swept_along(self.margin, a, b, ts, step, reach)
+    }
+
     fn lever_arms(&self) -> Option<&[f64]> {
         Some(&self.margin.robot.lever_arms)
     }

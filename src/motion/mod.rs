@@ -58,6 +58,16 @@ pub trait ValidityChecker {
         let n = qs.len().checked_div(dof).unwrap_or(0).min(BATCH);
         self.valid_mask(dof, qs) == (1 << n) - 1
     }
+    /// [`ValidityChecker::all_valid`] of the configurations along the edge `a -> b` at parameters `ts` (at most
+    /// [`BATCH`]): `a + (b - a) t` as [`JointSpace::interpolate`] computes it, and `b` itself where `t` is 1.
+    fn all_valid_along(&self, a: &[f64], b: &[f64], ts: &[f64]) -> bool {
+        self.all_valid(a.len(), &configurations_along(a, b, ts))
+    }
+    /// [`ValidityChecker::valid_mask_swept`] of the configurations along `a -> b` at `ts`, as
+    /// [`ValidityChecker::all_valid_along`] places them.
+    fn valid_mask_swept_along(&self, a: &[f64], b: &[f64], ts: &[f64], step: &[f64], reach: f64) -> Option<u32> {
+        self.valid_mask_swept(a.len(), &configurations_along(a, b, ts), step, reach)
+    }
     /// For each joint, a bound on the distance from the joint's origin to any point of the robot it moves, so
     /// also on how far such a point moves per radian of that joint (m/rad): lets the motion validator bound
     /// the Cartesian gap between checked samples, and the acceleration of points along an edge.
@@ -127,6 +137,14 @@ impl ValidityChecker for CollisionChecker {
         self.all_free(dof, qs)
     }
 
+    fn all_valid_along(&self, a: &[f64], b: &[f64], ts: &[f64]) -> bool {
+        self.all_free_along(a, b, ts)
+    }
+
+    fn valid_mask_swept_along(&self, a: &[f64], b: &[f64], ts: &[f64], step: &[f64], reach: f64) -> Option<u32> {
+        Some(self.free_mask_swept_along(a, b, ts, step, reach))
+    }
+
     fn valid_mask_swept(&self, dof: usize, qs: &[f64], step: &[f64], reach: f64) -> Option<u32> {
         Some(self.free_mask_swept(dof, qs, step, reach))
     }
@@ -152,6 +170,21 @@ impl ValidityChecker for CollisionChecker {
     }
 }
 
+/// The configurations along `a -> b` at parameters `ts` (at most [`BATCH`]), one after another:
+/// `a + (b - a) t` ([`JointSpace::interpolate`]), and `b` itself where `t` is 1.
+pub fn configurations_along(a: &[f64], b: &[f64], ts: &[f64]) -> Vec<f64> {
+    let dof = a.len();
+    let mut qs = vec![0.0; dof * ts.len().min(BATCH)];
+    for (q, &t) in qs.chunks_exact_mut(dof.max(1)).zip(ts) {
+        if t == 1.0 {
+            q.copy_from_slice(b);
+        } else {
+            JointSpace::interpolate(a, b, t, q);
+        }
+    }
+    qs
+}
+
 /// A checker seen through its configuration test alone: the motion validator then samples edges at fixed
 /// spacing (joint-space resolution and Cartesian step) instead of advancing by clearances. An independent
 /// re-check for paths the advancing validator accepted.
@@ -168,6 +201,10 @@ impl ValidityChecker for SampledOnly<'_> {
 
     fn all_valid(&self, dof: usize, qs: &[f64]) -> bool {
         self.0.all_valid(dof, qs)
+    }
+
+    fn all_valid_along(&self, a: &[f64], b: &[f64], ts: &[f64]) -> bool {
+        self.0.all_valid_along(a, b, ts)
     }
 
     fn lever_arms(&self) -> Option<&[f64]> {

@@ -41,8 +41,6 @@ struct SweptScratch {
     spans: Vec<(u32, u32)>,
     next_spans: Vec<(u32, u32)>,
     todo: Vec<u32>,
-    /// A batch's configurations (kept: zeroing it on every edge cost more than some batches).
-    buf: Vec<f64>,
 }
 
 /// A swept sample: its position along the edge and how far it is certified to reach either way (both in
@@ -199,25 +197,36 @@ impl<'a> MotionValidator<'a> {
                 self.is_valid(&q)
             });
         }
+        // Batches go to the checker as parameters along the edge (it computes the configurations on its
+        // lanes); runs of fewer than MIN_BATCH are checked one by one.
+        let mut ts = [0.0; SMALL_BATCH];
         let mut k = 0;
-        let flush = |k: usize, buf: &[f64]| -> bool {
-            if k < MIN_BATCH {
-                return buf[..k * dof].chunks_exact(dof).all(|q| self.is_valid(q));
+        let flush = |ts: &[f64], buf: &mut [f64]| -> bool {
+            if ts.len() < MIN_BATCH {
+                return ts.iter().all(|&t| {
+                    let q = &mut buf[..dof];
+                    if t == 1.0 {
+                        q.copy_from_slice(b);
+                    } else {
+                        JointSpace::interpolate(a, b, t, q);
+                    }
+                    self.is_valid(q)
+                });
             }
-            self.checks.set(self.checks.get() + k as u64);
-            self.validity.all_valid(dof, &buf[..k * dof])
+            self.checks.set(self.checks.get() + ts.len() as u64);
+            self.validity.all_valid_along(a, b, ts)
         };
         for i in order {
-            at(i, &mut buf[k * dof..(k + 1) * dof]);
+            ts[k] = if i == n { 1.0 } else { i as f64 / n as f64 };
             k += 1;
             if k == SMALL_BATCH {
-                if !flush(k, &buf) {
+                if !flush(&ts[..k], &mut buf) {
                     return false;
                 }
                 k = 0;
             }
         }
-        k == 0 || flush(k, &buf)
+        k == 0 || flush(&ts[..k], &mut buf)
     }
 
     /// The first part of [`MotionValidator::end_and_edge_valid`], for planners that prove only the edges they
@@ -422,19 +431,14 @@ impl<'a> MotionValidator<'a> {
         // a level-l interval is twice that long.
         let first_len = 2u32 << SWEPT_LEVELS;
         let unit = 1.0 / (n as f64 * first_len as f64);
-        let SweptScratch { points, spans, next_spans, todo, buf } = scratch;
-        buf.resize(dof * BATCH, 0.0);
+        let SweptScratch { points, spans, next_spans, todo } = scratch;
         points.clear();
         spans.clear();
         points.extend((0..=n).map(|i| SweptPoint { at: i * first_len, reach: 0 }));
         spans.extend((0..n).map(|i| (i, i + 1)));
-        let place = |p: &SweptPoint, out: &mut [f64]| {
-            if p.at == n * first_len {
-                out.copy_from_slice(b);
-            } else {
-                JointSpace::interpolate(a, b, p.at as f64 * unit, out);
-            }
-        };
+        // A sample's parameter along the edge (1: `b` itself), as the checker places it.
+        let place = |p: &SweptPoint| if p.at == n * first_len { 1.0 } else { p.at as f64 * unit };
+        let mut ts = [0.0; BATCH];
         let mut checked = 0;
         for level in 0..=SWEPT_LEVELS {
             let reach = 1u32 << (SWEPT_LEVELS - level);
@@ -448,12 +452,12 @@ impl<'a> MotionValidator<'a> {
                 }
             }
             for chunk in todo.chunks(BATCH) {
-                for (k, &p) in chunk.iter().enumerate() {
-                    place(&points[p as usize], &mut buf[k * dof..(k + 1) * dof]);
+                for (t, &p) in ts.iter_mut().zip(chunk) {
+                    *t = place(&points[p as usize]);
                 }
-                let qs = &buf[..chunk.len() * dof];
+                let ts = &ts[..chunk.len()];
                 self.checks.set(self.checks.get() + chunk.len() as u64);
-                let Some(mask) = self.validity.valid_mask_swept(dof, qs, step, reach as f64 * unit) else {
+                let Some(mask) = self.validity.valid_mask_swept_along(a, b, ts, step, reach as f64 * unit) else {
                     open.push((0.0, 1.0));
                     return Sweep::Open;
                 };
@@ -499,11 +503,11 @@ impl<'a> MotionValidator<'a> {
             }
         }
         for chunk in todo.chunks(BATCH) {
-            for (k, &p) in chunk.iter().enumerate() {
-                place(&points[p as usize], &mut buf[k * dof..(k + 1) * dof]);
+            for (t, &p) in ts.iter_mut().zip(chunk) {
+                *t = place(&points[p as usize]);
             }
             self.checks.set(self.checks.get() + chunk.len() as u64);
-            if !self.validity.all_valid(dof, &buf[..chunk.len() * dof]) {
+            if !self.validity.all_valid_along(a, b, &ts[..chunk.len()]) {
                 return Sweep::Collides;
             }
         }
