@@ -182,51 +182,48 @@ impl<'a> MotionValidator<'a> {
     /// one: a batch costs about that many single checks). `i = n` is `b` itself.
     fn samples_valid(&self, a: &[f64], b: &[f64], n: usize, order: impl Iterator<Item = usize>) -> bool {
         let dof = a.len();
-        let mut buf = [0.0; MAX_DOF * SMALL_BATCH];
-        let at = |i: usize, out: &mut [f64]| {
-            if i == n {
+        // Sample `i`'s parameter along the edge (1: `b` itself), and the configuration there.
+        let param = |i: usize| if i == n { 1.0 } else { i as f64 / n as f64 };
+        let place = |t: f64, out: &mut [f64]| {
+            if t == 1.0 {
                 out.copy_from_slice(b);
             } else {
-                JointSpace::interpolate(a, b, i as f64 / n as f64, out);
+                JointSpace::interpolate(a, b, t, out);
             }
         };
         if dof > MAX_DOF {
             let mut q = vec![0.0; dof];
             return order.into_iter().all(|i| {
-                at(i, &mut q);
+                place(param(i), &mut q);
                 self.is_valid(&q)
             });
         }
         // Batches go to the checker as parameters along the edge (it computes the configurations on its
         // lanes); runs of fewer than MIN_BATCH are checked one by one.
-        let mut ts = [0.0; SMALL_BATCH];
-        let mut k = 0;
-        let flush = |ts: &[f64], buf: &mut [f64]| -> bool {
+        let mut q = [0.0; MAX_DOF];
+        let mut flush = |ts: &[f64]| -> bool {
             if ts.len() < MIN_BATCH {
                 return ts.iter().all(|&t| {
-                    let q = &mut buf[..dof];
-                    if t == 1.0 {
-                        q.copy_from_slice(b);
-                    } else {
-                        JointSpace::interpolate(a, b, t, q);
-                    }
-                    self.is_valid(q)
+                    place(t, &mut q[..dof]);
+                    self.is_valid(&q[..dof])
                 });
             }
             self.checks.set(self.checks.get() + ts.len() as u64);
             self.validity.all_valid_along(a, b, ts)
         };
+        let mut ts = [0.0; SMALL_BATCH];
+        let mut k = 0;
         for i in order {
-            ts[k] = if i == n { 1.0 } else { i as f64 / n as f64 };
+            ts[k] = param(i);
             k += 1;
             if k == SMALL_BATCH {
-                if !flush(&ts[..k], &mut buf) {
+                if !flush(&ts[..k]) {
                     return false;
                 }
                 k = 0;
             }
         }
-        k == 0 || flush(&ts[..k], &mut buf)
+        k == 0 || flush(&ts[..k])
     }
 
     /// The first part of [`MotionValidator::end_and_edge_valid`], for planners that prove only the edges they
