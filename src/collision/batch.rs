@@ -19,7 +19,7 @@ use super::checker::{CollisionChecker, MAX_DOF, MAX_LINKS, Simd};
 use super::geometry::{Obstacle, Shape, Xf};
 use super::lanes::{Lane, MAX_LANES, V3, X8, le, not_gt, sin_cos};
 use super::pair_table::LaneCells;
-use super::robot::{LinkSpheres, RobotGeometry};
+use super::robot::{JointOrigin, LinkSpheres, RobotGeometry};
 use super::sweep::{Sweep, SweepBounds};
 
 /// What a batch computes, kept in the checker between batches (sized to the robot once).
@@ -105,7 +105,7 @@ impl RobotGeometry {
     #[inline(always)]
     pub fn joint_frames_x8<F: Lane>(&self, q: &[F], frames: &mut [X8<F>]) {
         let mut cur = X8::splat(&Xf::IDENTITY);
-        for (i, ((o, sign), form)) in self.origins.iter().zip(&self.forms).enumerate() {
+        for (i, JointOrigin { xf: o, sign, form }) in self.origins.iter().enumerate() {
             let m = if i == 0 { X8::splat(o) } else { cur.mul_form(o, *form) };
             let (s, c) = sin_cos(F::splat(*sign) * q[i]);
             let (x, y) = (m.cols[0], m.cols[1]);
@@ -181,8 +181,8 @@ pub(super) struct Loaded<F> {
 }
 
 /// A batch's configurations: one after another (`dof` values each), or points along the edge `a -> b` at
-/// parameters `ts` (`a + (b - a) t` in f64, as [`crate::motion::JointSpace::interpolate`] computes it, and `b`
-/// itself where `t` is 1: [`crate::motion::configurations_along`]), computed on the lanes.
+/// parameters `ts` (each as [`crate::motion::JointSpace::along`] places it: `a + (b - a) t` in f64, and `b`
+/// itself where `t` is 1), computed on the lanes.
 #[derive(Clone, Copy, Debug)]
 pub enum Configs<'a> {
     Listed(&'a [f64]),
@@ -307,20 +307,22 @@ impl CollisionChecker {
     /// close, by the bounds of [`super::sweep`] at each configuration. A set bit proves every configuration
     /// within `reach` of that sample free; a clear one proves nothing.
     pub fn free_mask_swept(&self, dof: usize, qs: &[f64], step: &[f64], reach: f64) -> u32 {
-        if step.len() < dof.min(MAX_DOF) || reach.is_nan() || reach < 0.0 || step.iter().any(|s| !s.is_finite()) {
-            return 0;
-        }
-        self.free_mask_dispatch::<false>(dof, Configs::Listed(qs), Some(Sweep { step, reach }))
+        self.free_mask_swept_configs(dof, Configs::Listed(qs), step, reach)
     }
 
     /// [`CollisionChecker::free_mask_swept`] of the configurations along `a -> b` at `ts` ([`Configs::Along`]).
     pub fn free_mask_swept_along(&self, a: &[f64], b: &[f64], ts: &[f64], step: &[f64], reach: f64) -> u32 {
-        let dof = a.len();
+        let ts = &ts[..ts.len().min(MAX_LANES)];
+        self.free_mask_swept_configs(a.len(), Configs::Along { a, b, ts }, step, reach)
+    }
+
+    /// The swept check of either form of configurations (nothing proved for a step or reach that is not
+    /// finite and non-negative).
+    fn free_mask_swept_configs(&self, dof: usize, qs: Configs<'_>, step: &[f64], reach: f64) -> u32 {
         if step.len() < dof.min(MAX_DOF) || reach.is_nan() || reach < 0.0 || step.iter().any(|s| !s.is_finite()) {
             return 0;
         }
-        let ts = &ts[..ts.len().min(MAX_LANES)];
-        self.free_mask_dispatch::<false>(dof, Configs::Along { a, b, ts }, Some(Sweep { step, reach }))
+        self.free_mask_dispatch::<false>(dof, qs, Some(Sweep { step, reach }))
     }
 
     /// With `FIRST`, the batch stops at its first contact: the mask is then only right as "all free or not".
@@ -413,7 +415,7 @@ impl CollisionChecker {
         r.link_frames_x8(frames, &mut lf[..nl], &mut centers[..nl]);
         // With a sweep, each link's margin grows by how far it moves (lanes; the plain check fills none).
         let bounds =
-            sweep.map(|sw| SweepBounds::new(&sw, &frames[..dof], |i| r.origins[i].1, &r.lever_arms, omega, moment));
+            sweep.map(|sw| SweepBounds::new(&sw, &frames[..dof], |i| r.origins[i].sign, &r.lever_arms, omega, moment));
         if let Some(sb) = &bounds {
             margins.clear();
             margins.resize(nl, F::splat(self.margin));

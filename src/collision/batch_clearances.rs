@@ -120,7 +120,7 @@ impl CollisionChecker {
             out.reset(nl, n, cap);
         }
         for i in 0..n {
-            let (z, t) = (frames[i].cols[2].scale(splat::<F>(r.origins[i].1)), frames[i].t);
+            let (z, t) = (frames[i].cols[2].scale(splat::<F>(r.origins[i].sign)), frames[i].t);
             for (lane, out) in outs.iter_mut().enumerate() {
                 out.axes[i] = (z.lane(lane), t.lane(lane));
             }

@@ -507,7 +507,7 @@ mod tests {
             crate::robot::RobotModel::load(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/franka_panda/panda_mbm.urdf"))
                 .unwrap();
         let g = crate::collision::RobotGeometry::new(&model, 0.065, None).unwrap();
-        assert!(g.forms.iter().all(|f| *f != Form::General), "{:?}", g.forms);
+        assert!(g.origins.iter().all(|o| o.form != Form::General), "{:?}", g.origins);
     }
 
     /// The lane-wise sine and cosine are within 2e-7 of the correctly rounded ones over several turns.

@@ -103,13 +103,20 @@ pub enum ModelError {
     TooManyJoints(usize),
 }
 
+/// A joint's origin in its parent's frame (quarter turns snapped: [`Xf::snapped`]), the sign of its axis (+1 or
+/// -1 about z) and the origin's rotation form (the forward kinematics skip its products by 0 and 1).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct JointOrigin {
+    pub xf: Xf,
+    pub sign: f32,
+    pub form: Form,
+}
+
 /// The robot collision model.
 #[derive(Clone, Debug)]
 pub struct RobotGeometry {
-    /// Per joint: origin transform (quarter turns snapped: [`Xf::snapped`]) and axis sign (+1 or -1 about z).
-    pub(crate) origins: Vec<(Xf, f32)>,
-    /// Per joint: its origin's rotation form (the forward kinematics skip its products by 0 and 1).
-    pub(crate) forms: Vec<Form>,
+    /// Per joint: its origin and axis.
+    pub(crate) origins: Vec<JointOrigin>,
     pub links: Vec<LinkGeometry>,
     pub spheres: Vec<Sphere>,
     /// The exact primitives each link's spheres cover (same order as `links`).
@@ -207,9 +214,14 @@ impl RobotGeometry {
     ) -> Result<RobotGeometry, ModelError> {
         Self::supports(robot)?;
         let chain: &Chain = &robot.chain;
-        let origins: Vec<(Xf, f32)> =
-            chain.joints.iter().map(|j| (Xf::from_iso(&j.origin).snapped(), j.axis.z.signum() as f32)).collect();
-        let forms = origins.iter().map(|(o, _)| Form::of(o)).collect();
+        let origins = chain
+            .joints
+            .iter()
+            .map(|j| {
+                let xf = Xf::from_iso(&j.origin).snapped();
+                JointOrigin { xf, sign: j.axis.z.signum() as f32, form: Form::of(&xf) }
+            })
+            .collect();
         let mut links = Vec::new();
         let mut spheres = Vec::new();
         let mut primitives = Vec::new();
@@ -290,7 +302,6 @@ impl RobotGeometry {
         let limits = chain.joints.iter().map(|j| (j.limits.lower, j.limits.upper)).collect();
         let mut g = RobotGeometry {
             origins,
-            forms,
             links,
             spheres,
             primitives,
@@ -313,7 +324,7 @@ impl RobotGeometry {
         let n = self.dof();
         (0..n)
             .map(|i| {
-                let chain: f32 = self.origins[i + 1..].iter().map(|(o, _)| o.t.length()).sum();
+                let chain: f32 = self.origins[i + 1..].iter().map(|o| o.xf.t.length()).sum();
                 let reach = self
                     .links
                     .iter()
@@ -359,13 +370,13 @@ impl RobotGeometry {
     pub fn joint_frames(&self, q: &[f32], frames: &mut [Xf]) {
         let n = self.origins.len();
         let (mut angle, mut sin, mut cos) = ([0f32; MAX_DOF], [0f32; MAX_DOF], [0f32; MAX_DOF]);
-        for (a, ((_, sign), q)) in angle.iter_mut().zip(self.origins.iter().zip(q)) {
-            *a = sign * q;
+        for (a, (o, q)) in angle.iter_mut().zip(self.origins.iter().zip(q)) {
+            *a = o.sign * q;
         }
         // The batched check's trigonometry, so that its lanes repeat these frames bit for bit.
         super::lanes::sin_cos_each(&angle[..n], &mut sin[..n], &mut cos[..n]);
         let mut cur = Xf::IDENTITY;
-        for (i, ((o, _), form)) in self.origins.iter().zip(&self.forms).enumerate() {
+        for (i, JointOrigin { xf: o, form, .. }) in self.origins.iter().enumerate() {
             // The first joint's origin is its frame (a product with the identity would change at most a zero's
             // sign; the batched check does the same).
             let m = if i == 0 { *o } else { cur.mul_form(o, *form) };
@@ -379,7 +390,7 @@ impl RobotGeometry {
     /// Joint `i`'s axis of positive rotation (unit, root frame) from joint frames.
     #[inline]
     pub fn joint_axis(&self, i: usize, frames: &[Xf]) -> Vec3A {
-        frames[i].r.z_axis * self.origins[i].1
+        frames[i].r.z_axis * self.origins[i].sign
     }
 
     /// World pose of link `k` from joint frames.

@@ -212,7 +212,7 @@ mod tests {
             (0..g.links.len()).map(|k| g.link_frame_x8(k, &frames).apply_const(g.links[k].bound_c)).collect();
         let (mut omega, mut moment, mut rates) = (Vec::new(), Vec::new(), Vec::new());
         let reach: &[f64] = if second { &g.lever_arms } else { &[] };
-        let sb = SweepBounds::new(sw, &frames, |i| g.origins[i].1, reach, &mut omega, &mut moment);
+        let sb = SweepBounds::new(sw, &frames, |i| g.origins[i].sign, reach, &mut omega, &mut moment);
         let mut margins = vec![f32x8::splat(0.0); g.links.len()];
         sb.add_link_motions(g, margin, &frames, &centers, &mut rates, &mut margins);
         let pairs = g

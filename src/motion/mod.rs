@@ -59,7 +59,7 @@ pub trait ValidityChecker {
         self.valid_mask(dof, qs) == (1 << n) - 1
     }
     /// [`ValidityChecker::all_valid`] of the configurations along the edge `a -> b` at parameters `ts` (at most
-    /// [`BATCH`]): `a + (b - a) t` as [`JointSpace::interpolate`] computes it, and `b` itself where `t` is 1.
+    /// [`BATCH`]), each as [`JointSpace::along`] places it.
     fn all_valid_along(&self, a: &[f64], b: &[f64], ts: &[f64]) -> bool {
         self.all_valid(a.len(), &configurations_along(a, b, ts))
     }
@@ -170,17 +170,13 @@ impl ValidityChecker for CollisionChecker {
     }
 }
 
-/// The configurations along `a -> b` at parameters `ts` (at most [`BATCH`]), one after another:
-/// `a + (b - a) t` ([`JointSpace::interpolate`]), and `b` itself where `t` is 1.
+/// The configurations along `a -> b` at parameters `ts` (at most [`BATCH`]), one after another, each
+/// [`JointSpace::along`].
 pub fn configurations_along(a: &[f64], b: &[f64], ts: &[f64]) -> Vec<f64> {
     let dof = a.len();
     let mut qs = vec![0.0; dof * ts.len().min(BATCH)];
     for (q, &t) in qs.chunks_exact_mut(dof.max(1)).zip(ts) {
-        if t == 1.0 {
-            q.copy_from_slice(b);
-        } else {
-            JointSpace::interpolate(a, b, t, q);
-        }
+        JointSpace::along(a, b, t, q);
     }
     qs
 }
@@ -267,6 +263,16 @@ impl JointSpace {
         assert!(out.len() >= a.len() && b.len() >= a.len(), "interpolate: mismatched lengths");
         for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
             *o = x + (y - x) * t;
+        }
+    }
+
+    /// The configuration at parameter `t` along `a -> b`: [`JointSpace::interpolate`], and `b` itself where `t` is
+    /// 1 (an edge's far end is exactly its node, not `a + (b - a)`).
+    pub fn along(a: &[f64], b: &[f64], t: f64, out: &mut [f64]) {
+        if t == 1.0 {
+            out.copy_from_slice(b);
+        } else {
+            Self::interpolate(a, b, t, out);
         }
     }
 

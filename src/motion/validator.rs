@@ -182,19 +182,12 @@ impl<'a> MotionValidator<'a> {
     /// one: a batch costs about that many single checks). `i = n` is `b` itself.
     fn samples_valid(&self, a: &[f64], b: &[f64], n: usize, order: impl Iterator<Item = usize>) -> bool {
         let dof = a.len();
-        // Sample `i`'s parameter along the edge (1: `b` itself), and the configuration there.
+        // Sample `i`'s parameter along the edge (1: `b` itself, as `JointSpace::along` places it).
         let param = |i: usize| if i == n { 1.0 } else { i as f64 / n as f64 };
-        let place = |t: f64, out: &mut [f64]| {
-            if t == 1.0 {
-                out.copy_from_slice(b);
-            } else {
-                JointSpace::interpolate(a, b, t, out);
-            }
-        };
         if dof > MAX_DOF {
             let mut q = vec![0.0; dof];
             return order.into_iter().all(|i| {
-                place(param(i), &mut q);
+                JointSpace::along(a, b, param(i), &mut q);
                 self.is_valid(&q)
             });
         }
@@ -204,7 +197,7 @@ impl<'a> MotionValidator<'a> {
         let mut flush = |ts: &[f64]| -> bool {
             if ts.len() < MIN_BATCH {
                 return ts.iter().all(|&t| {
-                    place(t, &mut q[..dof]);
+                    JointSpace::along(a, b, t, &mut q[..dof]);
                     self.is_valid(&q[..dof])
                 });
             }
