@@ -18,7 +18,7 @@ mod validator;
 
 use std::time::Duration;
 
-use rand::Rng;
+use rand::RngCore;
 use rand_chacha::ChaCha8Rng;
 
 pub use rrt::Rrt;
@@ -248,9 +248,15 @@ impl JointSpace {
         self.lower.iter().zip(&self.upper).map(|(l, u)| (u - l) * (u - l)).sum::<f64>().sqrt()
     }
 
+    /// A uniform sample of the box into `out`: per joint, `lower + (upper - lower) u`, `u` in [0, 1) from the
+    /// top 52 bits of one `u64` of `rng`. That is the arithmetic of rand's `random_range(lower..=upper)` for
+    /// f64 (`UniformFloat::sample_single_inclusive`), written out so that it inlines without its per-call range
+    /// checks: the same draws and the same bits (so the same paths), at a third of the instructions.
     pub fn sample(&self, rng: &mut ChaCha8Rng, out: &mut [f64]) {
-        for (i, o) in out.iter_mut().enumerate() {
-            *o = rng.random_range(self.lower[i]..=self.upper[i]);
+        for ((o, &lo), &hi) in out.iter_mut().zip(&self.lower).zip(&self.upper) {
+            // 1023 << 52: the exponent of [1, 2).
+            let unit = f64::from_bits(rng.next_u64() >> 12 | 1023 << 52) - 1.0;
+            *o = unit * (hi - lo) + lo;
         }
     }
 
@@ -405,4 +411,30 @@ pub(crate) fn check_endpoints<'q>(
         return Err(PlanError::InvalidGoal("in collision".into()));
     }
     Ok(free)
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::JointSpace;
+
+    /// [`JointSpace::sample`] draws what rand's `random_range(lower..=upper)` draws, bit for bit and draw for
+    /// draw (so the planners' paths are the ones they were), over wide, narrow, one-sided and empty ranges.
+    #[test]
+    fn samples_are_rands_uniform_draws() {
+        let limits = [(-2.8973, 2.8973), (-1.7628, 1.7628), (0.0, 1e-9), (-3.0718, -0.0698), (0.5, 0.5), (-1e3, 1e4)];
+        let space = JointSpace::new(&limits);
+        let (mut ours, mut theirs) = (ChaCha8Rng::seed_from_u64(3), ChaCha8Rng::seed_from_u64(3));
+        let mut q = vec![0.0; limits.len()];
+        for _ in 0..20_000 {
+            space.sample(&mut ours, &mut q);
+            for (v, (lo, hi)) in q.iter().zip(limits) {
+                let expected: f64 = theirs.random_range(lo..=hi);
+                assert_eq!(v.to_bits(), expected.to_bits());
+                assert!(*v >= lo && *v <= hi);
+            }
+        }
+    }
 }

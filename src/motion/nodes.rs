@@ -265,16 +265,42 @@ fn sq_dist(p: &[f64], q: &[f64]) -> f64 {
 
 /// The index of the point of `data` (points of `dof` coordinates each) nearest to `q` among those `live` says
 /// are (the lowest such index).
+/// Four points at a time, their distances summed side by side (four independent chains of additions
+/// instead of one; each point's sum in [`sq_dist`]'s order, so the same bits) and compared in index order.
 #[inline(always)]
 fn nearest_in(data: &[f64], dof: usize, q: &[f64], live: impl Fn(usize) -> bool) -> usize {
+    const WAYS: usize = 4;
     let mut best = 0;
     let mut bd = f64::INFINITY;
-    for (i, p) in data.chunks_exact(dof).enumerate() {
+    if dof == 0 {
+        return best;
+    }
+    let blocks = data.chunks_exact(WAYS * dof);
+    let rest = blocks.remainder();
+    let mut i = 0;
+    for block in blocks {
+        let mut d = [0.0f64; WAYS];
+        for (j, &x) in q.iter().enumerate().take(dof) {
+            for (k, d) in d.iter_mut().enumerate() {
+                let t = block[k * dof + j] - x;
+                *d += t * t;
+            }
+        }
+        for (k, &d) in d.iter().enumerate() {
+            if d < bd && live(i + k) {
+                bd = d;
+                best = i + k;
+            }
+        }
+        i += WAYS;
+    }
+    for p in rest.chunks_exact(dof) {
         let d = sq_dist(p, q);
         if d < bd && live(i) {
             bd = d;
             best = i;
         }
+        i += 1;
     }
     best
 }
@@ -341,6 +367,46 @@ mod tests {
             }
             assert!(nodes.index.is_some(), "the index was built");
         }
+    }
+
+    /// The four-way scan returns what a scan one point at a time does (the lowest index among the nearest, only
+    /// among the live), for every count of points around its blocks of four, in 1 to 9 dimensions, with
+    /// duplicated points (ties) and points left out.
+    #[test]
+    fn the_four_way_scan_is_the_one_by_one_scan() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut ties = 0;
+        for dof in 1..=9 {
+            for count in 0..41 {
+                let mut data: Vec<f64> = (0..count * dof).map(|_| rng.random_range(-1.0..1.0)).collect();
+                // Some points twice.
+                for i in (3..count).step_by(4) {
+                    let j = rng.random_range(0..i);
+                    data.copy_within(j * dof..(j + 1) * dof, i * dof);
+                }
+                let gone: Vec<bool> = (0..count).map(|_| rng.random_range(0..5) == 0).collect();
+                for _ in 0..20 {
+                    let q: Vec<f64> = if count > 0 && rng.random_range(0..3) == 0 {
+                        let k = rng.random_range(0..count);
+                        data[k * dof..(k + 1) * dof].to_vec()
+                    } else {
+                        (0..dof).map(|_| rng.random_range(-1.2..1.2)).collect()
+                    };
+                    for live in [&(|_: usize| true) as &dyn Fn(usize) -> bool, &|i: usize| !gone[i]] {
+                        let (mut best, mut bd) = (0, f64::INFINITY);
+                        for (i, p) in data.chunks_exact(dof).enumerate() {
+                            let d = super::sq_dist(p, &q);
+                            ties += (d == bd) as usize;
+                            if d < bd && live(i) {
+                                (best, bd) = (i, d);
+                            }
+                        }
+                        assert_eq!(super::nearest_in(&data, dof, &q, live), best, "{dof} joints, {count} points");
+                    }
+                }
+            }
+        }
+        assert!(ties > 100, "{ties} ties");
     }
 
     /// A removed subtree is gone from every query (nearest, within, edges, live), with and without the k-d
