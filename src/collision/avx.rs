@@ -120,4 +120,8 @@ impl Lane for Avx {
     fn to_bitmask(self) -> u32 {
         unsafe { _mm256_movemask_ps(self.0) as u32 }
     }
+    #[inline(always)]
+    fn trunc(self) -> Avx {
+        Avx(unsafe { _mm256_round_ps::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(self.0) })
+    }
 }

@@ -128,4 +128,27 @@ impl Lane for Avx512 {
     fn to_bitmask(self) -> u32 {
         unsafe { _mm512_movepi32_mask(_mm512_castps_si512(self.0)) as u32 }
     }
+    #[inline(always)]
+    fn trunc(self) -> Avx512 {
+        Avx512(unsafe { _mm512_roundscale_ps::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(self.0) })
+    }
+    /// One masked gather. The indices are converted with truncation (whole numbers: exact); a lane whose index
+    /// is negative, not a number (both convert to negative integers) or past the table is masked off and
+    /// reads `or`, as the scalar form says, so no lane reads outside the table.
+    #[inline(always)]
+    fn gather_or(self, table: &[f32], lanes: u32, or: f32) -> Avx512 {
+        let n = table.len().min(i32::MAX as usize);
+        if n == 0 {
+            return Avx512::splat(or);
+        }
+        unsafe {
+            // Lanes not below the table's length (or not a number: `cvttps` gives i32::MIN, caught as
+            // unsigned) read `or`.
+            let idx = _mm512_cvttps_epi32(self.0);
+            let inside = _mm512_cmplt_epu32_mask(idx, _mm512_set1_epi32(n as i32));
+            let k = (lanes as __mmask16) & inside;
+            // SAFETY: only the lanes of `k` are read, each at an index below `table.len()`.
+            Avx512(_mm512_mask_i32gather_ps::<4>(_mm512_set1_ps(or), k, idx, table.as_ptr()))
+        }
+    }
 }

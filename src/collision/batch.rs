@@ -77,6 +77,27 @@ impl Scratched for super::avx512::Avx512 {
     }
 }
 
+impl Obstacle {
+    /// Points of every lane in this obstacle's frame: its inverse pose applied, as the scalar check applies it
+    /// (`(x_axis p.x + y_axis p.y) + z_axis p.z`, then the translation). For an upright obstacle (turned about
+    /// z alone, its other rotation entries exactly 0 and 1) the products by those are left out: each term left
+    /// out is a zero added, or a product by one, so a coordinate differs from the full product's at most in the
+    /// sign of a zero, which the overlap and distance tests (absolute values and squares) cannot see. The
+    /// answers are the scalar check's, bit for bit (tested).
+    #[inline(always)]
+    pub(super) fn in_frame<F: Lane>(&self, c: V3<F>) -> V3<F> {
+        if !self.upright {
+            return X8::splat(&self.inv).apply(c);
+        }
+        let (r, t) = (&self.inv.r, self.inv.t);
+        V3 {
+            x: (F::splat(r.x_axis.x) * c.x + F::splat(r.y_axis.x) * c.y) + F::splat(t.x),
+            y: (F::splat(r.x_axis.y) * c.x + F::splat(r.y_axis.y) * c.y) + F::splat(t.y),
+            z: c.z + F::splat(t.z),
+        }
+    }
+}
+
 /// [`Obstacle::overlaps_sphere`] in every lane.
 #[inline(always)]
 fn overlaps<F: Lane>(o: &Obstacle, c: V3<F>, r: F) -> u32 {
@@ -86,12 +107,12 @@ fn overlaps<F: Lane>(o: &Obstacle, c: V3<F>, r: F) -> u32 {
             le(c.sub(V3::splat(o.center)).length_squared(), rr * rr)
         }
         Shape::Box { half } => {
-            let p = X8::splat(&o.inv).apply(c);
+            let p = o.in_frame(c);
             let d = p.abs().sub(V3::splat(half)).max(V3::zero());
             le(d.length_squared(), r * r)
         }
         Shape::Cylinder { radius, half_length } => {
-            let p = X8::splat(&o.inv).apply(c);
+            let p = o.in_frame(c);
             let rho = (p.x * p.x + p.y * p.y).sqrt();
             let dr = (rho - F::splat(radius)).fast_max(F::zero());
             let dz = (p.z.abs() - F::splat(half_length)).fast_max(F::zero());
@@ -231,7 +252,8 @@ impl<F: Lane> Loaded<F> {
         }
         let joints = dof.min(MAX_DOF);
         // The spare lanes repeat the last.
-        let t: [f64; MAX_LANES] = std::array::from_fn(|lane| ts[lane.min(count - 1)]);
+        let mut t = [ts[count - 1]; MAX_LANES];
+        t[..count].copy_from_slice(&ts[..count]);
         let ends = super::lanes::mask::<F>(
             t.iter().take(F::N).enumerate().fold(0, |m, (l, t)| if *t == 1.0 { m | 1 << l } else { m }),
         );
@@ -500,7 +522,7 @@ impl CollisionChecker {
                 if mask != 0
                     && let Some((bounds, _)) = r.pair_tables.lower_bounds(i, &q8[..dof], r.opening, mask, &mut cells)
                 {
-                    mask &= !F::from_array(bounds).simd_gt(two_m).to_bitmask();
+                    mask &= !bounds.simd_gt(two_m).to_bitmask();
                 }
                 if mask == 0 {
                     continue;
@@ -577,6 +599,25 @@ pub(crate) mod tests {
                 _ => Shape::Ball { radius: rng.random_range(0.02..0.2) },
             };
             env.push(format!("o{i}"), Obstacle::new(shape, xf));
+        }
+        // Upright ones (turned about z alone, the rest of the rotation exactly 0 and 1, as MotionBenchMaker's):
+        // the batched checks' shorter products.
+        for i in 0..4 {
+            let (s, c) = rng.random_range(-3.0..3.0f32).sin_cos();
+            let r = crate::collision::geometry::Mat3A::from_cols(
+                Vec3A::new(c, s, 0.0),
+                Vec3A::new(-s, c, 0.0),
+                Vec3A::new(0.0, 0.0, 1.0),
+            );
+            let t = Vec3A::new(rng.random_range(-0.8..0.8), rng.random_range(-0.8..0.8), rng.random_range(-0.2..1.2));
+            let shape = if i % 2 == 0 {
+                Shape::Box { half: Vec3A::new(rng.random_range(0.02..0.3), rng.random_range(0.02..0.3), 0.05) }
+            } else {
+                Shape::Cylinder { radius: rng.random_range(0.02..0.1), half_length: rng.random_range(0.05..0.3) }
+            };
+            let o = Obstacle::new(shape, Xf { r, t });
+            assert!(o.upright);
+            env.push(format!("upright {i}"), o);
         }
         CollisionChecker::new(g, env, 0.01)
     }

@@ -12,7 +12,7 @@ use wide::f32x8;
 use super::batch::{LaneScratch, Loaded, Scratched};
 use super::checker::{Clearances, ClosePair, CollisionChecker, MAX_LINKS, Simd};
 use super::geometry::{Obstacle, Shape};
-use super::lanes::{Lane, MAX_LANES, V3, X8, bits, each_lane, set};
+use super::lanes::{Lane, MAX_LANES, V3, bits, each_lane, set};
 use super::pair_table::LaneCells;
 use super::robot::{LinkSpheres, RobotGeometry};
 
@@ -30,14 +30,14 @@ fn distance<F: Lane>(o: &Obstacle, c: V3<F>) -> F {
     match o.shape {
         Shape::Ball { radius } => c.sub(V3::splat(o.center)).length() - splat(radius),
         Shape::Box { half } => {
-            let q = X8::splat(&o.inv).apply(c).abs().sub(V3::splat(half));
+            let q = o.in_frame(c).abs().sub(V3::splat(half));
             let out = q.max(V3::zero()).length();
             // The largest component (exact: a maximum of numbers does not round).
             let inside = q.x.fast_max(q.y).fast_max(q.z);
             out.simd_gt(F::zero()).select(out, inside)
         }
         Shape::Cylinder { radius, half_length } => {
-            let p = X8::splat(&o.inv).apply(c);
+            let p = o.in_frame(c);
             let dr = (p.x * p.x + p.y * p.y).sqrt() - splat(radius);
             let dz = p.z.abs() - splat(half_length);
             let (er, ez) = (dr.fast_max(F::zero()), dz.fast_max(F::zero()));
@@ -219,6 +219,7 @@ impl CollisionChecker {
                 let mut best = (d2.sqrt() - ra - rb - splat(two_m)).to_array();
                 let fars = far.to_array();
                 if let Some((bounds, have)) = r.pair_tables.lower_bounds(pi, &q8[..n], r.opening, todo, &mut cells) {
+                    let bounds = bounds.to_array();
                     for lane in each_lane(have) {
                         best[lane] = best[lane].max(bounds[lane] - two_m);
                         if best[lane] >= fars[lane] {

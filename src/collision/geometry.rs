@@ -120,6 +120,10 @@ pub struct Obstacle {
     pub pose: Xf,
     /// The inverse pose (world to local).
     pub(crate) inv: Xf,
+    /// Whether the pose only turns about the world's z axis, with exact zeros and one for the rest of the
+    /// rotation (MotionBenchMaker's obstacles): the batched checks then skip the products by those
+    /// ([`Obstacle::in_frame`]).
+    pub(crate) upright: bool,
     /// Bounding sphere (world): centre and radius.
     pub center: Vec3A,
     pub bound: f32,
@@ -132,7 +136,10 @@ impl Obstacle {
             Shape::Cylinder { radius, half_length } => (radius * radius + half_length * half_length).sqrt(),
             Shape::Ball { radius } => radius,
         };
-        Obstacle { shape, pose, inv: pose.inverse(), center: pose.t, bound }
+        let inv = pose.inverse();
+        let (x, y, z) = (inv.r.x_axis, inv.r.y_axis, inv.r.z_axis);
+        let upright = x.z == 0.0 && y.z == 0.0 && z == Vec3A::Z;
+        Obstacle { shape, pose, inv, center: pose.t, bound, upright }
     }
 
     /// World-frame axis-aligned bounds.

@@ -64,6 +64,25 @@ pub trait Lane:
     fn zero() -> Self {
         Self::splat(0.0)
     }
+    /// Each lane rounded toward zero (exact).
+    #[inline(always)]
+    fn trunc(self) -> Self {
+        Self::from_array(self.to_array().map(f32::trunc))
+    }
+    /// `table[i]` in the lanes of `lanes`, where this lane holds the index `i` (a whole number), and `or` in
+    /// the others, which are not read; a lane whose index is negative, not a number or past the table reads
+    /// `or` too.
+    #[inline(always)]
+    fn gather_or(self, table: &[f32], lanes: u32, or: f32) -> Self {
+        let idx = self.to_array();
+        let mut out = [or; MAX_LANES];
+        for (lane, o) in out.iter_mut().enumerate().take(Self::N) {
+            if lanes >> lane & 1 == 1 && idx[lane] >= 0.0 {
+                *o = table.get(idx[lane] as usize).copied().unwrap_or(or);
+            }
+        }
+        Self::from_array(out)
+    }
 }
 
 impl Lane for f32x8 {
@@ -585,6 +604,83 @@ mod tests {
                 assert_eq!(bits(&c), bits(&ca));
             }
         }
+    }
+
+    /// Truncation and the table reads ([`Lane::trunc`], [`Lane::gather_or`]) give the same bits on every lane
+    /// type: whole-number indices inside the table, past it and not numbers, in lanes on and off.
+    #[test]
+    fn truncation_and_table_reads_are_the_same_on_every_lane_type() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let table: Vec<f32> = (0..1000).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+        let (mut inside, mut past) = (0, 0);
+        for round in 0..3000 {
+            let x: [f32; MAX_LANES] = std::array::from_fn(|_| rng.random_range(-5.0f32..1200.0));
+            let mut idx: [f32; MAX_LANES] = x.map(f32::trunc);
+            if round % 7 == 0 {
+                idx[round % MAX_LANES] = f32::NAN;
+            }
+            let lanes = rng.random::<u32>() & 0xffff;
+            let table = if round % 11 == 0 { &table[..0] } else { &table[..] };
+            // The rule itself, lane by lane.
+            let expected: [f32; MAX_LANES] = std::array::from_fn(|l| {
+                let read = lanes >> l & 1 == 1 && idx[l] >= 0.0 && (idx[l] as usize) < table.len();
+                if read { table[idx[l] as usize] } else { f32::NEG_INFINITY }
+            });
+            inside += (0..MAX_LANES).filter(|&l| expected[l] != f32::NEG_INFINITY).count();
+            past += (0..MAX_LANES).filter(|&l| lanes >> l & 1 == 1 && idx[l] >= table.len() as f32).count();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let t = <f32x8 as Lane>::from_array(x).trunc().to_array();
+            assert_eq!(bits(&t[..8]), bits(&x.map(f32::trunc)[..8]));
+            let g = <f32x8 as Lane>::from_array(idx).gather_or(table, lanes, f32::NEG_INFINITY).to_array();
+            assert_eq!(bits(&g[..8]), bits(&expected[..8]));
+            #[cfg(target_arch = "x86_64")]
+            {
+                use crate::collision::checker::Simd;
+                if Simd::Avx.available() {
+                    // SAFETY: the CPU has AVX (checked).
+                    #[allow(unsafe_code)]
+                    let (t, g) = unsafe { avx_trunc_gather(x, idx, table, lanes) };
+                    assert_eq!(bits(&t[..8]), bits(&x.map(f32::trunc)[..8]));
+                    assert_eq!(bits(&g[..8]), bits(&expected[..8]));
+                }
+                if Simd::Avx512.available() {
+                    // SAFETY: the CPU has AVX-512 F and DQ (checked).
+                    #[allow(unsafe_code)]
+                    let (t, g) = unsafe { avx512_trunc_gather(x, idx, table, lanes) };
+                    assert_eq!(bits(&t), bits(&x.map(f32::trunc)));
+                    assert_eq!(bits(&g), bits(&expected));
+                }
+            }
+        }
+        assert!(inside > 10_000 && past > 1_000, "{inside} read, {past} past the table");
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[allow(unsafe_code)]
+    unsafe fn avx_trunc_gather(
+        x: [f32; MAX_LANES],
+        idx: [f32; MAX_LANES],
+        table: &[f32],
+        lanes: u32,
+    ) -> ([f32; MAX_LANES], [f32; MAX_LANES]) {
+        use crate::collision::avx::Avx;
+        let g = Avx::from_array(idx).gather_or(table, lanes & 0xff, f32::NEG_INFINITY);
+        (Avx::from_array(x).trunc().to_array(), g.to_array())
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq")]
+    #[allow(unsafe_code)]
+    unsafe fn avx512_trunc_gather(
+        x: [f32; MAX_LANES],
+        idx: [f32; MAX_LANES],
+        table: &[f32],
+        lanes: u32,
+    ) -> ([f32; MAX_LANES], [f32; MAX_LANES]) {
+        use crate::collision::avx512::Avx512;
+        let g = Avx512::from_array(idx).gather_or(table, lanes, f32::NEG_INFINITY);
+        (Avx512::from_array(x).trunc().to_array(), g.to_array())
     }
 
     #[cfg(target_arch = "x86_64")]

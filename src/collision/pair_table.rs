@@ -188,7 +188,7 @@ impl PairTables {
         opening: f64,
         lanes: u32,
         cells: &mut LaneCells,
-    ) -> Option<([f32; MAX_LANES], u32)> {
+    ) -> Option<(F, u32)> {
         let (t, s) = self.slot(i, opening)?;
         let (cell, on) = match cells.groups.get(s.group) {
             Some(Some(found)) => *found,
@@ -201,13 +201,9 @@ impl PairTables {
             }
         };
         let have = lanes & on;
-        // Every lane of the type looked up (cell 0 off the grid), with no branch on which lanes are on it.
-        let mut out = [f32::NEG_INFINITY; MAX_LANES];
-        for (lane, o) in out.iter_mut().enumerate().take(F::N) {
-            let v = t.gap.get(cell[lane] as usize * t.members + s.member).copied().unwrap_or(f32::NEG_INFINITY);
-            *o = if have >> lane & 1 == 1 { v } else { f32::NEG_INFINITY };
-        }
-        Some((out, have))
+        // The lanes' entries (whole numbers in f32, exact: a table has far fewer than 2^24 entries).
+        let idx = F::from_array(cell) * F::splat(t.members as f32) + F::splat(s.member as f32);
+        Some((idx.gather_or(&t.gap, have, f32::NEG_INFINITY), have))
     }
 }
 
@@ -215,30 +211,25 @@ impl PairTables {
 const MAX_GROUPS: usize = super::checker::MAX_DOF;
 
 /// A batch's cells in each group's table, found at the group's first lookup ([`PairTables::lower_bounds`]):
-/// per lane its cell (0 off the grid) and the lanes on the grid.
+/// per lane its cell (a whole number in f32; 0 off the grid) and the lanes on the grid.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct LaneCells {
-    groups: [Option<([u32; MAX_LANES], u32)>; MAX_GROUPS],
+    groups: [Option<([f32; MAX_LANES], u32)>; MAX_GROUPS],
 }
 
 impl Group {
     /// Every lane's cell (0 off the grid) and the lanes on the grid, for `q8` (joint `j` in every lane).
     #[inline(always)]
-    fn lane_cells<F: Lane>(&self, q8: &[F]) -> Option<([u32; MAX_LANES], u32)> {
+    fn lane_cells<F: Lane>(&self, q8: &[F]) -> Option<([f32; MAX_LANES], u32)> {
         let (qx, qy) = (q8.get(self.joints[0])?, q8.get(self.joints[1])?);
         let x = (*qx - F::splat(self.lo[0])) / F::splat(CELL);
         let y = (*qy - F::splat(self.lo[1])) / F::splat(CELL);
         // Lanes on the grid (false for NaN, as the scalar test): `x as usize < dims` is `x < dims` for x >= 0.
         let on = |v: F, dim: usize| v.simd_ge(F::zero()).to_bitmask() & v.simd_lt(F::splat(dim as f32)).to_bitmask();
         let have = on(x, self.dims[0]) & on(y, self.dims[1]) & F::ALL;
-        let (x, y) = (x.to_array(), y.to_array());
-        let mut cell = [0u32; MAX_LANES];
-        for (lane, c) in cell.iter_mut().enumerate().take(F::N) {
-            if have >> lane & 1 == 1 {
-                *c = self.index(x[lane] as usize, y[lane] as usize) as u32;
-            }
-        }
-        Some((cell, have))
+        // `index(x as usize, y as usize)` on the lanes, in f32: whole numbers below 2^24, so exact.
+        let cell = x.trunc() * F::splat(self.dims[1] as f32) + y.trunc();
+        Some((super::lanes::mask::<F>(have).select(cell, F::zero()).to_array(), have))
     }
 }
 
