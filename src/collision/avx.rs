@@ -12,7 +12,7 @@
 #![allow(unsafe_code)]
 
 use std::arch::x86_64::*;
-use std::ops::{Add, BitOr, Div, Mul, Sub};
+use std::ops::{Add, BitAnd, BitOr, BitXor, Div, Mul, Sub};
 
 use super::lanes::{Lane, MAX_LANES};
 
@@ -60,6 +60,22 @@ impl BitOr for Avx {
     #[inline(always)]
     fn bitor(self, o: Avx) -> Avx {
         Avx(unsafe { _mm256_or_ps(self.0, o.0) })
+    }
+}
+
+impl BitAnd for Avx {
+    type Output = Avx;
+    #[inline(always)]
+    fn bitand(self, o: Avx) -> Avx {
+        Avx(unsafe { _mm256_and_ps(self.0, o.0) })
+    }
+}
+
+impl BitXor for Avx {
+    type Output = Avx;
+    #[inline(always)]
+    fn bitxor(self, o: Avx) -> Avx {
+        Avx(unsafe { _mm256_xor_ps(self.0, o.0) })
     }
 }
 

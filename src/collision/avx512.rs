@@ -14,7 +14,7 @@
 #![allow(unsafe_code)]
 
 use std::arch::x86_64::*;
-use std::ops::{Add, BitOr, Div, Mul, Sub};
+use std::ops::{Add, BitAnd, BitOr, BitXor, Div, Mul, Sub};
 
 use super::lanes::{Lane, MAX_LANES};
 
@@ -62,6 +62,22 @@ impl BitOr for Avx512 {
     #[inline(always)]
     fn bitor(self, o: Avx512) -> Avx512 {
         Avx512(unsafe { _mm512_or_ps(self.0, o.0) })
+    }
+}
+
+impl BitAnd for Avx512 {
+    type Output = Avx512;
+    #[inline(always)]
+    fn bitand(self, o: Avx512) -> Avx512 {
+        Avx512(unsafe { _mm512_and_ps(self.0, o.0) })
+    }
+}
+
+impl BitXor for Avx512 {
+    type Output = Avx512;
+    #[inline(always)]
+    fn bitxor(self, o: Avx512) -> Avx512 {
+        Avx512(unsafe { _mm512_xor_ps(self.0, o.0) })
     }
 }
 

@@ -10,7 +10,7 @@
 //! scalar forward kinematics calls it too (eight joints to a call), so both paths see the same angles' bits,
 //! and, with no fused multiply-add in it, so does a build that enables FMA.
 
-use std::ops::{Add, BitOr, Div, Mul, Sub};
+use std::ops::{Add, BitAnd, BitOr, BitXor, Div, Mul, Sub};
 
 use wide::f32x8;
 
@@ -33,6 +33,8 @@ pub trait Lane:
     + Mul<Output = Self>
     + Div<Output = Self>
     + BitOr<Output = Self>
+    + BitAnd<Output = Self>
+    + BitXor<Output = Self>
 {
     /// Lanes in one value (8 or 16).
     const N: usize;
@@ -394,10 +396,11 @@ pub fn sin_cos<F: Lane>(a: F) -> (F, F) {
     const P1: f32 = 1.570_800_8;
     const P2: f32 = -4.453_584_6e-6;
     const P3: f32 = -8.705_516_3e-10;
-    let round = |v: F| (v + F::splat(ROUND)) - F::splat(ROUND);
     // The quadrant, clamped so that the rounding stays exact (`fast_max`/`fast_min` give the bound for a
     // not-a-number angle, whose remainder is still not a number).
-    let k = round((a * F::splat(TWO_OVER_PI)).fast_max(F::splat(-1_048_576.0)).fast_min(F::splat(1_048_576.0)));
+    let kr = (a * F::splat(TWO_OVER_PI)).fast_max(F::splat(-1_048_576.0)).fast_min(F::splat(1_048_576.0))
+        + F::splat(ROUND);
+    let k = kr - F::splat(ROUND);
     // (`a * 0`: zero, or not a number for an infinite angle, whose remainder is infinite.)
     let r = ((a - k * F::splat(P1)) - k * F::splat(P2)) - k * F::splat(P3) + a * F::zero();
     // Bounded for angles beyond the exact reduction (the constants first, so that a not-a-number remainder
@@ -413,16 +416,16 @@ pub fn sin_cos<F: Lane>(a: F) -> (F, F) {
         + z * z
             * (F::splat(1.0 / 24.0)
                 + z * (F::splat(-1.0 / 720.0) + z * (F::splat(1.0 / 40_320.0) + z * F::splat(-1.0 / 3_628_800.0))));
-    // k mod 4 as -2..=2: odd quadrants swap sine and cosine; the sine is negative in quadrants 2 and 3 (-2 and
-    // -1), the cosine in 1 and 2.
-    let m = k - F::splat(4.0) * round(k * F::splat(0.25));
-    let d = m.abs() - F::splat(1.0);
-    let odd = (d * d).simd_lt(F::splat(0.25));
+    // The quadrant k mod 4 from the low bits of `kr`, whose last mantissa bits are those of 2^22 + k (its
+    // exponent's unit is 1): bit 0 (odd quadrants swap sine and cosine), bit 1 (the sine is negative in
+    // quadrants 2 and 3), and bit 0 xor bit 1 (the cosine is negative in quadrants 1 and 2). A bit tested as
+    // the denormal it leaves (positive, not zero: Rust never sets the flag that reads denormals as zero), and a
+    // sign flipped by its sign bit: the same values as multiplying by -1, for every number.
+    let bit = |b: u32| (kr & F::splat(f32::from_bits(b))).simd_gt(F::zero());
+    let (odd, high) = (bit(1), bit(2));
     let (s, c) = (odd.select(c, s), odd.select(s, c));
-    let neg_s = m.simd_lt(F::splat(-0.5)) | m.simd_gt(F::splat(1.5));
-    let neg_c = m.simd_gt(F::splat(0.5)) | m.simd_lt(F::splat(-1.5));
-    let minus = F::splat(-1.0);
-    (neg_s.select(s * minus, s), neg_c.select(c * minus, c))
+    let sign = F::splat(-0.0);
+    (s ^ (high & sign), c ^ ((high ^ odd) & sign))
 }
 
 /// Sines and cosines of up to any number of angles, eight to a call of [`sin_cos`].
