@@ -398,8 +398,8 @@ pub fn sin_cos<F: Lane>(a: F) -> (F, F) {
     const P3: f32 = -8.705_516_3e-10;
     // The quadrant, clamped so that the rounding stays exact (`fast_max`/`fast_min` give the bound for a
     // not-a-number angle, whose remainder is still not a number).
-    let kr = (a * F::splat(TWO_OVER_PI)).fast_max(F::splat(-1_048_576.0)).fast_min(F::splat(1_048_576.0))
-        + F::splat(ROUND);
+    let kr =
+        (a * F::splat(TWO_OVER_PI)).fast_max(F::splat(-1_048_576.0)).fast_min(F::splat(1_048_576.0)) + F::splat(ROUND);
     let k = kr - F::splat(ROUND);
     // (`a * 0`: zero, or not a number for an infinite angle, whose remainder is infinite.)
     let r = ((a - k * F::splat(P1)) - k * F::splat(P2)) - k * F::splat(P3) + a * F::zero();

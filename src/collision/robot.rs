@@ -29,8 +29,12 @@ pub struct LinkGeometry {
     pub name: String,
     /// The chain joint whose frame carries the link (`None`: the root).
     pub joint: Option<usize>,
-    /// Link frame relative to that joint frame.
-    pub offset: Xf,
+    /// Link frame relative to that joint frame (set with [`LinkGeometry::set_offset`], which keeps
+    /// `on_frame` with it).
+    pub(crate) offset: Xf,
+    /// `joint` where `offset` is exactly the identity (the link's frame is its joint's): what the checks
+    /// branch on for every link, kept rather than compared again.
+    on_frame: Option<usize>,
     pub first: usize,
     pub count: usize,
     pub bound_c: Vec3A,
@@ -39,6 +43,26 @@ pub struct LinkGeometry {
     pub attached: bool,
     /// For gripper links: the offset at opening 0 and the slide axis (link frame).
     pub slide: Option<(Iso, crate::math::DVec3)>,
+}
+
+/// Sets the last link's `on_frame` from its offset (links are pushed with `None`).
+fn keep_on_frame(links: &mut [LinkGeometry]) {
+    if let Some(l) = links.last_mut() {
+        l.set_offset(l.offset);
+    }
+}
+
+impl LinkGeometry {
+    /// The link's frame relative to its joint's.
+    pub fn offset(&self) -> &Xf {
+        &self.offset
+    }
+
+    /// Sets [`LinkGeometry::offset`].
+    pub(crate) fn set_offset(&mut self, offset: Xf) {
+        self.offset = offset;
+        self.on_frame = self.joint.filter(|_| offset == Xf::IDENTITY);
+    }
 }
 
 /// The robot's sphere centres at one configuration (or eight: `P` a point or a lane vector), each link's placed
@@ -271,6 +295,7 @@ impl RobotGeometry {
                 name: cl.name.clone(),
                 joint: cl.joint,
                 offset: Xf::from_iso(&offset),
+                on_frame: None,
                 first,
                 count: spheres.len() - first,
                 bound_c: bc,
@@ -278,6 +303,7 @@ impl RobotGeometry {
                 attached: false,
                 slide: cl.slide.map(|a| (cl.offset, a)),
             });
+            keep_on_frame(&mut links);
             primitives.push(prims);
         }
         if let Some((pose, size)) = chassis {
@@ -290,6 +316,7 @@ impl RobotGeometry {
                 name: crate::robot::base::BASE_LINK.to_string(),
                 joint: None,
                 offset: xf,
+                on_frame: None,
                 first,
                 count: spheres.len() - first,
                 bound_c: bc,
@@ -297,6 +324,7 @@ impl RobotGeometry {
                 attached: false,
                 slide: None,
             });
+            keep_on_frame(&mut links);
             primitives.push(vec![Primitive::Box { pose: Xf::IDENTITY, half }]);
         }
         let limits = chain.joints.iter().map(|j| (j.limits.lower, j.limits.upper)).collect();
@@ -347,7 +375,7 @@ impl RobotGeometry {
             if let Some((base, axis)) = l.slide {
                 let mut o = base;
                 o.translation += o.rotation * (axis * opening);
-                l.offset = Xf::from_iso(&o);
+                l.set_offset(Xf::from_iso(&o));
             }
         }
         self.opening = opening;
@@ -410,8 +438,7 @@ impl RobotGeometry {
     /// batched checks both branch on.
     #[inline(always)]
     pub fn on_joint_frame(&self, k: usize) -> Option<usize> {
-        let l = &self.links[k];
-        l.joint.filter(|_| l.offset == Xf::IDENTITY)
+        self.links[k].on_frame
     }
 
     /// Adds an attached object (a box in the frame of link `parent`, e.g. the hand) as a new link, checked
@@ -431,6 +458,7 @@ impl RobotGeometry {
             name: name.to_string(),
             joint: parent_link.joint,
             offset: parent_link.offset.mul(&xf),
+            on_frame: None,
             first,
             count: self.spheres.len() - first,
             bound_c: bc,
@@ -438,6 +466,7 @@ impl RobotGeometry {
             attached: true,
             slide: None,
         });
+        keep_on_frame(&mut self.links);
         self.primitives.push(vec![Primitive::Box { pose: Xf::IDENTITY, half }]);
         self.lever_arms = self.compute_lever_arms();
         // The attached object may touch the hand and fingers (same joint frame): skip those and the links of
@@ -555,5 +584,39 @@ impl RobotGeometry {
             .iter()
             .flat_map(|s| axes.iter().map(move |e| f.apply(s.c + *e * (s.r + margin))))
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The kept joint-frame test is the comparison it stands for, for every link: as built (with a chassis),
+    /// after attaching an object on the hand and one exactly on a joint's frame, and after moving the fingers.
+    #[test]
+    fn kept_joint_frames_are_the_offsets_comparison() {
+        let model = RobotModel::load(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/franka_panda/panda.urdf")).unwrap();
+        let chassis = Iso::from_xyz_rpy([0.0, 0.0, -0.2], [0.0; 3]);
+        let mut g = RobotGeometry::new(&model, 0.04, Some((chassis, [0.6, 0.5, 0.3]))).unwrap();
+        let check = |g: &RobotGeometry| {
+            let mut on = 0;
+            for (k, l) in g.links.iter().enumerate() {
+                let expected = l.joint.filter(|_| l.offset == Xf::IDENTITY);
+                assert_eq!(g.on_joint_frame(k), expected, "link {}", l.name);
+                on += expected.is_some() as usize;
+            }
+            assert!(on >= 7 && on < g.links.len(), "{on} of {} links on their joint's frame", g.links.len());
+        };
+        check(&g);
+        let hand = g.links.iter().find(|l| l.name == "panda_hand").map(|l| l.name.clone()).unwrap();
+        g.attach_box("box", &hand, &Iso::from_xyz_rpy([0.0, 0.0, 0.1], [0.0; 3]), [0.05, 0.05, 0.05]).unwrap();
+        let link3 = g.links.iter().find(|l| l.name == "panda_link3").map(|l| l.name.clone()).unwrap();
+        g.attach_box("on link3", &link3, &Iso::IDENTITY, [0.02, 0.02, 0.02]).unwrap();
+        assert!(g.on_joint_frame(g.links.len() - 1).is_some(), "an object exactly on a joint frame is on it");
+        check(&g);
+        for opening in [0.0, 0.013, 0.04] {
+            g.set_opening(opening);
+            check(&g);
+        }
     }
 }
