@@ -2,8 +2,12 @@
 //! a swept check ([`super::CollisionChecker::free_mask_swept`]) inflates each link and self-collision pair
 //! by, from each sampled configuration's own joint axes.
 //!
-//! Two bounds, the smaller taken (the motion validator's conservative advancement uses the same two, from
-//! clearances instead of for a given distance). First order: a point's speed under joint `i` is `|s_i|` times
+//! Two bounds (the motion validator's conservative advancement takes the smaller of the same two, from
+//! clearances instead of for a given distance): the second-order one wherever the joints' reaches are known
+//! (the checker's robots always), else the first-order one. Taking the smaller here too changed no swept
+//! answer that decided anything on the MotionBenchMaker sets (every `bench motion --simplify` path, check and
+//! cut count the same, seeds 0 to 2), while the first order's lever arms, one per link and moving joint, were
+//! a quarter of the swept check's work. First order: a point's speed under joint `i` is `|s_i|` times
 //! its distance to the joint's axis, and that distance grows by at most the point's own motion (only the
 //! joints beyond `i` change it), so a ball whose lever arms over the moving joints sum to
 //! `A = sum_i |s_i| lever_i`, the joints turning `W = sum_i |s_i|` in all, moves at most `delta` within `r`
@@ -92,9 +96,10 @@ impl<'s, F: Lane> SweepBounds<'s, F> {
     }
 
     /// Adds to each link's margin (`margins[k]`, lanes) how far it moves within the reach, at the
-    /// configurations whose joint frames are `frames` and links' bounding-sphere centres `centers`; keeps each
-    /// link's lever rates' prefix sums over the joints in `rates` (`rates[k * (dof + 1) + j]`: joints `0..j`),
-    /// for [`SweepBounds::pair_motion`]. `margin`: the checker's (part of every sphere).
+    /// configurations whose joint frames are `frames` and links' bounding-sphere centres `centers`. For the
+    /// first-order bound (no joint reaches), keeps each link's lever rates' prefix sums over the joints in
+    /// `rates` (`rates[k * (dof + 1) + j]`: joints `0..j`), for [`SweepBounds::pair_motion`]. `margin`: the
+    /// checker's (part of every sphere).
     #[inline(always)]
     pub fn add_link_motions(
         &self,
@@ -106,6 +111,15 @@ impl<'s, F: Lane> SweepBounds<'s, F> {
         margins: &mut [F],
     ) {
         let dof = self.n;
+        if self.second {
+            // The second-order bound alone (see `motion`): no lever rates.
+            for (k, (c, out)) in centers.iter().zip(margins.iter_mut()).enumerate() {
+                let (l, to) = (&robot.links[k], robot.moved_by(k, dof));
+                *out = *out + self.motion(*c, l.bound_r + margin, 0, to, F::zero());
+            }
+            return;
+        }
+        // First order: each joint's lever arm at this configuration.
         rates.resize(centers.len() * (dof + 1), F::zero());
         let m = F::splat(margin);
         for (k, (c, out)) in centers.iter().zip(margins.iter_mut()).enumerate() {
@@ -138,19 +152,26 @@ impl<'s, F: Lane> SweepBounds<'s, F> {
         let dof = self.n;
         let (ma, mb) = (robot.moved_by(a, dof), robot.moved_by(b, dof));
         let (far, from, to) = if ma <= mb { (b, ma, mb) } else { (a, mb, ma) };
-        let row = &rates[far * (dof + 1)..];
-        self.motion(centers[far], robot.links[far].bound_r + margin, from, to, row[to] - row[from])
+        let rate = if self.second {
+            F::zero()
+        } else {
+            let row = &rates[far * (dof + 1)..];
+            row[to] - row[from]
+        };
+        self.motion(centers[far], robot.links[far].bound_r + margin, from, to, rate)
     }
 
     /// How far (m, on lanes) a ball at `c` of radius `rho`, moved by joints `from..to` alone, moves within the
-    /// sweep's reach, its lever rate over those joints being `rate` (`sum |s_i| lever_i`); rounded up.
+    /// sweep's reach, rounded up: the second-order bound where the joints' reaches are known, else the first-order
+    /// one from the ball's lever rate over those joints, `rate` (`sum |s_i| lever_i`; not read otherwise).
     #[inline(always)]
     pub fn motion(&self, c: V3<F>, rho: f32, from: usize, to: usize, rate: F) -> F {
         let turn = self.total[to] - self.total[from];
-        let d = 1.0 - self.r * turn;
-        let factor = if d > 0.0 { (self.r / d) as f32 * ROUND_UP } else { f32::INFINITY };
-        let first = rate * F::splat(factor);
-        let bound = if self.second && to > from {
+        let bound = if !self.second {
+            let d = 1.0 - self.r * turn;
+            let factor = if d > 0.0 { (self.r / d) as f32 * ROUND_UP } else { f32::INFINITY };
+            rate * F::splat(factor)
+        } else if to > from {
             let w = self.omega[to] - self.omega[from];
             let v = cross(w, c) - (self.moment[to] - self.moment[from]);
             let speed = v.length() + w.length() * F::splat(rho);
@@ -160,9 +181,10 @@ impl<'s, F: Lane> SweepBounds<'s, F> {
                 - self.tail[to] * turn;
             let b = accel + turn * turn * rho as f64 / 2.0;
             let second = speed * F::splat(self.r as f32 * ROUND_UP) + F::splat((b * self.r * self.r / 2.0) as f32);
-            first.fast_min(second * F::splat(ROUND_UP))
+            second * F::splat(ROUND_UP)
         } else {
-            first
+            // No joint between them moves it.
+            F::zero()
         };
         bound + F::splat(SWEEP_SLACK)
     }
