@@ -29,7 +29,7 @@ pub struct LinkGeometry {
     pub name: String,
     /// The chain joint whose frame carries the link (`None`: the root).
     pub joint: Option<usize>,
-    /// Link frame relative to that joint frame (set with [`LinkGeometry::set_offset`], which keeps
+    /// Link frame relative to that joint frame (changed with [`LinkGeometry::set_offset`], which keeps
     /// `on_frame` with it).
     pub(crate) offset: Xf,
     /// `joint` where `offset` is exactly the identity (the link's frame is its joint's): what the checks
@@ -45,11 +45,10 @@ pub struct LinkGeometry {
     pub slide: Option<(Iso, crate::math::DVec3)>,
 }
 
-/// Sets the last link's `on_frame` from its offset (links are pushed with `None`).
-fn keep_on_frame(links: &mut [LinkGeometry]) {
-    if let Some(l) = links.last_mut() {
-        l.set_offset(l.offset);
-    }
+/// The joint whose frame a link's is, for a link on `joint` at `offset` from it: `joint` where the offset is
+/// exactly the identity.
+fn frame_joint(joint: Option<usize>, offset: &Xf) -> Option<usize> {
+    joint.filter(|_| *offset == Xf::IDENTITY)
 }
 
 impl LinkGeometry {
@@ -61,7 +60,7 @@ impl LinkGeometry {
     /// Sets [`LinkGeometry::offset`].
     pub(crate) fn set_offset(&mut self, offset: Xf) {
         self.offset = offset;
-        self.on_frame = self.joint.filter(|_| offset == Xf::IDENTITY);
+        self.on_frame = frame_joint(self.joint, &offset);
     }
 }
 
@@ -291,11 +290,12 @@ impl RobotGeometry {
                 }
             }
             let (bc, br) = bound(&spheres[first..]);
+            let offset = Xf::from_iso(&offset);
             links.push(LinkGeometry {
                 name: cl.name.clone(),
                 joint: cl.joint,
-                offset: Xf::from_iso(&offset),
-                on_frame: None,
+                offset,
+                on_frame: frame_joint(cl.joint, &offset),
                 first,
                 count: spheres.len() - first,
                 bound_c: bc,
@@ -303,7 +303,6 @@ impl RobotGeometry {
                 attached: false,
                 slide: cl.slide.map(|a| (cl.offset, a)),
             });
-            keep_on_frame(&mut links);
             primitives.push(prims);
         }
         if let Some((pose, size)) = chassis {
@@ -316,6 +315,7 @@ impl RobotGeometry {
                 name: crate::robot::base::BASE_LINK.to_string(),
                 joint: None,
                 offset: xf,
+                // On no joint.
                 on_frame: None,
                 first,
                 count: spheres.len() - first,
@@ -324,7 +324,6 @@ impl RobotGeometry {
                 attached: false,
                 slide: None,
             });
-            keep_on_frame(&mut links);
             primitives.push(vec![Primitive::Box { pose: Xf::IDENTITY, half }]);
         }
         let limits = chain.joints.iter().map(|j| (j.limits.lower, j.limits.upper)).collect();
@@ -454,11 +453,12 @@ impl RobotGeometry {
         cover_box(&Xf::IDENTITY, half, cell, &mut self.spheres);
         let (bc, br) = bound(&self.spheres[first..]);
         let idx = self.links.len();
+        let offset = parent_link.offset.mul(&xf);
         self.links.push(LinkGeometry {
             name: name.to_string(),
             joint: parent_link.joint,
-            offset: parent_link.offset.mul(&xf),
-            on_frame: None,
+            offset,
+            on_frame: frame_joint(parent_link.joint, &offset),
             first,
             count: self.spheres.len() - first,
             bound_c: bc,
@@ -466,7 +466,6 @@ impl RobotGeometry {
             attached: true,
             slide: None,
         });
-        keep_on_frame(&mut self.links);
         self.primitives.push(vec![Primitive::Box { pose: Xf::IDENTITY, half }]);
         self.lever_arms = self.compute_lever_arms();
         // The attached object may touch the hand and fingers (same joint frame): skip those and the links of

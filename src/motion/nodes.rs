@@ -265,6 +265,7 @@ fn sq_dist(p: &[f64], q: &[f64]) -> f64 {
 
 /// The index of the point of `data` (points of `dof` coordinates each) nearest to `q` among those `live` says
 /// are (the lowest such index).
+///
 /// Four points at a time, their distances summed side by side (four independent chains of additions
 /// instead of one; each point's sum in [`sq_dist`]'s order, so the same bits) and compared in index order.
 #[inline(always)]
