@@ -12,6 +12,11 @@ pub(crate) struct Nodes {
     pub dof: usize,
     pub data: Vec<f64>,
     pub parent: Vec<u32>,
+    /// The same points in blocks of [`WAYS`], coordinate by coordinate (block `b`, coordinate `j`, point
+    /// `4 b + k` at `b * 4 dof + 4 j + k`; the last block's spare places infinite), for the scan.
+    blocks: Vec<f64>,
+    /// Whether the scan may use AVX (four points in one 256-bit register); found once, at [`Nodes::new`].
+    avx: bool,
     index: Option<KdIndex>,
     /// Per node, whether it was removed ([`Nodes::remove_subtree`]); empty until one is.
     removed: Vec<bool>,
@@ -23,7 +28,11 @@ const KD_TREE_FROM: usize = 512;
 
 impl Nodes {
     pub fn new(dof: usize) -> Self {
-        Nodes { dof, ..Default::default() }
+        #[cfg(target_arch = "x86_64")]
+        let avx = std::arch::is_x86_feature_detected!("avx");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx = false;
+        Nodes { dof, avx, ..Default::default() }
     }
 
     pub fn len(&self) -> usize {
@@ -35,6 +44,14 @@ impl Nodes {
     }
 
     pub fn push(&mut self, q: &[f64], parent: u32) -> usize {
+        let k = self.parent.len() % WAYS;
+        if k == 0 {
+            self.blocks.resize(self.blocks.len() + WAYS * self.dof, f64::INFINITY);
+        }
+        let block = self.blocks.len() - WAYS * self.dof;
+        for (j, &x) in q.iter().enumerate().take(self.dof) {
+            self.blocks[block + WAYS * j + k] = x;
+        }
         self.data.extend_from_slice(q);
         self.parent.push(parent);
         if !self.removed.is_empty() {
@@ -94,17 +111,28 @@ impl Nodes {
             let live = |i: usize| !self.removed[i];
             return match &self.index {
                 Some(index) => index.nearest(&self.data, self.dof, q, live),
-                None => nearest_in(&self.data, self.dof, q, live),
+                None => self.scan(q, live),
             };
         }
         let all = |_: usize| true;
         match &self.index {
             Some(index) if self.dof == 7 => index.nearest(&self.data, 7, q, all),
             Some(index) => index.nearest(&self.data, self.dof, q, all),
-            // The arm's 7 joints as a constant: the inlined scan is then unrolled.
-            None if self.dof == 7 => nearest_in(&self.data, 7, q, all),
-            None => nearest_in(&self.data, self.dof, q, all),
+            None => self.scan(q, all),
         }
+    }
+
+    /// [`nearest_in`] over the blocks, on AVX where the CPU has it (the same answer: each lane's sums in the
+    /// same order), with the arm's 7 joints as a constant (the inlined scan is then unrolled).
+    #[inline(always)]
+    fn scan(&self, q: &[f64], live: impl Fn(usize) -> bool) -> usize {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            // SAFETY: `avx` is set only where the CPU has AVX (`Nodes::new`).
+            #[allow(unsafe_code)]
+            return unsafe { nearest_in_avx(&self.blocks, self.dof, q, live) };
+        }
+        if self.dof == 7 { nearest_in(&self.blocks, 7, q, live) } else { nearest_in(&self.blocks, self.dof, q, live) }
     }
 
     /// Every node within `radius` of `q` (squared distance at most `radius^2`), in index order, into `out`:
@@ -263,47 +291,67 @@ fn sq_dist(p: &[f64], q: &[f64]) -> f64 {
     p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum()
 }
 
-/// The index of the point of `data` (points of `dof` coordinates each) nearest to `q` among those `live` says
-/// are (the lowest such index).
+/// Points to a block of the scan ([`Nodes`]' `blocks`).
+const WAYS: usize = 4;
+
+/// `data` (points of `dof` coordinates each, one after another) in the scan's blocks of [`WAYS`].
+#[cfg(test)]
+fn to_blocks(data: &[f64], dof: usize) -> Vec<f64> {
+    let count = data.len() / dof.max(1);
+    let mut blocks = vec![f64::INFINITY; count.div_ceil(WAYS) * WAYS * dof];
+    for (i, p) in data.chunks_exact(dof.max(1)).enumerate() {
+        for (j, &x) in p.iter().enumerate() {
+            blocks[i / WAYS * WAYS * dof + WAYS * j + i % WAYS] = x;
+        }
+    }
+    blocks
+}
+
+/// The index of the point nearest to `q` among those `live` says are (the lowest such index), from points in
+/// blocks of [`WAYS`] coordinate by coordinate (as [`Nodes`] keeps them; spare places infinite, so never
+/// nearest).
 ///
-/// Four points at a time, their distances summed side by side (four independent chains of additions
-/// instead of one; each point's sum in [`sq_dist`]'s order, so the same bits) and compared in index order.
+/// A block's four distances are summed side by side, each point's sum in [`sq_dist`]'s order (so the same
+/// bits as one point at a time), in one vector register where the target has one that wide; a block none of
+/// whose distances beats the best so far is passed over, else its points are compared in index order.
 #[inline(always)]
-fn nearest_in(data: &[f64], dof: usize, q: &[f64], live: impl Fn(usize) -> bool) -> usize {
-    const WAYS: usize = 4;
+fn nearest_in(blocks: &[f64], dof: usize, q: &[f64], live: impl Fn(usize) -> bool) -> usize {
     let mut best = 0;
     let mut bd = f64::INFINITY;
     if dof == 0 {
         return best;
     }
-    let blocks = data.chunks_exact(WAYS * dof);
-    let rest = blocks.remainder();
-    let mut i = 0;
-    for block in blocks {
+    for (b, block) in blocks.chunks_exact(WAYS * dof).enumerate() {
         let mut d = [0.0f64; WAYS];
         for (j, &x) in q.iter().enumerate().take(dof) {
-            for (k, d) in d.iter_mut().enumerate() {
-                let t = block[k * dof + j] - x;
+            let row = &block[WAYS * j..WAYS * j + WAYS];
+            for (d, &p) in d.iter_mut().zip(row) {
+                let t = p - x;
                 *d += t * t;
             }
         }
+        if !d.iter().any(|&d| d < bd) {
+            continue;
+        }
         for (k, &d) in d.iter().enumerate() {
-            if d < bd && live(i + k) {
+            if d < bd && live(b * WAYS + k) {
                 bd = d;
-                best = i + k;
+                best = b * WAYS + k;
             }
         }
-        i += WAYS;
-    }
-    for p in rest.chunks_exact(dof) {
-        let d = sq_dist(p, q);
-        if d < bd && live(i) {
-            bd = d;
-            best = i;
-        }
-        i += 1;
     }
     best
+}
+
+/// [`nearest_in`] compiled for AVX.
+///
+/// # Safety
+/// The CPU must have AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[allow(unsafe_code)]
+unsafe fn nearest_in_avx(blocks: &[f64], dof: usize, q: &[f64], live: impl Fn(usize) -> bool) -> usize {
+    if dof == 7 { nearest_in(blocks, 7, q, live) } else { nearest_in(blocks, dof, q, live) }
 }
 
 /// Moves from `from` towards `to` by at most `range`.
@@ -350,13 +398,16 @@ mod tests {
                     }
                     assert_eq!(
                         nodes.nearest(&q),
-                        super::nearest_in(&nodes.data, dof, &q, |_| true),
+                        super::nearest_in(&super::to_blocks(&nodes.data, dof), dof, &q, |_| true),
                         "{dof} joints, {i} nodes"
                     );
                     // A node itself (distance zero, maybe duplicated).
                     let k = rng.random_range(0..nodes.len());
                     let at = nodes.get(k).to_vec();
-                    assert_eq!(nodes.nearest(&at), super::nearest_in(&nodes.data, dof, &at, |_| true));
+                    assert_eq!(
+                        nodes.nearest(&at),
+                        super::nearest_in(&super::to_blocks(&nodes.data, dof), dof, &at, |_| true)
+                    );
                     // Radius queries: the scan's set, in index order (a radius through a node included).
                     for r in [0.3, 1.5, super::sq_dist(nodes.get(k), &q).sqrt()] {
                         let scan: Vec<usize> =
@@ -367,14 +418,15 @@ mod tests {
                 }
             }
             assert!(nodes.index.is_some(), "the index was built");
+            assert_eq!(nodes.blocks, super::to_blocks(&nodes.data, dof), "the blocks are the points");
         }
     }
 
-    /// The four-way scan returns what a scan one point at a time does (the lowest index among the nearest, only
+    /// The block scan returns what a scan one point at a time does (the lowest index among the nearest, only
     /// among the live), for every count of points around its blocks of four, in 1 to 9 dimensions, with
-    /// duplicated points (ties) and points left out.
+    /// duplicated points (ties) and points left out, compiled for the target and for AVX.
     #[test]
-    fn the_four_way_scan_is_the_one_by_one_scan() {
+    fn the_block_scan_is_the_one_by_one_scan() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let mut ties = 0;
         for dof in 1..=9 {
@@ -402,7 +454,15 @@ mod tests {
                                 (best, bd) = (i, d);
                             }
                         }
-                        assert_eq!(super::nearest_in(&data, dof, &q, live), best, "{dof} joints, {count} points");
+                        let blocks = super::to_blocks(&data, dof);
+                        assert_eq!(super::nearest_in(&blocks, dof, &q, live), best, "{dof} joints, {count} points");
+                        #[cfg(target_arch = "x86_64")]
+                        if std::arch::is_x86_feature_detected!("avx") {
+                            // SAFETY: the CPU has AVX.
+                            #[allow(unsafe_code)]
+                            let avx = unsafe { super::nearest_in_avx(&blocks, dof, &q, live) };
+                            assert_eq!(avx, best, "AVX, {dof} joints, {count} points");
+                        }
                     }
                 }
             }
@@ -449,7 +509,7 @@ mod tests {
             let mut within = Vec::new();
             for _ in 0..200 {
                 let q: Vec<f64> = (0..dof).map(|_| rng.random_range(-3.5..3.5)).collect();
-                let scan = super::nearest_in(&nodes.data, dof, &q, |i| !gone[i]);
+                let scan = super::nearest_in(&super::to_blocks(&nodes.data, dof), dof, &q, |i| !gone[i]);
                 assert!(!gone[scan]);
                 assert_eq!(nodes.nearest(&q), scan, "{size} nodes");
                 nodes.within(&q, 2.0, &mut within);
