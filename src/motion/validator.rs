@@ -93,11 +93,17 @@ const END_CACHE: usize = 8192;
 
 /// The first level of swept samples ([`MotionValidator::swept_samples_valid`]) has the fewest intervals in which
 /// no point moves more than twice this (m) by the joints' lever arms alone (the swept check's own bounds, from
-/// each sample's axes, are smaller). On the MotionBenchMaker subset (callgrind, planning and simplification),
-/// 8, 12, 16, 20 and 24 cm were within 5 % of each other; 12 cm was the fewest instructions.
-const INFLATE: f64 = 0.12;
-/// Fewer samples than this (ends included) at the first level, or the edge is advanced.
-const INFLATED_SAMPLES: usize = 64;
+/// each sample's axes, are smaller). On the MotionBenchMaker subset (callgrind, planning and simplification,
+/// eight AVX lanes), 8, 12, 16, 20 and 24 cm were within 5 % of each other, 12 cm the fewest instructions. On
+/// sixteen AVX-512 lanes, where a first level of up to sixteen samples is one kernel call, 8 cm planned faster
+/// than 12 in the same runs (per-problem median ratio 0.977 to 0.999 over five paired runs on seeds 0 to 2;
+/// 16 cm was 3 % slower, 6 and 10 cm no better than 8). Whether a grazing edge (within [`MIN_ADVANCE`] of an
+/// obstacle) is proved depends on where the samples fall, so 5 of the 920 `bench motion --simplify` rows of
+/// seeds 0 to 2 changed; both proofs are sound.
+const INFLATE: f64 = 0.08;
+/// Fewer samples than this (ends included) at the first level, or the edge is advanced: edges along which
+/// some point may move more than about 15 m (`2 INFLATE INFLATED_SAMPLES`).
+const INFLATED_SAMPLES: usize = 96;
 /// How many times swept samples' reach is halved where intervals are left (3 to 6 were within 4 %).
 const SWEPT_LEVELS: u32 = 4;
 /// Swept samples an edge may take before what is left is advanced.
