@@ -278,6 +278,29 @@ fn bad_benchmark_json_is_a_clear_error() {
     }
 }
 
+/// Run from outside the repository, the motion benchmarks' default robot and problem sets (paths from the
+/// repository's root) are not there: the error says so and what to do, with exit 2.
+#[test]
+fn benchmark_defaults_away_from_the_repository_say_where_they_are_looked_for() {
+    let away = tmp("bad", "away");
+    std::fs::create_dir_all(&away).unwrap();
+    let urdf = root().join("assets/franka_panda/panda_mbm.urdf");
+    let urdf = urdf.to_str().unwrap();
+    for (args, missing) in [
+        (&["bench", "motion", "--kitchen", "none"][..], "assets/franka_panda/panda_mbm.urdf"),
+        (&["bench", "motion", "--kitchen", "none", "--urdf", urdf][..], "../shared/bench/mbm/table_pick.json"),
+        (&["bench", "trajopt", "--kitchen", "none"][..], "assets/franka_panda/panda_mbm.urdf"),
+    ] {
+        let mut child =
+            bin().current_dir(&away).args(args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+        let mut err = String::new();
+        child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+        let code = child.wait().unwrap().code();
+        assert_eq!(code, Some(2), "{args:?}: exit 2:\n{err}");
+        assert!(err.contains(missing) && err.contains("repository's root"), "{args:?}: names {missing}:\n{err}");
+    }
+}
+
 #[test]
 fn a_missing_file_is_named_and_its_reason_given_once() {
     let missing = tmp("bad", "no-such-scene.toml");

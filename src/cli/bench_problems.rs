@@ -20,11 +20,15 @@ use kitchen_sim::sim::Sim;
 /// MotionBenchMaker's Panda, as its problem sets define it (see the file's header).
 pub const MBM_URDF: &str = "assets/franka_panda/panda_mbm.urdf";
 
+/// The public MotionBenchMaker sets, from the repository's root.
+const DEFAULT_FILES: [&str; 3] =
+    ["../shared/bench/mbm/table_pick.json", "../shared/bench/mbm/bookshelf_small.json", "../shared/bench/mbm/box.json"];
+
 /// The problem arguments both motion benchmarks take.
 #[derive(Args, Debug)]
 pub struct ProblemArgs {
     /// Problem files (MotionBenchMaker JSON).
-    #[arg(default_values = ["../shared/bench/mbm/table_pick.json", "../shared/bench/mbm/bookshelf_small.json", "../shared/bench/mbm/box.json"])]
+    #[arg(default_values = DEFAULT_FILES)]
     pub files: Vec<PathBuf>,
     /// The scene whose run's queries are benchmarked too ("none" to skip).
     #[arg(long, default_value = "scenes/kitchen/scene.toml")]
@@ -45,6 +49,21 @@ impl ProblemArgs {
     /// The robot and every problem: the files' (at most `limit` each, checked with `margin`), then the
     /// kitchen's queries (at most `limit`).
     pub fn load(&self, margin: f32, limit: Option<usize>) -> anyhow::Result<(RobotModel, Vec<Problem>)> {
+        // The defaults are paths from the repository's root (the problem sets from `../shared` beside it).
+        let defaults = [Path::new(MBM_URDF)].into_iter().chain(DEFAULT_FILES.iter().map(Path::new));
+        if let Some(missing) = [self.urdf.as_path()]
+            .into_iter()
+            .chain(self.files.iter().map(PathBuf::as_path))
+            .find(|p| defaults.clone().any(|d| d == *p) && !p.exists())
+        {
+            anyhow::bail!(
+                "{} (a default) not found from {}: the defaults are relative to the repository's root, with \
+                 MotionBenchMaker's sets in ../shared/bench/mbm beside it; run from there, or name the problem \
+                 files and --urdf",
+                missing.display(),
+                std::env::current_dir().map_or_else(|_| "here".into(), |d| d.display().to_string())
+            );
+        }
         let model = RobotModel::load(&self.urdf).with_context(|| format!("loading {}", self.urdf.display()))?;
         let geometry = RobotGeometry::new(&model, self.finger_opening, None)?;
         let mut problems = mbm_problems(&self.files, &geometry, margin, limit)?;
