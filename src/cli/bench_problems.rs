@@ -50,12 +50,9 @@ impl ProblemArgs {
     /// kitchen's queries (at most `limit`).
     pub fn load(&self, margin: f32, limit: Option<usize>) -> anyhow::Result<(RobotModel, Vec<Problem>)> {
         // The defaults are paths from the repository's root (the problem sets from `../shared` beside it).
-        let defaults = [Path::new(MBM_URDF)].into_iter().chain(DEFAULT_FILES.iter().map(Path::new));
-        if let Some(missing) = [self.urdf.as_path()]
-            .into_iter()
-            .chain(self.files.iter().map(PathBuf::as_path))
-            .find(|p| defaults.clone().any(|d| d == *p) && !p.exists())
-        {
+        let is_default = |p: &Path| p == Path::new(MBM_URDF) || DEFAULT_FILES.iter().any(|d| p == Path::new(d));
+        let mut given = std::iter::once(self.urdf.as_path()).chain(self.files.iter().map(PathBuf::as_path));
+        if let Some(missing) = given.find(|p| is_default(p) && !p.exists()) {
             anyhow::bail!(
                 "{} (a default) not found from {}: the defaults are relative to the repository's root, with \
                  MotionBenchMaker's sets in ../shared/bench/mbm beside it; run from there, or name the problem \

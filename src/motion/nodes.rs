@@ -13,7 +13,8 @@ pub(crate) struct Nodes {
     pub data: Vec<f64>,
     pub parent: Vec<u32>,
     /// The same points in blocks of [`WAYS`], coordinate by coordinate (block `b`, coordinate `j`, point
-    /// `4 b + k` at `b * 4 dof + 4 j + k`; the last block's spare places infinite), for the scan.
+    /// `4 b + k` at `b * 4 dof + 4 j + k`; the last block's spare places infinite), for the scan; emptied when
+    /// the k-d tree is built.
     blocks: Vec<f64>,
     /// Whether the scan may use AVX (four points in one 256-bit register); found once, at [`Nodes::new`].
     avx: bool,
@@ -44,13 +45,16 @@ impl Nodes {
     }
 
     pub fn push(&mut self, q: &[f64], parent: u32) -> usize {
-        let k = self.parent.len() % WAYS;
-        if k == 0 {
-            self.blocks.resize(self.blocks.len() + WAYS * self.dof, f64::INFINITY);
-        }
-        let block = self.blocks.len() - WAYS * self.dof;
-        for (j, &x) in q.iter().enumerate().take(self.dof) {
-            self.blocks[block + WAYS * j + k] = x;
+        // The blocks serve the scan only: none once the k-d tree answers.
+        if self.index.is_none() {
+            let k = self.parent.len() % WAYS;
+            if k == 0 {
+                self.blocks.resize(self.blocks.len() + WAYS * self.dof, f64::INFINITY);
+            }
+            let block = self.blocks.len() - WAYS * self.dof;
+            for (j, &x) in q.iter().enumerate().take(self.dof) {
+                self.blocks[block + WAYS * j + k] = x;
+            }
         }
         self.data.extend_from_slice(q);
         self.parent.push(parent);
@@ -66,6 +70,7 @@ impl Nodes {
                 index.insert(&self.data, self.dof, j);
             }
             self.index = Some(index);
+            self.blocks = Vec::new();
         }
         i
     }
@@ -393,6 +398,9 @@ mod tests {
                     nodes.push(&p, 0);
                 }
                 if i % 7 == 0 {
+                    if nodes.index.is_none() {
+                        assert_eq!(nodes.blocks, super::to_blocks(&nodes.data, dof), "the blocks are the points");
+                    }
                     for v in q.iter_mut() {
                         *v = rng.random_range(-3.5..3.5);
                     }
@@ -418,7 +426,7 @@ mod tests {
                 }
             }
             assert!(nodes.index.is_some(), "the index was built");
-            assert_eq!(nodes.blocks, super::to_blocks(&nodes.data, dof), "the blocks are the points");
+            assert!(nodes.blocks.is_empty(), "no blocks beside the index");
         }
     }
 
