@@ -207,7 +207,7 @@ fn parry_pose(x: &Xf) -> parry3d::math::Pose {
 /// Exact: does any robot primitive intersect any obstacle, or two checked links intersect?
 fn parry_collides(checker: &CollisionChecker, q: &[f64]) -> bool {
     use parry3d::shape::{Ball, Capsule, Cuboid, Cylinder, SharedShape};
-    let g = &checker.robot;
+    let g = checker.robot();
     let qf: Vec<f32> = q.iter().map(|v| *v as f32).collect();
     let mut frames = vec![Xf::IDENTITY; 7];
     g.joint_frames(&qf, &mut frames);
@@ -242,7 +242,7 @@ fn parry_collides(checker: &CollisionChecker, q: &[f64]) -> bool {
         })
         .collect();
     let obstacles: Vec<(parry3d::math::Pose, SharedShape)> = checker
-        .env
+        .env()
         .obstacles
         .iter()
         .map(|o| match o.shape {
@@ -439,7 +439,7 @@ fn check_path(
     assert_eq!(path.first().unwrap().as_slice(), start);
     assert_eq!(path.last().unwrap().as_slice(), goal);
     assert!(path.iter().all(|q| space.contains(q)), "joint limits");
-    let strict = CollisionChecker::new(checker.robot.clone(), checker.env.clone(), 0.0);
+    let strict = CollisionChecker::new(checker.robot().clone(), checker.env().clone(), 0.0);
     // Sampled at 5x the resolution (and 5 mm of Cartesian motion), not advanced by clearances: independent of
     // the validator the planners used.
     let sampled = SampledOnly(&strict);
@@ -455,7 +455,7 @@ fn plan(
     seed: u64,
     do_simplify: bool,
 ) -> Vec<Vec<f64>> {
-    let space = JointSpace::new(&checker.robot.limits);
+    let space = JointSpace::new(&checker.robot().limits);
     let motion = MotionValidator::new(checker, 0.03);
     let goals = vec![goal.to_vec()];
     let q = Query { start, goals: &goals, budget: Budget::default(), record_tree: false, cancel: None };
@@ -754,7 +754,7 @@ fn a_kitchen_query_is_solved_home_to_a_pregrasp_at_the_spam_box() {
         .expect("a collision-free IK solution")
         .q;
     let path = plan(PlannerKind::RrtConnect, &checker, &home, &goal, 9, true);
-    let space = JointSpace::new(&checker.robot.limits);
+    let space = JointSpace::new(&checker.robot().limits);
     check_path(&checker, &space, &path, &home, &goal, 0.03);
 }
 

@@ -113,6 +113,6 @@ fn a_straight_line_through_an_obstacle_comes_back_collision_free() {
     assert!(ra <= 1.0 + 0.02, "acceleration ratio {ra}");
     assert_eq!(traj.q.last(), r.path.last());
     // The timed motion itself (the spline between the waypoints) stays collision-free and within the limits.
-    let space = JointSpace::new(&checker.robot.limits);
+    let space = JointSpace::new(&checker.robot().limits);
     assert!(traj.q.iter().all(|q| space.contains(q) && checker.is_free(q)), "every timed sample is free");
 }

@@ -109,8 +109,8 @@ pub fn run(a: &BenchMotionArgs) -> anyhow::Result<std::process::ExitCode> {
         Budget { max_iterations: a.max_iterations as u64, time_limit: Some(Duration::from_secs_f64(a.time_limit)) };
     for (index, p) in problems.iter().enumerate() {
         let checker = &p.checker;
-        let space = JointSpace::new(&checker.robot.limits);
-        let strict = CollisionChecker::new(checker.robot.clone(), checker.env.clone(), 0.0);
+        let space = JointSpace::new(&checker.robot().limits);
+        let strict = CollisionChecker::new(checker.robot().clone(), checker.env().clone(), 0.0);
         let mut row = Row { scene: p.scene.clone(), id: p.id.clone(), ..Default::default() };
         let reason = if !space.contains(&p.start) {
             Some("start outside the joint limits of the robot (--urdf)".to_string())

@@ -78,7 +78,7 @@ fn second_difference_cost(path: &[Vec<f64>]) -> f64 {
 
 /// Benchmarks problem number `index` (which also picks its random stream).
 fn bench_one(index: usize, p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs) -> Row {
-    let space = JointSpace::new(&p.checker.robot.limits);
+    let space = JointSpace::new(&p.checker.robot().limits);
     let mut row = Row { scene: p.scene.clone(), id: p.id.clone(), ..Default::default() };
     let reason = if !space.contains(&p.start) {
         Some("start outside the joint limits of the robot (--urdf)".to_string())
@@ -103,7 +103,7 @@ fn bench_one(index: usize, p: &Problem, model: &RobotModel, a: &BenchTrajoptArgs
 
     // The seed's program: what it would execute, with no idea of the obstacles.
     let t = Instant::now();
-    let seed_qp = trajopt::seed_program(&p.checker.robot.limits, &p.start, &p.goal, 50, 0.01);
+    let seed_qp = trajopt::seed_program(&p.checker.robot().limits, &p.start, &p.goal, 50, 0.01);
     row.seed_qp_us = t.elapsed().as_secs_f64() * 1e6;
     row.seed_qp_line_free = seed_qp.is_ok_and(|(path, _)| fine.path_valid(&path));
 

@@ -454,7 +454,8 @@ impl CollisionChecker {
             let m8 = if bounds.is_some() { margins[k] } else { F::splat(self.margin) };
             let bc = centers[k];
             let br = F::splat(l.bound_r) + m8;
-            for o in &self.env.obstacles {
+            for &oi in self.reachable.of(k) {
+                let o = &self.env.obstacles[oi as usize];
                 let open = open_of(hit);
                 if open == 0 {
                     break 'links;

@@ -1,12 +1,13 @@
 //! The configuration and motion checks the planners call: the robot model against an [`Environment`] of
 //! obstacles and against itself. A configuration check runs f32 forward kinematics, tests each link's bounding
-//! sphere against each obstacle (exact sphere-primitive tests double as the broad phase), tests a link's own
-//! spheres only where its bound overlaps, checks self-collision pairs the same way, and stops at the first
-//! contact. Checks are counted.
+//! sphere against each obstacle it can reach at all (`collision::reach`; exact sphere-primitive tests double as
+//! the broad phase), tests a link's own spheres only where its bound overlaps, checks self-collision pairs the
+//! same way, and stops at the first contact. Checks are counted.
 
 use std::cell::Cell;
 
 use super::geometry::{Obstacle, Vec3A, Xf};
+use super::reach::Reachable;
 use super::robot::{LinkSpheres, RobotGeometry};
 
 /// Obstacles in the robot's root frame.
@@ -43,10 +44,13 @@ pub struct CheckCounts {
 /// A collision checker for one environment.
 #[derive(Clone, Debug)]
 pub struct CollisionChecker {
-    pub robot: RobotGeometry,
-    pub env: Environment,
+    pub(super) robot: RobotGeometry,
+    pub(super) env: Environment,
     /// Added to every robot sphere (m).
-    pub margin: f32,
+    pub(super) margin: f32,
+    /// The obstacles each link can reach at all, for the robot, obstacles and margin above (which change
+    /// only through [`CollisionChecker::set_margin`]).
+    pub(super) reachable: Reachable,
     /// Also check self-collision.
     pub self_collision: bool,
     configurations: Cell<u64>,
@@ -225,6 +229,7 @@ pub const MAX_LINKS: usize = 32;
 impl CollisionChecker {
     pub fn new(robot: RobotGeometry, env: Environment, margin: f32) -> Self {
         CollisionChecker {
+            reachable: Reachable::new(&robot, &env, margin),
             robot,
             env,
             margin,
@@ -238,6 +243,29 @@ impl CollisionChecker {
             #[cfg(target_arch = "x86_64")]
             lanes_avx512: Default::default(),
             scalar: Default::default(),
+        }
+    }
+
+    /// The robot model checked.
+    pub fn robot(&self) -> &RobotGeometry {
+        &self.robot
+    }
+
+    /// The obstacles checked against.
+    pub fn env(&self) -> &Environment {
+        &self.env
+    }
+
+    /// What is added to every robot sphere (m).
+    pub fn margin(&self) -> f32 {
+        self.margin
+    }
+
+    /// Sets [`CollisionChecker::margin`].
+    pub fn set_margin(&mut self, margin: f32) {
+        if margin.to_bits() != self.margin.to_bits() {
+            self.margin = margin;
+            self.reachable = Reachable::new(&self.robot, &self.env, margin);
         }
     }
 
@@ -310,12 +338,13 @@ impl CollisionChecker {
             *f = r.link_frame(k, frames);
             *c = f.apply(l.bound_c);
         }
-        for ((l, f), &bc) in links.iter().zip(lf.iter()).zip(centers.iter()).rev() {
+        for (k, ((l, f), &bc)) in links.iter().zip(lf.iter()).zip(centers.iter()).enumerate().rev() {
             if l.joint.is_none() && !l.attached {
                 continue; // root-fixed links (link0, chassis) never move relative to the environment
             }
             let br = l.bound_r + m;
-            for (oi, o) in self.env.obstacles.iter().enumerate() {
+            for &oi in self.reachable.of(k) {
+                let (oi, o) = (oi as usize, &self.env.obstacles[oi as usize]);
                 tests += 1;
                 // Bounding spheres first (no transform), then the exact primitive.
                 let reach = br + o.bound;

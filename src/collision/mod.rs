@@ -3,7 +3,8 @@
 //! same check and its clearances for eight or sixteen configurations at once on SIMD lanes ([`batch`],
 //! [`batch_clearances`], [`lanes`]; on x86-64, lanes chosen at run time: eight of 256-bit AVX, `avx`, and
 //! sixteen of AVX-512, `avx512`), and
-//! the bounds a swept check inflates the robot by ([`sweep`]).
+//! the bounds a swept check inflates the robot by ([`sweep`]), and which obstacles each link can reach at all
+//! (`reach`).
 //! Everything here works in the arm's root frame (`panda_link0`) and in f32, for speed; exactness against the
 //! primitives is checked in the tests with parry3d's queries.
 
@@ -17,6 +18,7 @@ pub mod checker;
 pub mod geometry;
 pub mod lanes;
 pub mod pair_table;
+mod reach;
 pub mod robot;
 pub mod sweep;
 

@@ -79,7 +79,7 @@ impl ValidityChecker for EndpointsRelaxed<'_> {
     }
 
     fn lever_arms(&self) -> Option<&[f64]> {
-        Some(&self.margin.robot.lever_arms)
+        Some(&self.margin.robot().lever_arms)
     }
 
     fn has_clearance(&self) -> bool {

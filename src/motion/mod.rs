@@ -150,7 +150,7 @@ impl ValidityChecker for CollisionChecker {
     }
 
     fn lever_arms(&self) -> Option<&[f64]> {
-        Some(&self.robot.lever_arms)
+        Some(&self.robot().lever_arms)
     }
 
     fn has_clearance(&self) -> bool {
@@ -166,7 +166,7 @@ impl ValidityChecker for CollisionChecker {
     }
 
     fn self_pairs(&self) -> &[(u16, u16)] {
-        if self.self_collision { &self.robot.self_pairs } else { &[] }
+        if self.self_collision { &self.robot().self_pairs } else { &[] }
     }
 }
 

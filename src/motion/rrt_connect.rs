@@ -266,8 +266,8 @@ mod tests {
         let (mut solved, mut cut) = (0, 0);
         for seed in 0..24 {
             let c = crate::collision::batch::tests::cluttered(seed);
-            let space = JointSpace::new(&c.robot.limits);
-            let dof = c.robot.dof();
+            let space = JointSpace::new(&c.robot().limits);
+            let dof = c.robot().dof();
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let free = |rng: &mut ChaCha8Rng| {
                 let mut q = vec![0.0; dof];

@@ -823,8 +823,8 @@ mod tests {
         let mut seen = [0; 4];
         for seed in 0..4 {
             let c = crate::collision::batch::tests::cluttered(seed);
-            let space = JointSpace::new(&c.robot.limits);
-            let dof = c.robot.dof();
+            let space = JointSpace::new(&c.robot().limits);
+            let dof = c.robot().dof();
             let mut rng = ChaCha8Rng::seed_from_u64(500 + seed);
             let (mut a, mut b) = (vec![0.0; dof], vec![0.0; dof]);
             for _ in 0..300 {

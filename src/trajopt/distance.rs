@@ -54,7 +54,7 @@ fn y_to_z() -> Xf {
 impl DistanceModel {
     /// From a collision checker's robot (with anything attached) and environment.
     pub fn new(checker: &CollisionChecker) -> DistanceModel {
-        let robot = &checker.robot;
+        let robot = &checker.robot();
         let mut prims = Vec::new();
         for (k, (l, ps)) in robot.links.iter().zip(&robot.primitives).enumerate() {
             let Some(joint) = l.joint else { continue };
@@ -85,7 +85,7 @@ impl DistanceModel {
             }
         }
         let obstacles = checker
-            .env
+            .env()
             .obstacles
             .iter()
             .map(|o| {
@@ -104,7 +104,7 @@ impl DistanceModel {
 
     /// Every robot-obstacle distance below `within` at `q`, linearized. `frames` is scratch space.
     pub fn distances(&self, checker: &CollisionChecker, chain: &Chain, q: &[f64], within: f64) -> Vec<Distance> {
-        let robot = &checker.robot;
+        let robot = &checker.robot();
         let qf: Vec<f32> = q.iter().map(|v| *v as f32).collect();
         let mut xf = vec![Xf::IDENTITY; qf.len()];
         robot.joint_frames(&qf, &mut xf);

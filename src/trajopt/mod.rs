@@ -236,7 +236,7 @@ pub fn optimize(
             "an initial path of two waypoints or more, and 3 waypoints or more".into(),
         ));
     }
-    let space = JointSpace::new(&checker.robot.limits);
+    let space = JointSpace::new(&checker.robot().limits);
     let (start, goal) = (&init[0], init.last().expect("two or more"));
     if !space.contains(start) || !space.contains(goal) {
         return Err(TrajoptError::Infeasible("the start or the goal is outside the joint limits".into()));

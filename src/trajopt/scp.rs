@@ -186,7 +186,7 @@ pub fn optimize(
 ) -> Result<TrajoptResult, TrajoptError> {
     let t0 = std::time::Instant::now();
     let n = init.len();
-    let space = JointSpace::new(&checker.robot.limits);
+    let space = JointSpace::new(&checker.robot().limits);
     let mut scp = Scp {
         checker,
         chain,
