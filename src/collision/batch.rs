@@ -26,7 +26,6 @@ use super::sweep::{Sweep, SweepBounds};
 #[derive(Clone, Debug)]
 pub struct LaneScratch<F = f32x8> {
     pub(super) frames: Vec<X8<F>>,
-    pub(super) links: Vec<X8<F>>,
     pub(super) centers: Vec<V3<F>>,
     pub(super) spheres: Vec<V3<F>>,
     /// A swept check's lever rates (links by joints), angular velocity and moment sums (joints).
@@ -41,7 +40,6 @@ impl<F> Default for LaneScratch<F> {
     fn default() -> Self {
         LaneScratch {
             frames: Vec::new(),
-            links: Vec::new(),
             centers: Vec::new(),
             spheres: Vec::new(),
             rates: Vec::new(),
@@ -135,29 +133,12 @@ impl RobotGeometry {
         }
     }
 
-    /// Link `k`'s frame in every lane: its joint's frame where the two coincide, else `own[k]` (which
-    /// [`RobotGeometry::link_frames_x8`] filled).
+    /// Every link's bounding-sphere centre in every lane into `centers`: its carried centre in its carrier
+    /// frame ([`RobotGeometry::carrier`]; `root`, the identity, for a link on no joint).
     #[inline(always)]
-    pub fn link_xf<'a, F: Lane>(&self, k: usize, frames: &'a [X8<F>], own: &'a [X8<F>]) -> &'a X8<F> {
-        match self.on_joint_frame(k) {
-            Some(j) => &frames[j],
-            None => &own[k],
-        }
-    }
-
-    /// Each link's frame that is not its joint's ([`RobotGeometry::link_xf`]) into `own`, and every link's
-    /// bounding-sphere centre into `centers`.
-    #[inline(always)]
-    pub fn link_frames_x8<F: Lane>(&self, frames: &[X8<F>], own: &mut [X8<F>], centers: &mut [V3<F>]) {
-        for (k, (c, own)) in centers.iter_mut().zip(own.iter_mut()).enumerate() {
-            let f = match self.on_joint_frame(k) {
-                Some(j) => &frames[j],
-                None => {
-                    *own = self.link_frame_x8(k, frames);
-                    own
-                }
-            };
-            *c = f.apply_const(self.links[k].bound_c);
+    pub fn link_centers_x8<F: Lane>(&self, frames: &[X8<F>], root: &X8<F>, centers: &mut [V3<F>]) {
+        for (k, c) in centers.iter_mut().enumerate() {
+            *c = self.carrier(k, frames, root).apply_const(self.links[k].bound_carried);
         }
     }
 
@@ -181,10 +162,9 @@ impl CollisionChecker {
         let r = &self.robot;
         let nl = r.links.len().min(MAX_LINKS);
         let mut s = F::cell(self).borrow_mut();
-        if s.frames.len() != joints || s.links.len() != nl || s.centers.len() != nl {
+        if s.frames.len() != joints || s.centers.len() != nl {
             let one = X8::splat(&Xf::IDENTITY);
             s.frames.resize(joints, one);
-            s.links.resize(nl, one);
             s.centers.resize(nl, V3::zero());
         }
         s
@@ -430,11 +410,12 @@ impl CollisionChecker {
         // on every call.
         let nl = r.links.len().min(MAX_LINKS);
         let mut scratch = self.lane_scratch::<F>(dof);
-        let LaneScratch { frames, links: lf, centers, spheres, rates, omega, moment, margins } = &mut *scratch;
+        let LaneScratch { frames, centers, spheres, rates, omega, moment, margins, .. } = &mut *scratch;
         r.joint_frames_x8(&q8[..dof], frames);
-        // Each link's bounding-sphere centre, once for the obstacles and every pair it is in (links on their
-        // joint's frame use it in place).
-        r.link_frames_x8(frames, &mut lf[..nl], &mut centers[..nl]);
+        // Each link's bounding-sphere centre, once for the obstacles and every pair it is in, placed by its
+        // carrier frame (no link frame is computed).
+        let root = X8::splat(&Xf::IDENTITY);
+        r.link_centers_x8(frames, &root, &mut centers[..nl]);
         // With a sweep, each link's margin grows by how far it moves (lanes; the plain check fills none).
         let bounds =
             sweep.map(|sw| SweepBounds::new(&sw, &frames[..dof], |i| r.origins[i].sign, &r.lever_arms, omega, moment));
@@ -470,7 +451,7 @@ impl CollisionChecker {
                 if mask == 0 {
                     continue;
                 }
-                let f = r.link_xf(k, frames, lf);
+                let f = r.carrier(k, frames, &root);
                 sc.link(r, k, |c| f.apply_const(c));
                 for si in l.first..l.first + l.count {
                     let s = &r.spheres[si];
@@ -529,7 +510,7 @@ impl CollisionChecker {
                     continue;
                 }
                 let rb = F::splat(lb.bound_r);
-                let (fa, fb) = (r.link_xf(a, frames, lf), r.link_xf(b, frames, lf));
+                let (fa, fb) = (r.carrier(a, frames, &root), r.carrier(b, frames, &root));
                 sc.link(r, a, |c| fa.apply_const(c));
                 sc.link(r, b, |c| fb.apply_const(c));
                 for ia in la.first..la.first + la.count {

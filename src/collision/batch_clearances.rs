@@ -11,8 +11,8 @@ use wide::f32x8;
 
 use super::batch::{LaneScratch, Loaded, Scratched};
 use super::checker::{Clearances, ClosePair, CollisionChecker, MAX_LINKS, Simd};
-use super::geometry::{Obstacle, Shape};
-use super::lanes::{Lane, MAX_LANES, V3, bits, each_lane, set};
+use super::geometry::{Obstacle, Shape, Xf};
+use super::lanes::{Lane, MAX_LANES, V3, X8, bits, each_lane, set};
 use super::pair_table::LaneCells;
 use super::robot::{LinkSpheres, RobotGeometry};
 
@@ -113,8 +113,10 @@ impl CollisionChecker {
         let m = self.margin;
         let nl = r.links.len().min(MAX_LINKS);
         let mut scratch = self.lane_scratch::<F>(n);
-        let LaneScratch { frames, links: lf, centers, spheres, .. } = &mut *scratch;
+        let LaneScratch { frames, centers, spheres, .. } = &mut *scratch;
         r.joint_frames_x8(&q8[..n], frames);
+        // Spheres are placed by their links' carrier frames (the identity for links on no joint).
+        let root = X8::splat(&Xf::IDENTITY);
         let outs = &mut outs[..count];
         for out in outs.iter_mut() {
             out.reset(nl, n, cap);
@@ -127,8 +129,7 @@ impl CollisionChecker {
         }
         for k in 0..nl {
             let l = &r.links[k];
-            lf[k] = r.link_frame_x8(k, frames);
-            centers[k] = lf[k].apply_const(l.bound_c);
+            centers[k] = r.carrier(k, frames, &root).apply_const(l.bound_carried);
             let moved_by = r.moved_by(k, n);
             for (lane, out) in outs.iter_mut().enumerate() {
                 out.moved_by[k] = moved_by as u8;
@@ -175,7 +176,7 @@ impl CollisionChecker {
                 if open == 0 {
                     continue;
                 }
-                sc.link(r, k, |c| lf[k].apply_const(c));
+                sc.link(r, k, |c| r.carrier(k, frames, &root).apply_const(c));
                 for si in l.first..l.first + l.count {
                     let ds = distance(o, sc.get(si)) - splat(r.spheres[si].r) - bm;
                     let lower = open & bits(ds.simd_lt(clear[k]));
@@ -234,8 +235,8 @@ impl CollisionChecker {
                 let close = todo & bits(best.simd_le(splat(2.0 * REFINE)));
                 if close != 0 {
                     // Each link's spheres against the other's bound.
-                    sc.link(r, a, |c| lf[a].apply_const(c));
-                    sc.link(r, b, |c| lf[b].apply_const(c));
+                    sc.link(r, a, |c| r.carrier(a, frames, &root).apply_const(c));
+                    sc.link(r, b, |c| r.carrier(b, frames, &root).apply_const(c));
                     let (ga, gb) = (
                         spheres_to_bound(r, &sc, a, centers[b], lb.bound_r + two_m),
                         spheres_to_bound(r, &sc, b, centers[a], la.bound_r + two_m),

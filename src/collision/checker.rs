@@ -331,12 +331,12 @@ impl CollisionChecker {
         r.joint_frames(q, frames);
         let m = self.margin;
         let mut tests = 0u64;
-        // Link frames (visited distal links first: they move most, so they hit first), and bounding-sphere
-        // centres once per link, for the obstacles and every pair the link is in.
+        // Each link's carrier frame (links visited distal first: they move most, so they hit first), and
+        // bounding-sphere centres once per link, for the obstacles and every pair the link is in.
         let (lf, centers, links) = (&mut lf[..nl], &mut centers[..nl], &r.links[..nl]);
         for (k, ((f, c), l)) in lf.iter_mut().zip(centers.iter_mut()).zip(links).enumerate() {
-            *f = r.link_frame(k, frames);
-            *c = f.apply(l.bound_c);
+            *f = *r.carrier(k, frames, &Xf::IDENTITY);
+            *c = f.apply(l.bound_carried);
         }
         for (k, ((l, f), &bc)) in links.iter().zip(lf.iter()).zip(centers.iter()).enumerate().rev() {
             if l.joint.is_none() && !l.attached {
@@ -351,10 +351,11 @@ impl CollisionChecker {
                 if (bc - o.center).length_squared() > reach * reach || !o.overlaps_sphere(bc, br) {
                     continue;
                 }
-                for s in &r.spheres[l.first..l.first + l.count] {
+                let carried = &r.carried[l.first..l.first + l.count];
+                for (s, &at) in r.spheres[l.first..l.first + l.count].iter().zip(carried) {
                     tests += 1;
                     // Transformed here, not cached: the first hit ends the check.
-                    let (c, sr) = (f.apply(s.c), s.r + m);
+                    let (c, sr) = (f.apply(at), s.r + m);
                     let reach = sr + o.bound;
                     if (c - o.center).length_squared() <= reach * reach && o.overlaps_sphere(c, sr) {
                         self.tests.set(self.tests.get() + tests);
@@ -441,8 +442,8 @@ impl CollisionChecker {
         let (clear, lever, centers) = (&mut out.clear[..nl], &mut out.lever[..nl * n], &mut out.centers[..nl]);
         let (lf, frames) = (&mut lf[..nl], &frames[..n]);
         for (k, ((l, f), c)) in r.links.iter().zip(lf.iter_mut()).zip(centers.iter_mut()).enumerate() {
-            *f = r.link_frame(k, frames);
-            *c = f.apply(l.bound_c);
+            *f = *r.carrier(k, frames, &Xf::IDENTITY);
+            *c = f.apply(l.bound_carried);
             let moved_by = r.moved_by(k, n);
             out.moved_by[k] = moved_by as u8;
             for (arm, fi) in lever[k * n..k * n + moved_by].iter_mut().zip(frames) {

@@ -30,7 +30,7 @@ pub struct LinkGeometry {
     /// The chain joint whose frame carries the link (`None`: the root).
     pub joint: Option<usize>,
     /// Link frame relative to that joint frame (changed with [`LinkGeometry::set_offset`], which keeps
-    /// `on_frame` with it).
+    /// `on_frame` with it, by the robot's methods, which keep the carried centres with it).
     pub(crate) offset: Xf,
     /// `joint` where `offset` is exactly the identity (the link's frame is its joint's): what the checks
     /// branch on for every link, kept rather than compared again.
@@ -39,6 +39,8 @@ pub struct LinkGeometry {
     pub count: usize,
     pub bound_c: Vec3A,
     pub bound_r: f32,
+    /// `bound_c` in the link's carrier frame ([`RobotGeometry::carried`]).
+    pub(crate) bound_carried: Vec3A,
     /// Whether this is an attached object.
     pub attached: bool,
     /// For gripper links: the offset at opening 0 and the slide axis (link frame).
@@ -58,7 +60,7 @@ impl LinkGeometry {
     }
 
     /// Sets [`LinkGeometry::offset`].
-    pub(crate) fn set_offset(&mut self, offset: Xf) {
+    fn set_offset(&mut self, offset: Xf) {
         self.offset = offset;
         self.on_frame = frame_joint(self.joint, &offset);
     }
@@ -78,15 +80,16 @@ impl<'s, P: Copy + Default> LinkSpheres<'s, P> {
         LinkSpheres { at, done: 0 }
     }
 
-    /// Link `k`'s centres, placed by `place` (its frame applied to a sphere's centre) if not yet.
+    /// Link `k`'s centres, placed by `place` (its carrier frame, [`RobotGeometry::carrier`], applied to a
+    /// sphere's carried centre) if not yet.
     #[inline(always)]
     pub fn link(&mut self, r: &RobotGeometry, k: usize, place: impl Fn(Vec3A) -> P) -> &[P] {
         let l = &r.links[k];
         let at = &mut self.at[l.first..l.first + l.count];
         if self.done & (1 << k) == 0 {
             self.done |= 1 << k;
-            for (slot, s) in at.iter_mut().zip(&r.spheres[l.first..l.first + l.count]) {
-                *slot = place(s.c);
+            for (slot, c) in at.iter_mut().zip(&r.carried[l.first..l.first + l.count]) {
+                *slot = place(*c);
             }
         }
         at
@@ -142,6 +145,10 @@ pub struct RobotGeometry {
     pub(crate) origins: Vec<JointOrigin>,
     pub links: Vec<LinkGeometry>,
     pub spheres: Vec<Sphere>,
+    /// Each sphere's centre in its link's carrier frame: its joint's frame, or the root frame for a link on no
+    /// joint (the link's offset applied). The checks place spheres from these, so a link whose frame is not its
+    /// joint's costs no frame product; kept with the offsets by every method that changes them.
+    pub(crate) carried: Vec<Vec3A>,
     /// The exact primitives each link's spheres cover (same order as `links`).
     pub primitives: Vec<Vec<Primitive>>,
     /// Link pairs checked for self-collision.
@@ -300,6 +307,7 @@ impl RobotGeometry {
                 count: spheres.len() - first,
                 bound_c: bc,
                 bound_r: br,
+                bound_carried: bc,
                 attached: false,
                 slide: cl.slide.map(|a| (cl.offset, a)),
             });
@@ -321,6 +329,7 @@ impl RobotGeometry {
                 count: spheres.len() - first,
                 bound_c: bc,
                 bound_r: br,
+                bound_carried: bc,
                 attached: false,
                 slide: None,
             });
@@ -331,6 +340,7 @@ impl RobotGeometry {
             origins,
             links,
             spheres,
+            carried: Vec::new(),
             primitives,
             self_pairs: Vec::new(),
             opening,
@@ -339,9 +349,33 @@ impl RobotGeometry {
             pair_tables: Default::default(),
         };
         g.self_pairs = g.compute_self_pairs();
+        g.carry();
         g.lever_arms = g.compute_lever_arms();
         g.pair_tables = std::sync::Arc::new(PairTables::build(&g));
         Ok(g)
+    }
+
+    /// Places every sphere centre and bound centre in its link's carrier frame ([`RobotGeometry::carried`]).
+    fn carry(&mut self) {
+        self.carried.clear();
+        self.carried.extend(self.spheres.iter().map(|s| s.c));
+        for l in &mut self.links {
+            let off = l.offset;
+            for c in &mut self.carried[l.first..l.first + l.count] {
+                *c = off.apply(*c);
+            }
+            l.bound_carried = off.apply(l.bound_c);
+        }
+    }
+
+    /// The frame link `k`'s carried centres are in (the field `carried`): its joint's, or `root` for a
+    /// link on no joint.
+    #[inline(always)]
+    pub fn carrier<'a, T>(&self, k: usize, frames: &'a [T], root: &'a T) -> &'a T {
+        match self.links[k].joint {
+            Some(j) => &frames[j],
+            None => root,
+        }
     }
 
     /// For joint i: the chain's length from joint i onwards (sum of the later joint offsets) plus the farthest
@@ -378,6 +412,7 @@ impl RobotGeometry {
             }
         }
         self.opening = opening;
+        self.carry();
         self.lever_arms = self.compute_lever_arms();
     }
 
@@ -463,10 +498,12 @@ impl RobotGeometry {
             count: self.spheres.len() - first,
             bound_c: bc,
             bound_r: br,
+            bound_carried: bc,
             attached: true,
             slide: None,
         });
         self.primitives.push(vec![Primitive::Box { pose: Xf::IDENTITY, half }]);
+        self.carry();
         self.lever_arms = self.compute_lever_arms();
         // The attached object may touch the hand and fingers (same joint frame): skip those and the links of
         // the two previous joints (the wrist), check every other link.
@@ -495,6 +532,7 @@ impl RobotGeometry {
             let k = self.links.len() as u16;
             self.self_pairs.retain(|(a, b)| *a != k && *b != k);
         }
+        self.carry();
         self.lever_arms = self.compute_lever_arms();
     }
 
@@ -590,10 +628,12 @@ impl RobotGeometry {
 mod tests {
     use super::*;
 
-    /// The kept joint-frame test is the comparison it stands for, for every link: as built (with a chassis),
-    /// after attaching an object on the hand and one exactly on a joint's frame, and after moving the fingers.
+    /// The kept joint-frame test is the comparison it stands for, for every link, and every sphere's and bound's
+    /// carried centre, placed by its carrier frame, is where the link's own frame places it (exactly where the
+    /// two frames are one): as built (with a chassis), after attaching an object on the hand and one exactly on
+    /// a joint's frame, and after moving the fingers.
     #[test]
-    fn kept_joint_frames_are_the_offsets_comparison() {
+    fn kept_joint_frames_and_carried_centres_follow_the_offsets() {
         let model = RobotModel::load(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/franka_panda/panda.urdf")).unwrap();
         let chassis = Iso::from_xyz_rpy([0.0, 0.0, -0.2], [0.0; 3]);
         let mut g = RobotGeometry::new(&model, 0.04, Some((chassis, [0.6, 0.5, 0.3]))).unwrap();
@@ -603,6 +643,21 @@ mod tests {
                 let expected = l.joint.filter(|_| l.offset == Xf::IDENTITY);
                 assert_eq!(g.on_joint_frame(k), expected, "link {}", l.name);
                 on += expected.is_some() as usize;
+            }
+            assert_eq!(g.carried.len(), g.spheres.len());
+            let q: Vec<f32> = (0..g.dof()).map(|i| 0.3 + 0.4 * i as f32).collect();
+            let mut frames = vec![Xf::IDENTITY; g.dof()];
+            g.joint_frames(&q, &mut frames);
+            for (k, l) in g.links.iter().enumerate() {
+                let (own, carrier) = (g.link_frame(k, &frames), g.carrier(k, &frames, &Xf::IDENTITY));
+                let pairs = g.spheres[l.first..l.first + l.count].iter().map(|s| s.c).zip(&g.carried[l.first..]);
+                for (c, carried) in pairs.chain([(l.bound_c, &l.bound_carried)]) {
+                    let (a, b) = (own.apply(c), carrier.apply(*carried));
+                    if g.on_joint_frame(k).is_some() {
+                        assert_eq!(c, *carried, "link {}", l.name);
+                    }
+                    assert!((a - b).length() < 1e-5, "link {}: {a} and {b}", l.name);
+                }
             }
             assert!(on >= 7 && on < g.links.len(), "{on} of {} links on their joint's frame", g.links.len());
         };
