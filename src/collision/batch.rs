@@ -425,6 +425,9 @@ impl CollisionChecker {
             sb.add_link_motions(r, self.margin, &frames[..dof], &centers[..nl], rates, margins);
         }
         let mut hit = 0u32;
+        // The lanes still open (`open_of(hit)`) and how many, kept as `hit` changes rather than found again for
+        // every test.
+        let (mut open, mut open_lanes) = (live, live.count_ones() as u64);
         let mut tests = 0u64;
         let mut sc = LinkSpheres::new(spheres, r);
         'links: for k in (0..nl).rev() {
@@ -437,11 +440,10 @@ impl CollisionChecker {
             let br = F::splat(l.bound_r) + m8;
             for &oi in self.reachable.of(k) {
                 let o = &self.env.obstacles[oi as usize];
-                let open = open_of(hit);
                 if open == 0 {
                     break 'links;
                 }
-                tests += open.count_ones() as u64;
+                tests += open_lanes;
                 let reach = br + F::splat(o.bound);
                 let near = not_gt(bc.sub(V3::splat(o.center)).length_squared(), reach * reach) & open;
                 if near == 0 {
@@ -463,7 +465,9 @@ impl CollisionChecker {
                     let h = le(c.sub(V3::splat(o.center)).length_squared(), reach * reach) & todo;
                     if h != 0 {
                         hit |= h & overlaps(o, c, sr);
-                        if mask & open_of(hit) == 0 {
+                        open = open_of(hit);
+                        open_lanes = open.count_ones() as u64;
+                        if mask & open == 0 {
                             break;
                         }
                     }
@@ -474,7 +478,6 @@ impl CollisionChecker {
             let two_margins = 2.0 * self.margin;
             let mut cells = LaneCells::default();
             for (i, &(a, b)) in r.self_pairs.iter().enumerate() {
-                let open = open_of(hit);
                 if open == 0 {
                     break;
                 }
@@ -482,7 +485,7 @@ impl CollisionChecker {
                 let (la, lb) = (&r.links[a], &r.links[b]);
                 let (ca, cb) = (centers[a], centers[b]);
                 let d2 = ca.sub(cb).length_squared();
-                tests += open.count_ones() as u64;
+                tests += open_lanes;
                 let bound_rs = F::splat(la.bound_r) + F::splat(lb.bound_r);
                 let two_m = match &bounds {
                     Some(sb) => {
@@ -517,21 +520,26 @@ impl CollisionChecker {
                     let sa = &r.spheres[ia];
                     let pa = sc.get(ia);
                     let ra = F::splat(sa.r) + rb + two_m;
-                    let ma = not_gt(pa.sub(cb).length_squared(), ra * ra) & mask & open_of(hit);
+                    let ma = not_gt(pa.sub(cb).length_squared(), ra * ra) & mask & open;
                     if ma == 0 {
                         continue;
                     }
                     let sra = F::splat(sa.r);
                     for ib in lb.first..lb.first + lb.count {
                         let sb = &r.spheres[ib];
-                        let todo = ma & open_of(hit);
+                        let todo = ma & open;
                         if todo == 0 {
                             break;
                         }
                         tests += todo.count_ones() as u64;
                         let pb = sc.get(ib);
                         let rs = sra + F::splat(sb.r) + two_m;
-                        hit |= le(pa.sub(pb).length_squared(), rs * rs) & todo;
+                        let h = le(pa.sub(pb).length_squared(), rs * rs) & todo;
+                        if h != 0 {
+                            hit |= h;
+                            open = open_of(hit);
+                            open_lanes = open.count_ones() as u64;
+                        }
                     }
                 }
             }
