@@ -142,8 +142,8 @@ impl RobotGeometry {
         }
     }
 
-    /// [`RobotGeometry::link_frame`] in every lane.
-    #[inline(always)]
+    /// [`RobotGeometry::link_frame`] in every lane (for the tests: the checks place spheres by carrier frames).
+    #[cfg(test)]
     pub fn link_frame_x8<F: Lane>(&self, k: usize, frames: &[X8<F>]) -> X8<F> {
         let l = &self.links[k];
         match (self.on_joint_frame(k), l.joint) {

@@ -119,7 +119,6 @@ impl Simd {
 #[derive(Clone, Debug, Default)]
 struct Scratch {
     frames: Vec<Xf>,
-    links: Vec<Xf>,
     centers: Vec<Vec3A>,
     /// Every sphere's centre (root frame), by link as first needed ([`LinkSpheres`]).
     spheres: Vec<Vec3A>,
@@ -323,22 +322,23 @@ impl CollisionChecker {
         // Frames and centres live in the checker between calls (stack arrays would be filled on every call).
         let mut scratch = self.scalar.borrow_mut();
         let nl = r.links.len().min(MAX_LINKS);
-        let Scratch { frames, links: lf, centers, spheres } = &mut *scratch;
+        let Scratch { frames, centers, spheres } = &mut *scratch;
         let mut sp = LinkSpheres::new(spheres, r);
         frames.resize(q.len().min(MAX_DOF), Xf::IDENTITY);
-        lf.resize(nl, Xf::IDENTITY);
         centers.resize(nl, Vec3A::ZERO);
         r.joint_frames(q, frames);
         let m = self.margin;
         let mut tests = 0u64;
-        // Each link's carrier frame (links visited distal first: they move most, so they hit first), and
-        // bounding-sphere centres once per link, for the obstacles and every pair the link is in.
-        let (lf, centers, links) = (&mut lf[..nl], &mut centers[..nl], &r.links[..nl]);
-        for (k, ((f, c), l)) in lf.iter_mut().zip(centers.iter_mut()).zip(links).enumerate() {
-            *f = *r.carrier(k, frames, &Xf::IDENTITY);
-            *c = f.apply(l.bound_carried);
+        // Bounding-sphere centres once per link, by its carrier frame (the identity for a link on no joint), for
+        // the obstacles and every pair the link is in; links visited distal first (they move most, so they hit
+        // first).
+        let root = Xf::IDENTITY;
+        let (centers, links) = (&mut centers[..nl], &r.links[..nl]);
+        for (k, (c, l)) in centers.iter_mut().zip(links).enumerate() {
+            *c = r.carrier(k, frames, &root).apply(l.bound_carried);
         }
-        for (k, ((l, f), &bc)) in links.iter().zip(lf.iter()).zip(centers.iter()).enumerate().rev() {
+        for (k, (l, &bc)) in links.iter().zip(centers.iter()).enumerate().rev() {
+            let f = r.carrier(k, frames, &root);
             if l.joint.is_none() && !l.attached {
                 continue; // root-fixed links (link0, chassis) never move relative to the environment
             }
@@ -380,8 +380,9 @@ impl CollisionChecker {
                 {
                     continue;
                 }
-                sp.link(r, a, |c| lf[a].apply(c));
-                sp.link(r, b, |c| lf[b].apply(c));
+                let (fa, fb) = (r.carrier(a, frames, &root), r.carrier(b, frames, &root));
+                sp.link(r, a, |c| fa.apply(c));
+                sp.link(r, b, |c| fb.apply(c));
                 let (at_a, at_b) = (sp.of(r, a), sp.of(r, b));
                 for (sa, &pa) in r.spheres[la.first..la.first + la.count].iter().zip(at_a) {
                     // Skip spheres of `a` that cannot reach `b`'s bound.
@@ -429,10 +430,9 @@ impl CollisionChecker {
         let n = q.len().min(MAX_DOF);
         let nl = r.links.len().min(MAX_LINKS);
         let mut scratch = self.scalar.borrow_mut();
-        let Scratch { frames, links: lf, spheres, .. } = &mut *scratch;
+        let Scratch { frames, spheres, .. } = &mut *scratch;
         let mut sp = LinkSpheres::new(spheres, r);
         frames.resize(n, Xf::IDENTITY);
-        lf.resize(nl, Xf::IDENTITY);
         r.joint_frames(&qf[..n], frames);
         let m = self.margin;
         out.reset(nl, n, cap);
@@ -440,10 +440,10 @@ impl CollisionChecker {
             *axis = (r.joint_axis(i, frames), frames[i].t);
         }
         let (clear, lever, centers) = (&mut out.clear[..nl], &mut out.lever[..nl * n], &mut out.centers[..nl]);
-        let (lf, frames) = (&mut lf[..nl], &frames[..n]);
-        for (k, ((l, f), c)) in r.links.iter().zip(lf.iter_mut()).zip(centers.iter_mut()).enumerate() {
-            *f = *r.carrier(k, frames, &Xf::IDENTITY);
-            *c = f.apply(l.bound_carried);
+        // Spheres are placed by their links' carrier frames (the identity for links on no joint).
+        let (root, frames) = (Xf::IDENTITY, &frames[..n]);
+        for (k, (l, c)) in r.links.iter().zip(centers.iter_mut()).enumerate() {
+            *c = r.carrier(k, frames, &root).apply(l.bound_carried);
             let moved_by = r.moved_by(k, n);
             out.moved_by[k] = moved_by as u8;
             for (arm, fi) in lever[k * n..k * n + moved_by].iter_mut().zip(frames) {
@@ -478,7 +478,10 @@ impl CollisionChecker {
                     *clear_k = d;
                     continue;
                 }
-                for (s, c) in r.spheres[l.first..l.first + l.count].iter().zip(sp.link(r, k, |c| lf[k].apply(c))) {
+                for (s, c) in r.spheres[l.first..l.first + l.count]
+                    .iter()
+                    .zip(sp.link(r, k, |c| r.carrier(k, frames, &root).apply(c)))
+                {
                     tests += 1;
                     let ds = o.distance(*c) - s.r - m;
                     if ds < *clear_k {
@@ -514,8 +517,8 @@ impl CollisionChecker {
                 if best <= 2.0 * refine {
                     // Each link's spheres against the other's bound: both are lower bounds on the gap, so the
                     // larger is too, at a few square roots instead of every sphere pair.
-                    sp.link(r, a, |c| lf[a].apply(c));
-                    sp.link(r, b, |c| lf[b].apply(c));
+                    sp.link(r, a, |c| r.carrier(a, frames, &root).apply(c));
+                    sp.link(r, b, |c| r.carrier(b, frames, &root).apply(c));
                     let (at_a, at_b) = (sp.of(r, a), sp.of(r, b));
                     let ga = spheres_to_bound(r, a, at_a, centers[b], lb.bound_r + 2.0 * m);
                     let gb = spheres_to_bound(r, b, at_b, centers[a], la.bound_r + 2.0 * m);

@@ -35,14 +35,12 @@ impl Reachable {
     pub fn new(robot: &RobotGeometry, env: &Environment, margin: f32) -> Reachable {
         let mut r = Reachable { starts: vec![0], obstacles: Vec::new() };
         let origin = robot.origins.first().map_or(Vec3A::ZERO, |o| o.xf.t);
+        // How far each obstacle's bounding sphere is from the first joint's origin.
+        let apart: Vec<f64> =
+            env.obstacles.iter().map(|o| f64::from((o.center - origin).length()) - f64::from(o.bound)).collect();
         for k in 0..robot.links.len() {
             let reach = link_reach(robot, k, origin) + f64::from(robot.links[k].bound_r) + f64::from(margin) + SLACK;
-            for (i, o) in env.obstacles.iter().enumerate() {
-                let apart = f64::from((o.center - origin).length()) - f64::from(o.bound);
-                if apart <= reach {
-                    r.obstacles.push(i as u32);
-                }
-            }
+            r.obstacles.extend((0..apart.len() as u32).filter(|&i| apart[i as usize] <= reach));
             r.starts.push(r.obstacles.len() as u32);
         }
         r
@@ -60,10 +58,11 @@ impl Reachable {
 
 /// How far link `k`'s bounding-sphere centre can be from `origin` (the first joint's origin), in any
 /// configuration: exactly where it is for a link fixed to the root, else its distance from its joint's origin
-/// plus the lengths of the joint offsets between (in f64, from the f32 model).
+/// plus the lengths of the joint offsets between (in f64, from the f32 model). The centre is the one the
+/// checks place, in the link's carrier frame.
 fn link_reach(robot: &RobotGeometry, k: usize, origin: Vec3A) -> f64 {
     let l = &robot.links[k];
-    let centre = l.offset().apply(l.bound_c);
+    let centre = l.bound_carried;
     match l.joint {
         None => f64::from((centre - origin).length()),
         Some(j) => {

@@ -29,11 +29,12 @@ pub struct LinkGeometry {
     pub name: String,
     /// The chain joint whose frame carries the link (`None`: the root).
     pub joint: Option<usize>,
-    /// Link frame relative to that joint frame (changed with [`LinkGeometry::set_offset`], which keeps
-    /// `on_frame` with it, by the robot's methods, which keep the carried centres with it).
+    /// Link frame relative to that joint frame. Changed only by the robot model's own methods, through
+    /// [`LinkGeometry::set_offset`] (which keeps `on_frame` with it), and each then carries the centres again
+    /// ([`LinkGeometry::bound_carried`], the model's `carried`).
     pub(crate) offset: Xf,
-    /// `joint` where `offset` is exactly the identity (the link's frame is its joint's): what the checks
-    /// branch on for every link, kept rather than compared again.
+    /// `joint` where `offset` is exactly the identity (the link's frame is its joint's): what
+    /// [`RobotGeometry::link_frame`] branches on, kept rather than compared again.
     on_frame: Option<usize>,
     pub first: usize,
     pub count: usize,
